@@ -1,0 +1,1 @@
+"""lerobot-embodied root package."""
