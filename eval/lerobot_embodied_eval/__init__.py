@@ -1,0 +1,1 @@
+"""Statistics for robot policy evaluation (work in progress)."""

@@ -1,0 +1,1 @@
+"""Receding-horizon diffusion policy (work in progress)."""
