@@ -1,0 +1,169 @@
+"""The ``lerobot`` front door: one command with subcommands beside LeRobot's ``lerobot-*`` scripts.
+
+Usage::
+
+    lerobot train policy=act env=fetch dataset.repo_id=local/fetch_push dataset.root=DIR steps=200
+    lerobot eval policy.path=OUT/checkpoints/last/pretrained_model env=fetch eval.n_episodes=10
+    lerobot record-demos env=fetch env.task=FetchPush-v4 episodes=100 repo_id=local/fetch_push root=DIR
+    lerobot info
+    lerobot stats ci 42 50 --method wilson
+    lerobot compare policy_a=DIR policy_b=DIR env=fetch trials=100
+
+``train`` and ``eval`` run LeRobot's own ``lerobot-train`` / ``lerobot-eval`` in this process after registering
+the installed plugins; ``key=value`` arguments are translated by :func:`lerobot_embodied.args.translate_args`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from collections.abc import Callable
+
+from lerobot_embodied.args import CliError, flag_value, has_flag, translate_args
+
+USAGE = """usage: lerobot <command> [key=value ...] [--native-flag=value ...]
+
+commands:
+  train          LeRobot's training loop (lerobot-train); policy=X env=X a.b=c
+  eval           LeRobot's evaluation (lerobot-eval) on a registered env
+  record-demos   roll out a task's scripted expert into a LeRobotDataset
+  info           list the plugin policy and env types with distribution and version
+  stats          statistics for success rates: ci, compare, plan, report
+  compare        a paired, seeded A/B evaluation of two policies with a report
+
+`lerobot <command> --help` shows the options of one command."""
+
+
+def _check_types(flags: list[str]) -> None:
+    """Fail early, with the available names, on an unknown policy/env type or task."""
+    from lerobot_embodied.plugins import validate_choice, validate_env_task
+
+    policy_type = flag_value(flags, "policy.type")
+    if policy_type is not None:
+        validate_choice("policy", policy_type)
+    env_type = flag_value(flags, "env.type")
+    if env_type is not None:
+        validate_choice("env", env_type)
+        task = flag_value(flags, "env.task")
+        if task is not None:
+            validate_env_task(env_type, task)
+
+
+def _run_lerobot_script(prog: str, module: str, flags: list[str]) -> int:
+    """Run LeRobot's script ``module.main()`` as if called as ``prog *flags``; return its exit status."""
+    mod = importlib.import_module(module)
+    saved = sys.argv
+    sys.argv = [prog, *flags]
+    try:
+        mod.main()
+    except SystemExit as e:  # draccus exits on --help and on parse errors
+        code = e.code
+        return code if isinstance(code, int) else (0 if code is None else 1)
+    finally:
+        sys.argv = saved
+    return 0
+
+
+def train_flags(tokens: list[str]) -> list[str]:
+    """The lerobot-train flags for ``lerobot train`` tokens, with offline-friendly defaults added."""
+    flags = translate_args(tokens)
+    if (has_flag(flags, "policy.type") or has_flag(flags, "policy.path")) and not has_flag(
+        flags, "policy.push_to_hub"
+    ):
+        flags.append("--policy.push_to_hub=false")
+    if not has_flag(flags, "wandb.enable"):
+        flags.append("--wandb.enable=false")
+    return flags
+
+
+def eval_flags(tokens: list[str]) -> list[str]:
+    """The lerobot-eval flags for ``lerobot eval`` tokens (synchronous vector envs unless asked otherwise)."""
+    flags = translate_args(tokens)
+    if not has_flag(flags, "eval.use_async_envs"):
+        # Async workers each re-import torch (~70 s on 2 cores); the embedded tasks are cheap to step in-process.
+        flags.append("--eval.use_async_envs=false")
+    return flags
+
+
+def cmd_train(tokens: list[str]) -> int:
+    """``lerobot train ...`` -> LeRobot's lerobot-train."""
+    from lerobot_embodied.plugins import register_plugins
+
+    flags = train_flags(tokens)
+    register_plugins()
+    if not any(f in ("-h", "--help") for f in flags):
+        _check_types(flags)
+    return _run_lerobot_script("lerobot-train", "lerobot.scripts.lerobot_train", flags)
+
+
+def cmd_eval(tokens: list[str]) -> int:
+    """``lerobot eval ...`` -> LeRobot's lerobot-eval."""
+    from lerobot_embodied.plugins import register_plugins
+
+    flags = eval_flags(tokens)
+    register_plugins()
+    if not any(f in ("-h", "--help") for f in flags):
+        _check_types(flags)
+    return _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
+
+
+def cmd_info(tokens: list[str]) -> int:
+    """``lerobot info [--all]``: the registered plugin policy and env types."""
+    from lerobot_embodied.plugins import registered_types
+
+    if any(t not in ("--all",) for t in tokens):
+        raise CliError(f"`lerobot info` takes only --all (built-in types too); got {tokens}.")
+    rows = registered_types(include_builtin="--all" in tokens)
+    header = ("kind", "type", "distribution", "version")
+    table = [header] + [(r.kind, r.name, r.distribution, r.version) for r in rows]
+    widths = [max(len(row[i]) for row in table) for i in range(len(header))]
+    for row in table:
+        print("  ".join(cell.ljust(w) for cell, w in zip(row, widths)).rstrip())
+    return 0
+
+
+def _lazy(target: str) -> Callable[[list[str]], int]:
+    """A subcommand implemented elsewhere as ``module:function(argv) -> int``, imported on use."""
+
+    def run(tokens: list[str]) -> int:
+        module, func = target.split(":")
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as e:
+            raise CliError(
+                f"This command needs {module.split('.')[0]!r}, which is not installed ({e})."
+            ) from e
+        return int(getattr(mod, func)(tokens) or 0)
+
+    return run
+
+
+COMMANDS: dict[str, Callable[[list[str]], int]] = {
+    "train": cmd_train,
+    "eval": cmd_eval,
+    "record-demos": _lazy("lerobot_embodied.record:main"),
+    "info": cmd_info,
+    "stats": _lazy("lerobot_embodied_eval.cli:main"),
+    "compare": _lazy("lerobot_embodied_eval.compare:compare_main"),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``lerobot`` command; returns the exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help", "help"):
+        print(USAGE)
+        return 0 if argv else 2
+    command, tokens = argv[0], argv[1:]
+    if command not in COMMANDS:
+        print(f"lerobot: unknown command {command!r}. Commands: {', '.join(COMMANDS)}.", file=sys.stderr)
+        return 2
+    try:
+        return COMMANDS[command](tokens)
+    except CliError as e:
+        print(f"lerobot {command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

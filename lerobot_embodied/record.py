@@ -1,0 +1,254 @@
+"""``lerobot record-demos``: roll out a task's scripted expert and write a LeRobotDataset (v3, LeRobot's writer).
+
+Usage::
+
+    lerobot record-demos env=fetch env.task=FetchPush-v4 episodes=100 repo_id=local/fetch_push root=DIR seed=0 \
+        [action_noise=0.1] [obs_type=pixels_agent_pos] [video=false] [overwrite=false]
+
+Each frame holds the observation in LeRobot's keys (``observation.state``, ``observation.environment_state``,
+``observation.image`` with pixels), the clean expert label as ``action``, the action actually executed as
+``executed_action`` (differs only with ``action_noise``: DART-style noise injected into execution while the clean
+label is recorded), ``next.reward`` / ``next.success`` / ``next.done``, the task string, and ``episode_seed`` (episode
+``j`` is reset with seed ``seed + j``).
+
+The dataset is written into a hidden sibling folder and moved into ``root`` in one rename once complete, so an
+interrupted recording never leaves a half-written dataset at ``root`` (and ``overwrite=true`` keeps the old one until
+the new one is complete).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import shutil
+import sys
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from lerobot.envs.configs import EnvConfig
+
+from lerobot_embodied.args import CliError, flag_value, translate_args
+
+
+@dataclass
+class RecordDemosConfig:
+    """Options of ``lerobot record-demos`` (``env`` is any registered env type with an ``expert_action()``)."""
+
+    # The task: env=fetch env.task=FetchPush-v4 (any registered env whose envs have expert_action()).
+    env: EnvConfig | None = None
+    # Number of expert episodes to record.
+    episodes: int = 50
+    # Dataset repo id (org/name); also the default folder name under $HF_LEROBOT_HOME.
+    repo_id: str = "local/demos"
+    # Where to write the dataset (default $HF_LEROBOT_HOME/<repo_id>); must not exist unless overwrite=true.
+    root: str | None = None
+    # Episode j is reset with seed + j; the injected action noise is seeded from it too.
+    seed: int = 0
+    # Std of Gaussian noise added to the EXECUTED action (in action units, clipped to the action space);
+    # the clean expert label is what `action` records.
+    action_noise: float = 0.0
+    # Store camera frames as MP4 video (true) or as images in the parquet files (false).
+    video: bool = False
+    # Replace an existing dataset at root (the old one is kept until the new one is complete).
+    overwrite: bool = False
+
+
+def dataset_features(env_cfg) -> dict[str, dict]:
+    """LeRobotDataset features for an env config's observations and actions, plus provenance columns.
+
+    Returns:
+        ``{key: {"dtype", "shape", "names"}}`` with keys in LeRobot's names (``observation.state`` (Ds,),
+        ``observation.environment_state`` (De,), ``observation.image`` (H, W, 3), ``action`` (A,)), and
+        ``executed_action`` (A,), ``next.reward`` (1,), ``next.success`` (1,), ``next.done`` (1,), ``episode_seed`` (1,).
+    """
+    from lerobot.configs import FeatureType
+    from lerobot.utils.constants import ACTION
+
+    feats: dict[str, dict] = {}
+    for raw_key, ft in env_cfg.features.items():
+        key = env_cfg.features_map[raw_key]
+        shape = tuple(int(s) for s in ft.shape)
+        if ft.type is FeatureType.VISUAL:
+            feats[key] = {"dtype": "image", "shape": shape, "names": ["height", "width", "channels"]}
+        else:
+            stem = key.split(".")[-1]
+            feats[key] = {
+                "dtype": "float32",
+                "shape": shape,
+                "names": [f"{stem}_{i}" for i in range(shape[0])],
+            }
+    if ACTION not in feats:
+        raise CliError(f"env {env_cfg.type!r} declares no {ACTION!r} feature; cannot record demonstrations.")
+    feats["executed_action"] = {**feats[ACTION], "names": list(feats[ACTION]["names"])}
+    feats["next.reward"] = {"dtype": "float32", "shape": (1,), "names": None}
+    feats["next.success"] = {"dtype": "bool", "shape": (1,), "names": None}
+    feats["next.done"] = {"dtype": "bool", "shape": (1,), "names": None}
+    feats["episode_seed"] = {"dtype": "int64", "shape": (1,), "names": None}
+    return feats
+
+
+def _frame(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
+    """Map one raw env observation to dataset keys (numpy arrays, images HWC uint8)."""
+    frame = {}
+    for raw_key, value in obs.items():
+        key = env_cfg.features_map.get(raw_key)
+        if key is None or key not in feats:
+            continue
+        frame[key] = np.asarray(value, dtype=np.uint8 if feats[key]["dtype"] == "image" else np.float32)
+    return frame
+
+
+def _task_string(env) -> str:
+    for name in ("task_description", "task"):
+        try:
+            value = env.get_wrapper_attr(name)
+        except AttributeError:
+            continue
+        if isinstance(value, str) and value:
+            return value
+    return ""
+
+
+def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
+    """Record ``cfg.episodes`` expert episodes into a LeRobotDataset at ``cfg.root``.
+
+    Returns:
+        (root, summary) where summary has ``episodes``, ``frames``, ``expert_success_rate`` and the per-episode
+        ``seeds`` and ``successes``.
+
+    Raises:
+        CliError: on bad options (episodes < 1, negative noise, an existing root without overwrite=true, an env
+            without ``expert_action()``).
+    """
+    import gymnasium as gym
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME
+    from tqdm import tqdm
+
+    if cfg.env is None:
+        raise CliError(
+            "record-demos needs an env, e.g. env=fetch env.task=FetchPush-v4 (`lerobot info` lists envs)."
+        )
+    if cfg.episodes < 1:
+        raise CliError(f"episodes must be >= 1, got {cfg.episodes}.")
+    if not cfg.action_noise >= 0:
+        raise CliError(f"action_noise must be >= 0 (std of executed-action noise), got {cfg.action_noise}.")
+    root = Path(cfg.root) if cfg.root else Path(HF_LEROBOT_HOME) / cfg.repo_id
+    if root.exists() and not cfg.overwrite:
+        raise CliError(f"root {str(root)!r} already exists; choose another root or pass overwrite=true.")
+    root.parent.mkdir(parents=True, exist_ok=True)
+    partial = root.parent / f".{root.name}.partial-{uuid.uuid4().hex[:8]}"
+
+    env_cfg = cfg.env
+    feats = dataset_features(env_cfg)
+    env = gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs)
+    try:
+        expert = env.get_wrapper_attr("expert_action")
+    except AttributeError as e:
+        env.close()
+        raise CliError(
+            f"env {env_cfg.type!r} task {env_cfg.task!r} has no expert_action(); cannot record."
+        ) from e
+    low, high = env.action_space.low, env.action_space.high
+    task = _task_string(env)
+
+    ds = LeRobotDataset.create(
+        repo_id=cfg.repo_id, fps=env_cfg.fps, features=feats, root=partial, use_videos=cfg.video
+    )
+    seeds, successes, frames = [], [], 0
+    try:
+        for ep in tqdm(range(cfg.episodes), desc=f"record-demos {env_cfg.type}/{env_cfg.task}", unit="ep"):
+            ep_seed = cfg.seed + ep
+            noise_rng = np.random.default_rng([cfg.seed, ep])
+            obs, info = env.reset(seed=ep_seed)
+            success = False
+            while True:
+                label = np.asarray(expert(), dtype=np.float32)  # (A,)
+                executed = label
+                if cfg.action_noise > 0:
+                    executed = label + cfg.action_noise * noise_rng.standard_normal(label.shape)
+                    executed = np.clip(executed, low, high).astype(np.float32)
+                frame = _frame(obs, env_cfg, feats)
+                obs, reward, terminated, truncated, info = env.step(executed)
+                step_success = bool(info.get("is_success", False))
+                success = success or step_success
+                done = bool(terminated or truncated)
+                frame.update(
+                    {
+                        ACTION: label,
+                        "executed_action": np.asarray(executed, dtype=np.float32),
+                        "next.reward": np.array([reward], dtype=np.float32),
+                        "next.success": np.array([step_success]),
+                        "next.done": np.array([done]),
+                        "episode_seed": np.array([ep_seed], dtype=np.int64),
+                        "task": task,
+                    }
+                )
+                ds.add_frame(frame)
+                frames += 1
+                if done:
+                    break
+            ds.save_episode()
+            seeds.append(ep_seed)
+            successes.append(success)
+        ds.finalize()
+    except BaseException:
+        env.close()
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
+    env.close()
+
+    if root.exists():  # overwrite=true: swap in the complete new dataset, then drop the old one
+        old = root.parent / f".{root.name}.old-{uuid.uuid4().hex[:8]}"
+        os.replace(root, old)
+        os.replace(partial, root)
+        shutil.rmtree(old, ignore_errors=True)
+    else:
+        os.replace(partial, root)
+    summary = {
+        "episodes": cfg.episodes,
+        "frames": frames,
+        "expert_success_rate": float(np.mean(successes)),
+        "seeds": seeds,
+        "successes": successes,
+    }
+    return root, summary
+
+
+def parse_config(tokens: list[str]) -> RecordDemosConfig:
+    """Parse ``record-demos`` tokens (``obs_type=X`` is a shortcut for ``env.obs_type=X``)."""
+    import draccus
+
+    from lerobot_embodied.plugins import register_plugins, validate_choice, validate_env_task
+
+    tokens = [f"env.obs_type={t.split('=', 1)[1]}" if t.startswith("obs_type=") else t for t in tokens]
+    flags = translate_args(tokens)
+    register_plugins()
+    env_type = flag_value(flags, "env.type")
+    if env_type is None and not any(f in ("-h", "--help") for f in flags):
+        raise CliError("record-demos needs env=<type>, e.g. env=fetch env.task=FetchPush-v4.")
+    if env_type is not None:
+        validate_choice("env", env_type)
+        task = flag_value(flags, "env.task")
+        if task is not None:
+            validate_env_task(env_type, task)
+    return draccus.parse(RecordDemosConfig, args=flags)
+
+
+def main(tokens: list[str]) -> int:
+    """Entry point of ``lerobot record-demos``; prints where the dataset went and the expert's success rate."""
+    logging.getLogger("lerobot").setLevel(logging.WARNING)
+    try:
+        cfg = parse_config(tokens)
+    except SystemExit as e:
+        return e.code if isinstance(e.code, int) else 0
+    root, summary = record_demos(cfg)
+    print(
+        f"Recorded {summary['episodes']} episodes ({summary['frames']} frames) of {cfg.env.type}/{cfg.env.task} "
+        f"into {root} (repo_id {cfg.repo_id}); expert success rate "
+        f"{sum(summary['successes'])}/{summary['episodes']} = {summary['expert_success_rate']:.3f}",
+        file=sys.stdout,
+    )
+    return 0
