@@ -1,0 +1,151 @@
+"""End to end on the fetch task: record expert demos, train LeRobot's own policies on them, evaluate.
+
+Covers ``lerobot record-demos`` (dataset features, episode count, seeds, DART-style noise), native
+``lerobot-train --env.type=fetch`` (with in-training evaluation) and ``lerobot-eval --env.type=fetch`` found by plugin
+discovery alone, and the front door's ``lerobot train`` / ``lerobot eval``.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BIN = Path(sys.executable).parent
+TINY_DIFFUSION = [
+    "--policy.type=diffusion",
+    "--policy.horizon=8",
+    "--policy.n_action_steps=4",
+    "--policy.n_obs_steps=2",
+    "--policy.down_dims=[16,32]",
+    "--policy.diffusion_step_embed_dim=16",
+    "--policy.num_inference_steps=2",
+    "--policy.device=cpu",
+]
+
+
+def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, f"{' '.join(cmd)}\nSTDOUT\n{proc.stdout[-4000:]}\nSTDERR\n{proc.stderr[-4000:]}"
+    return proc
+
+
+@pytest.fixture(scope="module")
+def push_demos(tmp_path_factory):
+    from lerobot.envs.configs import EnvConfig
+
+    from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    register_plugins()
+    root = tmp_path_factory.mktemp("data") / "fetch_push"
+    env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchPush-v4")
+    cfg = RecordDemosConfig(env=env_cfg, episodes=3, repo_id="local/fetch_push", root=str(root), seed=7)
+    root, summary = record_demos(cfg)
+    return root, summary
+
+
+def test_recorded_dataset_loads_with_features_episodes_and_seeds(push_demos):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    root, summary = push_demos
+    ds = LeRobotDataset("local/fetch_push", root=root)
+    assert ds.num_episodes == 3 and summary["episodes"] == 3
+    assert ds.num_frames == summary["frames"]
+    for key in ("observation.state", "observation.environment_state", "action", "executed_action", "episode_seed"):
+        assert key in ds.features, key
+    assert ds.features["action"]["shape"] == (4,)
+    item = ds[0]
+    assert item["task"] == "push the block to the red target"
+    seeds = sorted({int(ds.hf_dataset[i]["episode_seed"][0]) for i in range(len(ds.hf_dataset))})
+    assert seeds == [7, 8, 9]
+    # Without noise the executed action is the label.
+    assert np.allclose(np.stack(ds.hf_dataset["action"]), np.stack(ds.hf_dataset["executed_action"]))
+
+
+def test_action_noise_is_injected_into_execution_only_and_reproducible(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.envs.configs import EnvConfig
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchReach-v4")
+    actions = []
+    for name in ("a", "b"):
+        cfg = RecordDemosConfig(env=env_cfg, episodes=1, repo_id=f"local/{name}", root=str(tmp_path / name),
+                                seed=3, action_noise=0.1)
+        root, _ = record_demos(cfg)
+        ds = LeRobotDataset(f"local/{name}", root=root)
+        label = np.stack(ds.hf_dataset["action"])
+        executed = np.stack(ds.hf_dataset["executed_action"])
+        assert not np.allclose(label, executed)
+        assert np.abs(executed - label).max() < 1.0
+        actions.append(executed)
+    np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def test_existing_root_is_refused_and_kept(push_demos):
+    from lerobot.envs.configs import EnvConfig
+
+    from lerobot_embodied.args import CliError
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    root, _ = push_demos
+    before = sorted(p.name for p in root.rglob("*"))
+    env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchPush-v4")
+    with pytest.raises(CliError, match="already exists"):
+        record_demos(RecordDemosConfig(env=env_cfg, episodes=1, repo_id="local/fetch_push", root=str(root)))
+    assert sorted(p.name for p in root.rglob("*")) == before
+
+
+def test_pixel_observations_are_recorded(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_embodied.cli import main
+
+    root = tmp_path / "reach_px"
+    rc = main(["record-demos", "env=fetch", "env.task=FetchReach-v4", "obs_type=pixels_agent_pos",
+               "env.observation_height=48", "env.observation_width=48", "episodes=1",
+               "repo_id=local/reach_px", f"root={root}"])
+    assert rc == 0
+    ds = LeRobotDataset("local/reach_px", root=root)
+    assert ds.features["observation.image"]["shape"] == (48, 48, 3)
+    assert ds[0]["observation.image"].shape == (3, 48, 48)
+
+
+def test_native_lerobot_train_and_eval_with_env_type_fetch(push_demos, tmp_path):
+    root, _ = push_demos
+    out = tmp_path / "train"
+    _run([str(BIN / "lerobot-train"), *TINY_DIFFUSION, "--dataset.repo_id=local/fetch_push",
+          f"--dataset.root={root}", "--env.type=fetch", "--env.task=FetchPush-v4", "--env_eval_freq=2",
+          "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false", "--steps=2",
+          "--batch_size=4", "--save_freq=2", "--num_workers=0", f"--output_dir={out}",
+          "--policy.push_to_hub=false", "--wandb.enable=false"], cwd=tmp_path)
+    ckpt = out / "checkpoints" / "000002" / "pretrained_model"
+    assert (ckpt / "model.safetensors").exists() and (ckpt / "config.json").exists()
+    eval_dir = tmp_path / "eval"
+    _run([str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=fetch", "--env.task=FetchPush-v4",
+          "--eval.n_episodes=2", "--eval.batch_size=1", "--eval.use_async_envs=false", f"--output_dir={eval_dir}"],
+         cwd=tmp_path)
+    info = json.loads((eval_dir / "eval_info.json").read_text())
+    per_episode = info["per_task"][0]["metrics"]["successes"]
+    assert len(per_episode) == 2
+
+
+def test_front_door_train_then_eval(push_demos, tmp_path):
+    root, _ = push_demos
+    out = tmp_path / "act"
+    _run([str(BIN / "lerobot"), "train", "policy=act", "policy.dim_model=32", "policy.n_heads=2",
+          "policy.dim_feedforward=64", "policy.n_encoder_layers=1", "policy.n_decoder_layers=1",
+          "policy.chunk_size=4", "policy.n_action_steps=4", "policy.use_vae=false", "policy.device=cpu",
+          "dataset.repo_id=local/fetch_push", f"dataset.root={root}", "steps=2", "batch_size=4",
+          "num_workers=0", f"output_dir={out}"], cwd=tmp_path)
+    ckpt = out / "checkpoints" / "000002" / "pretrained_model"
+    eval_dir = tmp_path / "act_eval"
+    proc = _run([str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
+                 "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={eval_dir}"], cwd=tmp_path)
+    assert (eval_dir / "eval_info.json").exists(), proc.stdout[-2000:]
