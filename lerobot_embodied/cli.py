@@ -30,6 +30,9 @@ commands:
   info           list the plugin policy and env types with distribution and version
   stats          statistics for success rates: ci, compare, plan, report
   compare        a paired, seeded A/B evaluation of two policies with a report
+  push           push a trained policy to the Hub-style local cache (from_pretrained("org/name") offline)
+  pull           resolve / copy a pushed policy (--revision R, --to DIR)
+  hub            ls [org/name] | rm org/name [--revision R]
 
 `lerobot <command> --help` shows the options of one command."""
 
@@ -145,6 +148,9 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "info": cmd_info,
     "stats": _lazy("lerobot_embodied_eval.cli:main"),
     "compare": _lazy("lerobot_embodied_eval.compare:compare_main"),
+    "push": _lazy("lerobot_embodied.hub_cli:push_main"),
+    "pull": _lazy("lerobot_embodied.hub_cli:pull_main"),
+    "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),
 }
 
 

@@ -21,7 +21,7 @@ class RegisteredType:
 
 def register_plugins() -> None:
     """Import every installed LeRobot plugin distribution, exactly as lerobot-train does."""
-    import lerobot.envs.configs  # noqa: F401  (registers the built-in env types)
+    import lerobot.envs.configs  # registers the built-in env types
     import lerobot.policies  # noqa: F401  (registers the built-in policy types)
     from lerobot.utils.import_utils import register_third_party_plugins
 

@@ -30,7 +30,9 @@ TINY_DIFFUSION = [
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, f"{' '.join(cmd)}\nSTDOUT\n{proc.stdout[-4000:]}\nSTDERR\n{proc.stderr[-4000:]}"
+    assert proc.returncode == 0, (
+        f"{' '.join(cmd)}\nSTDOUT\n{proc.stdout[-4000:]}\nSTDERR\n{proc.stderr[-4000:]}"
+    )
     return proc
 
 
@@ -56,7 +58,13 @@ def test_recorded_dataset_loads_with_features_episodes_and_seeds(push_demos):
     ds = LeRobotDataset("local/fetch_push", root=root)
     assert ds.num_episodes == 3 and summary["episodes"] == 3
     assert ds.num_frames == summary["frames"]
-    for key in ("observation.state", "observation.environment_state", "action", "executed_action", "episode_seed"):
+    for key in (
+        "observation.state",
+        "observation.environment_state",
+        "action",
+        "executed_action",
+        "episode_seed",
+    ):
         assert key in ds.features, key
     assert ds.features["action"]["shape"] == (4,)
     item = ds[0]
@@ -76,8 +84,14 @@ def test_action_noise_is_injected_into_execution_only_and_reproducible(tmp_path)
     env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchReach-v4")
     actions = []
     for name in ("a", "b"):
-        cfg = RecordDemosConfig(env=env_cfg, episodes=1, repo_id=f"local/{name}", root=str(tmp_path / name),
-                                seed=3, action_noise=0.1)
+        cfg = RecordDemosConfig(
+            env=env_cfg,
+            episodes=1,
+            repo_id=f"local/{name}",
+            root=str(tmp_path / name),
+            seed=3,
+            action_noise=0.1,
+        )
         root, _ = record_demos(cfg)
         ds = LeRobotDataset(f"local/{name}", root=root)
         label = np.stack(ds.hf_dataset["action"])
@@ -108,9 +122,19 @@ def test_pixel_observations_are_recorded(tmp_path):
     from lerobot_embodied.cli import main
 
     root = tmp_path / "reach_px"
-    rc = main(["record-demos", "env=fetch", "env.task=FetchReach-v4", "obs_type=pixels_agent_pos",
-               "env.observation_height=48", "env.observation_width=48", "episodes=1",
-               "repo_id=local/reach_px", f"root={root}"])
+    rc = main(
+        [
+            "record-demos",
+            "env=fetch",
+            "env.task=FetchReach-v4",
+            "obs_type=pixels_agent_pos",
+            "env.observation_height=48",
+            "env.observation_width=48",
+            "episodes=1",
+            "repo_id=local/reach_px",
+            f"root={root}",
+        ]
+    )
     assert rc == 0
     ds = LeRobotDataset("local/reach_px", root=root)
     assert ds.features["observation.image"]["shape"] == (48, 48, 3)
@@ -120,17 +144,44 @@ def test_pixel_observations_are_recorded(tmp_path):
 def test_native_lerobot_train_and_eval_with_env_type_fetch(push_demos, tmp_path):
     root, _ = push_demos
     out = tmp_path / "train"
-    _run([str(BIN / "lerobot-train"), *TINY_DIFFUSION, "--dataset.repo_id=local/fetch_push",
-          f"--dataset.root={root}", "--env.type=fetch", "--env.task=FetchPush-v4", "--env_eval_freq=2",
-          "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false", "--steps=2",
-          "--batch_size=4", "--save_freq=2", "--num_workers=0", f"--output_dir={out}",
-          "--policy.push_to_hub=false", "--wandb.enable=false"], cwd=tmp_path)
+    _run(
+        [
+            str(BIN / "lerobot-train"),
+            *TINY_DIFFUSION,
+            "--dataset.repo_id=local/fetch_push",
+            f"--dataset.root={root}",
+            "--env.type=fetch",
+            "--env.task=FetchPush-v4",
+            "--env_eval_freq=2",
+            "--eval.n_episodes=1",
+            "--eval.batch_size=1",
+            "--eval.use_async_envs=false",
+            "--steps=2",
+            "--batch_size=4",
+            "--save_freq=2",
+            "--num_workers=0",
+            f"--output_dir={out}",
+            "--policy.push_to_hub=false",
+            "--wandb.enable=false",
+        ],
+        cwd=tmp_path,
+    )
     ckpt = out / "checkpoints" / "000002" / "pretrained_model"
     assert (ckpt / "model.safetensors").exists() and (ckpt / "config.json").exists()
     eval_dir = tmp_path / "eval"
-    _run([str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=fetch", "--env.task=FetchPush-v4",
-          "--eval.n_episodes=2", "--eval.batch_size=1", "--eval.use_async_envs=false", f"--output_dir={eval_dir}"],
-         cwd=tmp_path)
+    _run(
+        [
+            str(BIN / "lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--env.type=fetch",
+            "--env.task=FetchPush-v4",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=1",
+            "--eval.use_async_envs=false",
+            f"--output_dir={eval_dir}",
+        ],
+        cwd=tmp_path,
+    )
     info = json.loads((eval_dir / "eval_info.json").read_text())
     per_episode = info["per_task"][0]["metrics"]["successes"]
     assert len(per_episode) == 2
@@ -139,13 +190,42 @@ def test_native_lerobot_train_and_eval_with_env_type_fetch(push_demos, tmp_path)
 def test_front_door_train_then_eval(push_demos, tmp_path):
     root, _ = push_demos
     out = tmp_path / "act"
-    _run([str(BIN / "lerobot"), "train", "policy=act", "policy.dim_model=32", "policy.n_heads=2",
-          "policy.dim_feedforward=64", "policy.n_encoder_layers=1", "policy.n_decoder_layers=1",
-          "policy.chunk_size=4", "policy.n_action_steps=4", "policy.use_vae=false", "policy.device=cpu",
-          "dataset.repo_id=local/fetch_push", f"dataset.root={root}", "steps=2", "batch_size=4",
-          "num_workers=0", f"output_dir={out}"], cwd=tmp_path)
+    _run(
+        [
+            str(BIN / "lerobot"),
+            "train",
+            "policy=act",
+            "policy.dim_model=32",
+            "policy.n_heads=2",
+            "policy.dim_feedforward=64",
+            "policy.n_encoder_layers=1",
+            "policy.n_decoder_layers=1",
+            "policy.chunk_size=4",
+            "policy.n_action_steps=4",
+            "policy.use_vae=false",
+            "policy.device=cpu",
+            "dataset.repo_id=local/fetch_push",
+            f"dataset.root={root}",
+            "steps=2",
+            "batch_size=4",
+            "num_workers=0",
+            f"output_dir={out}",
+        ],
+        cwd=tmp_path,
+    )
     ckpt = out / "checkpoints" / "000002" / "pretrained_model"
     eval_dir = tmp_path / "act_eval"
-    proc = _run([str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
-                 "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={eval_dir}"], cwd=tmp_path)
+    proc = _run(
+        [
+            str(BIN / "lerobot"),
+            "eval",
+            f"policy.path={ckpt}",
+            "env=fetch",
+            "env.task=FetchPush-v4",
+            "eval.n_episodes=1",
+            "eval.batch_size=1",
+            f"output_dir={eval_dir}",
+        ],
+        cwd=tmp_path,
+    )
     assert (eval_dir / "eval_info.json").exists(), proc.stdout[-2000:]

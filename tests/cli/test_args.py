@@ -31,7 +31,7 @@ def test_values_keep_their_equals_signs_and_brackets():
 
 @pytest.mark.parametrize("bad", ["steps", "=3", "1x=2", "a..b=3", "a.=3"])
 def test_malformed_tokens_say_what_was_expected(bad):
-    with pytest.raises(CliError, match="expected key=value|Malformed key"):
+    with pytest.raises(CliError, match=r"expected key=value|Malformed key"):
         translate_args([bad])
 
 

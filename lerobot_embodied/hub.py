@@ -1,0 +1,298 @@
+"""A Hub-style local cache: push policies (and datasets) so ``from_pretrained("org/name")`` resolves them offline.
+
+No installable local Hub server exists and ``huggingface_hub`` cannot upload to a local endpoint, so this module
+writes the cache layout the Hub client reads (``$HF_HOME/hub``, or ``$HF_HUB_CACHE``)::
+
+    models--ORG--NAME/
+        blobs/<sha256>                    content-addressed file contents (as the Hub does for large files)
+        snapshots/<commit>/<file>         relative symlinks into blobs/, one folder per revision
+        refs/main                         the 40-hex commit of the newest revision, no trailing newline
+        .lerobot_embodied/<commit>.json   our revision log: parent, message, time, files, size (not part of any snapshot)
+
+Crash safety: blobs are written to a temporary name and renamed; a snapshot is assembled in a hidden folder and
+renamed into ``snapshots/`` when complete; ``refs/main`` is replaced atomically last. A push killed at any point
+leaves the previous revision intact and ``refs/main`` pointing at it. Two concurrent pushes each land as their own
+revision; the one that moves ``refs/main`` last is ``main``.
+
+Only safetensors, JSON and Markdown are written for models (plus Parquet/MP4/PNG/JSONL for datasets); anything
+else, pickles included, is refused. Loading goes through ``huggingface_hub`` and LeRobot's own loaders, which read
+JSON configs and safetensors weights: nothing in the cache is executed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+from lerobot_embodied.args import CliError
+
+REPO_TYPES = ("model", "dataset")
+MODEL_SUFFIXES = frozenset({".json", ".safetensors", ".md"})
+DATASET_SUFFIXES = frozenset({".json", ".jsonl", ".parquet", ".mp4", ".png", ".md"})
+_PART_RE = re.compile(r"^[A-Za-z0-9](?:[A-Za-z0-9._-]{0,94}[A-Za-z0-9_-])?$|^[A-Za-z0-9]$")
+_COMMIT_RE = re.compile(r"^[0-9a-f]{40}$")
+
+
+class HubError(CliError):
+    """A push/pull/ls/rm request that cannot be carried out; the message names the value and the fix."""
+
+
+@dataclass(frozen=True)
+class Revision:
+    """One pushed revision of a repo in the local cache."""
+
+    commit: str
+    parent: str | None
+    message: str
+    created: float  # unix time
+    files: dict[str, str]  # path in repo -> sha256
+    size: int  # bytes, sum of the files
+
+
+def hub_cache() -> Path:
+    """The Hub cache folder the ``huggingface_hub`` client reads now (``$HF_HUB_CACHE`` or ``$HF_HOME/hub``)."""
+    if os.environ.get("HF_HUB_CACHE"):
+        return Path(os.environ["HF_HUB_CACHE"]).expanduser()
+    home = os.environ.get("HF_HOME") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "huggingface"
+    )
+    return Path(home).expanduser() / "hub"
+
+
+def validate_repo_id(repo_id: str) -> tuple[str, str]:
+    """Check ``repo_id`` against the Hub's naming rules and return ``(org, name)``.
+
+    Rules: exactly ``org/name``; each part 1-96 characters of letters, digits, ``-``, ``_``, ``.``, starting with a
+    letter or digit, not ending with ``.``; no ``--`` or ``..`` (they would collide with or escape the cache
+    layout); no ``.git`` suffix.
+
+    Raises:
+        HubError: naming the offending id and an example of a valid one.
+    """
+    example = "use the form org/name, e.g. local/fetch_push_act"
+    if not isinstance(repo_id, str) or repo_id.count("/") != 1:
+        raise HubError(f"Invalid repo id {repo_id!r}: {example}.")
+    org, name = repo_id.split("/")
+    for part in (org, name):
+        if not _PART_RE.match(part) or "--" in part or ".." in part or part.endswith(".git"):
+            raise HubError(
+                f"Invalid repo id {repo_id!r}: part {part!r} must be 1-96 letters, digits, '-', '_' or '.', start "
+                f"with a letter or digit, and contain no '--' or '..'; {example}."
+            )
+    return org, name
+
+
+def repo_folder(repo_id: str, repo_type: str = "model") -> Path:
+    """The cache folder of ``repo_id`` (validated), e.g. ``$HF_HOME/hub/models--org--name``."""
+    if repo_type not in REPO_TYPES:
+        raise HubError(f"Unknown repo type {repo_type!r}; use one of {', '.join(REPO_TYPES)}.")
+    org, name = validate_repo_id(repo_id)
+    cache = hub_cache().resolve()
+    folder = (cache / f"{repo_type}s--{org}--{name}").resolve()
+    if folder.parent != cache:  # defence in depth: the id rules above already forbid escaping
+        raise HubError(f"Repo id {repo_id!r} resolves outside the cache {cache}.")
+    return folder
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _atomic_write_text(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def _pause(stage: str) -> None:
+    """Test hook: ``LEROBOT_EMBODIED_HUB_PAUSE=<stage>:<seconds>`` sleeps at that stage of a push (kill tests)."""
+    spec = os.environ.get("LEROBOT_EMBODIED_HUB_PAUSE", "")
+    if spec.startswith(f"{stage}:"):
+        time.sleep(float(spec.split(":", 1)[1]))
+
+
+def resolve_model_dir(src: str | Path) -> Path:
+    """The ``pretrained_model`` folder inside a lerobot-train output dir, a checkpoint dir, or that folder itself."""
+    src = Path(src)
+    for cand in (src, src / "pretrained_model", src / "checkpoints" / "last" / "pretrained_model"):
+        if (cand / "config.json").is_file() and (cand / "model.safetensors").is_file():
+            return cand
+    raise HubError(
+        f"No policy found at {str(src)!r}: expected a folder with config.json and model.safetensors, a checkpoint "
+        f"folder with pretrained_model/, or a lerobot-train output_dir with checkpoints/last/."
+    )
+
+
+def _collect(folder: Path, suffixes: frozenset[str]) -> dict[str, Path]:
+    files: dict[str, Path] = {}
+    refused = []
+    for p in sorted(folder.rglob("*")):
+        if p.is_dir() or any(part.startswith(".") for part in p.relative_to(folder).parts):
+            continue
+        rel = p.relative_to(folder).as_posix()
+        if p.suffix.lower() in suffixes:
+            files[rel] = p
+        else:
+            refused.append(rel)
+    if refused:
+        raise HubError(
+            f"Refusing to push {refused[:5]} from {str(folder)!r}: only {sorted(suffixes)} files are pushed "
+            f"(never pickles). Remove them or push the folder that holds only the policy."
+        )
+    if not files:
+        raise HubError(f"Nothing to push in {str(folder)!r}.")
+    return files
+
+
+def _current_ref(folder: Path, ref: str = "main") -> str | None:
+    path = folder / "refs" / ref
+    return path.read_text().strip() if path.is_file() else None
+
+
+def push_folder(
+    files: dict[str, Path],
+    repo_id: str,
+    *,
+    repo_type: str = "model",
+    message: str = "",
+    extra: dict | None = None,
+    refs: tuple[str, ...] = ("main",),
+) -> str:
+    """Write ``files`` (path in repo -> local file) as a new revision of ``repo_id`` and move ``refs`` to it.
+
+    ``extra`` maps path in repo -> text content (e.g. a generated README.md). Returns the new 40-hex commit.
+    """
+    folder = repo_folder(repo_id, repo_type)
+    (folder / "blobs").mkdir(parents=True, exist_ok=True)
+    (folder / "snapshots").mkdir(exist_ok=True)
+    staging = Path(tempfile.mkdtemp(dir=folder, prefix=".staging-"))
+    try:
+        sources: dict[str, Path] = dict(files)
+        for rel, text in (extra or {}).items():
+            p = staging / "extra" / rel
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(text, encoding="utf-8")
+            sources[rel] = p
+        digests: dict[str, str] = {}
+        size = 0
+        for rel, src in sorted(sources.items()):
+            digest = _sha256(src)
+            digests[rel] = digest
+            size += src.stat().st_size
+            blob = folder / "blobs" / digest
+            if not blob.exists():
+                tmp = staging / f"blob-{digest}"
+                shutil.copyfile(src, tmp)
+                os.replace(tmp, blob)
+        _pause("blobs")
+        parent = _current_ref(folder)
+        payload = json.dumps(
+            {"parent": parent, "files": digests, "message": message, "nonce": uuid.uuid4().hex}
+        )
+        commit = hashlib.sha1(payload.encode()).hexdigest()
+        snap_tmp = staging / "snapshot"
+        for rel, digest in digests.items():
+            link = snap_tmp / rel
+            link.parent.mkdir(parents=True, exist_ok=True)
+            depth = len(Path(rel).parts) + 1  # snapshots/<commit>/<rel...>
+            os.symlink(os.path.join(*([".."] * depth), "blobs", digest), link)
+        os.rename(snap_tmp, folder / "snapshots" / commit)
+        _pause("snapshot")
+        rev = Revision(commit, parent, message, time.time(), digests, size)
+        _atomic_write_text(
+            folder / ".lerobot_embodied" / f"{commit}.json", json.dumps(rev.__dict__, indent=1)
+        )
+        for ref in refs:
+            _atomic_write_text(
+                folder / "refs" / ref, commit
+            )  # no trailing newline: the client needs exactly this
+        return commit
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def revisions(repo_id: str, repo_type: str = "model") -> list[Revision]:
+    """Every complete revision of ``repo_id``, oldest first."""
+    folder = repo_folder(repo_id, repo_type)
+    out = []
+    for meta in (folder / ".lerobot_embodied").glob("*.json"):
+        data = json.loads(meta.read_text())
+        if (folder / "snapshots" / data["commit"]).is_dir():
+            out.append(Revision(**data))
+    return sorted(out, key=lambda r: r.created)
+
+
+def list_repos() -> list[tuple[str, str]]:
+    """``(repo_type, repo_id)`` of every repo in the cache."""
+    cache = hub_cache()
+    out = []
+    if cache.is_dir():
+        for d in sorted(cache.iterdir()):
+            for repo_type in REPO_TYPES:
+                prefix = f"{repo_type}s--"
+                if d.is_dir() and d.name.startswith(prefix) and d.name.count("--") == 2:
+                    out.append((repo_type, "/".join(d.name[len(prefix) :].split("--"))))
+    return out
+
+
+def resolve_revision(repo_id: str, revision: str | None = None, repo_type: str = "model") -> Path:
+    """The snapshot folder of ``revision`` (a ref name such as ``main``, or a full or unique short commit)."""
+    folder = repo_folder(repo_id, repo_type)
+    if not folder.is_dir():
+        raise HubError(f"{repo_type} {repo_id!r} is not in the local cache {hub_cache()}; push it first.")
+    revision = revision or "main"
+    commit = _current_ref(folder, revision) if re.fullmatch(r"[\w.-]+", revision) else None
+    if commit is None:
+        matches = [p.name for p in (folder / "snapshots").iterdir() if p.name.startswith(revision)]
+        if len(matches) != 1:
+            known = ", ".join(r.commit[:10] for r in revisions(repo_id, repo_type)) or "none"
+            raise HubError(f"Unknown revision {revision!r} of {repo_id!r}; known revisions: {known}.")
+        commit = matches[0]
+    if not _COMMIT_RE.match(commit) or not (folder / "snapshots" / commit).is_dir():
+        raise HubError(f"Revision {revision!r} of {repo_id!r} points at a missing snapshot {commit!r}.")
+    return folder / "snapshots" / commit
+
+
+def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") -> None:
+    """Delete a repo from the cache, or one revision of it (its blobs stay if another revision uses them)."""
+    folder = repo_folder(repo_id, repo_type)
+    if not folder.is_dir():
+        raise HubError(f"{repo_type} {repo_id!r} is not in the local cache {hub_cache()}.")
+    if revision is None:
+        trash = folder.parent / f".trash-{folder.name}-{uuid.uuid4().hex[:8]}"
+        os.rename(folder, trash)  # disappears atomically, then is deleted
+        shutil.rmtree(trash, ignore_errors=True)
+        return
+    snap = resolve_revision(repo_id, revision, repo_type)
+    commit = snap.name
+    for ref in (folder / "refs").iterdir():
+        if ref.read_text().strip() == commit:
+            others = [r for r in revisions(repo_id, repo_type) if r.commit != commit]
+            if others:
+                _atomic_write_text(ref, others[-1].commit)
+            else:
+                ref.unlink()
+    (folder / ".lerobot_embodied" / f"{commit}.json").unlink(missing_ok=True)
+    trash = folder / f".trash-{commit}"
+    os.rename(snap, trash)
+    shutil.rmtree(trash, ignore_errors=True)
+    used = {d for r in revisions(repo_id, repo_type) for d in r.files.values()}
+    for blob in (folder / "blobs").iterdir():
+        if blob.name not in used:
+            blob.unlink()

@@ -1,0 +1,130 @@
+"""``lerobot push`` / ``lerobot pull`` / ``lerobot hub ls|rm``: the Hub-style local cache from the command line.
+
+Usage::
+
+    lerobot push OUTPUT_OR_CHECKPOINT_DIR org/name [--message M] [--eval-info eval_info.json]
+    lerobot pull org/name [--revision R] [--to DIR]
+    lerobot hub ls [org/name]
+    lerobot hub rm org/name [--revision R]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+from lerobot_embodied import hub
+
+
+def push_policy(
+    src: str | Path, repo_id: str, *, message: str = "", eval_info: str | Path | None = None
+) -> str:
+    """Push a trained policy (with its processors, train config and a model card) as a new revision.
+
+    Args:
+        src: a lerobot-train ``output_dir``, a checkpoint folder, or a ``pretrained_model`` folder.
+        repo_id: ``org/name``.
+        message: the revision's message.
+        eval_info: a lerobot-eval ``eval_info.json`` whose per-episode successes go into the card with intervals.
+
+    Returns:
+        The new revision's 40-hex commit.
+    """
+    from lerobot_embodied.cards import policy_card
+
+    hub.validate_repo_id(repo_id)
+    model_dir = hub.resolve_model_dir(src)
+    files = hub._collect(model_dir, hub.MODEL_SUFFIXES)
+    files.pop("README.md", None)  # replaced by the generated card
+    info = json.loads(Path(eval_info).read_text()) if eval_info else None
+    card = policy_card(model_dir, repo_id, info)
+    return hub.push_folder(files, repo_id, repo_type="model", message=message, extra={"README.md": card})
+
+
+def pull(repo_id: str, *, revision: str | None = None, to: str | Path | None = None) -> Path:
+    """Resolve ``repo_id`` at ``revision`` through ``huggingface_hub`` offline; copy it to ``to`` when given."""
+    from huggingface_hub import snapshot_download
+
+    snap = hub.resolve_revision(repo_id, revision)
+    path = Path(
+        snapshot_download(repo_id, revision=snap.name, cache_dir=hub.hub_cache(), local_files_only=True)
+    )
+    if to is None:
+        return path
+    to = Path(to)
+    if to.exists() and any(to.iterdir()):
+        raise hub.HubError(f"--to {str(to)!r} exists and is not empty; choose an empty or new folder.")
+    shutil.copytree(path, to, symlinks=False, dirs_exist_ok=True)
+    return to
+
+
+def _human(n: int) -> str:
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return str(n)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="lerobot", description="Hub-style local cache for policies.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    push = sub.add_parser("push", help="push a trained policy as a new revision")
+    push.add_argument("src", help="lerobot-train output_dir, checkpoint folder or pretrained_model folder")
+    push.add_argument("repo_id", help="org/name")
+    push.add_argument("--message", "-m", default="", help="revision message")
+    push.add_argument("--eval-info", default=None, help="lerobot-eval eval_info.json to report in the card")
+    pl = sub.add_parser("pull", help="resolve a pushed policy offline (optionally copy it)")
+    pl.add_argument("repo_id")
+    pl.add_argument("--revision", default=None, help="ref name or (short) commit; default main")
+    pl.add_argument("--to", default=None, help="copy the snapshot's files into this folder")
+    ls = sub.add_parser("ls", help="list repos, or one repo's revisions")
+    ls.add_argument("repo_id", nargs="?")
+    rm = sub.add_parser("rm", help="delete a repo or one revision")
+    rm.add_argument("repo_id")
+    rm.add_argument("--revision", default=None)
+    return p
+
+
+def run(argv: list[str]) -> int:
+    """Run ``push``/``pull``/``ls``/``rm`` with argv such as ``["push", "OUT", "org/name"]``."""
+    args = _parser().parse_args(argv)
+    if args.cmd == "push":
+        commit = push_policy(args.src, args.repo_id, message=args.message, eval_info=args.eval_info)
+        print(f"Pushed {args.repo_id} revision {commit} to {hub.repo_folder(args.repo_id)}")
+    elif args.cmd == "pull":
+        print(pull(args.repo_id, revision=args.revision, to=args.to))
+    elif args.cmd == "ls":
+        if args.repo_id is None:
+            for repo_type, repo_id in hub.list_repos():
+                revs = hub.revisions(repo_id, repo_type)
+                size = sum(r.size for r in revs[-1:])
+                print(f"{repo_type:8s} {repo_id:40s} {len(revs):3d} revisions  main {_human(size)}")
+        else:
+            main_commit = hub.resolve_revision(args.repo_id).name
+            for r in hub.revisions(args.repo_id):
+                mark = "main" if r.commit == main_commit else ""
+                print(f"{r.commit}  {_human(r.size):>9s}  {len(r.files):3d} files  {mark:4s}  {r.message}")
+    elif args.cmd == "rm":
+        hub.remove(args.repo_id, args.revision)
+        print(f"Removed {args.repo_id}" + (f" revision {args.revision}" if args.revision else ""))
+    return 0
+
+
+def push_main(tokens: list[str]) -> int:
+    """``lerobot push ...``."""
+    return run(["push", *tokens])
+
+
+def pull_main(tokens: list[str]) -> int:
+    """``lerobot pull ...``."""
+    return run(["pull", *tokens])
+
+
+def hub_main(tokens: list[str]) -> int:
+    """``lerobot hub ls|rm ...``."""
+    if not tokens or tokens[0] not in ("ls", "rm"):
+        raise hub.HubError(f"`lerobot hub` takes ls or rm, got {tokens[:1]}; e.g. `lerobot hub ls`.")
+    return run(tokens)

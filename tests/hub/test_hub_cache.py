@@ -1,0 +1,179 @@
+"""The Hub-style local cache: layout the Hub client accepts offline, revisions, id validation, crash safety."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import torch
+from safetensors.torch import save_file
+
+from lerobot_embodied import hub
+
+PUSH_SCRIPT = """
+import sys
+from pathlib import Path
+from lerobot_embodied import hub
+src = Path(sys.argv[1])
+files = {p.name: p for p in src.iterdir()}
+print(hub.push_folder(files, sys.argv[2], message=sys.argv[3]), flush=True)
+"""
+
+
+@pytest.fixture
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hub"))
+    return tmp_path / "hub"
+
+
+def _make_files(folder: Path, value: float) -> dict[str, Path]:
+    folder.mkdir(parents=True, exist_ok=True)
+    save_file({"w": torch.full((4,), value)}, str(folder / "model.safetensors"))
+    (folder / "config.json").write_text(json.dumps({"value": value}))
+    return {p.name: p for p in folder.iterdir()}
+
+
+def _snapshot_download(repo_id, revision=None):
+    from huggingface_hub import snapshot_download
+
+    return Path(
+        snapshot_download(repo_id, revision=revision, cache_dir=hub.hub_cache(), local_files_only=True)
+    )
+
+
+def test_layout_is_what_the_hub_client_resolves_offline(cache, tmp_path):
+    c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model", message="first")
+    folder = cache / "models--org--model"
+    ref = (folder / "refs" / "main").read_bytes()
+    assert ref == c1.encode() and len(c1) == 40  # exactly the commit, no newline
+    snap = _snapshot_download("org/model")
+    assert snap.name == c1
+    assert json.loads((snap / "config.json").read_text()) == {"value": 1.0}
+    # Content-addressed blobs: the file name is the sha256 of the content.
+    for blob in (folder / "blobs").iterdir():
+        assert hub._sha256(blob) == blob.name
+
+    from huggingface_hub import hf_hub_download
+
+    path = hf_hub_download("org/model", "config.json", cache_dir=hub.hub_cache(), local_files_only=True)
+    assert json.loads(Path(path).read_text()) == {"value": 1.0}
+
+
+def test_second_push_is_a_new_revision_and_the_first_stays_reachable(cache, tmp_path):
+    c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model", message="first")
+    c2 = hub.push_folder(_make_files(tmp_path / "b", 2.0), "org/model", message="second")
+    assert c1 != c2
+    revs = hub.revisions("org/model")
+    assert [r.commit for r in revs] == [c1, c2] and revs[1].parent == c1
+    assert json.loads((_snapshot_download("org/model") / "config.json").read_text())["value"] == 2.0
+    assert (
+        json.loads((_snapshot_download("org/model", revision=c1) / "config.json").read_text())["value"] == 1.0
+    )
+    assert hub.resolve_revision("org/model", c1[:8]).name == c1
+    with pytest.raises(hub.HubError, match="Unknown revision"):
+        hub.resolve_revision("org/model", "deadbeef")
+
+
+def test_identical_content_shares_blobs(cache, tmp_path):
+    files = _make_files(tmp_path / "a", 1.0)
+    hub.push_folder(files, "org/model")
+    hub.push_folder(files, "org/model")
+    assert len(list((cache / "models--org--model" / "blobs").iterdir())) == 2
+    assert len(hub.revisions("org/model")) == 2
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "../evil",
+        "org/../../etc",
+        "/abs/path",
+        "org/name/extra",
+        "org--x/name",
+        "org/na..me",
+        "org/",
+        "noslash",
+        "org/.hidden",
+        "org/name.git",
+        "o rg/name",
+        "org/" + "x" * 97,
+    ],
+)
+def test_repo_ids_that_could_escape_or_break_the_cache_are_refused(cache, bad):
+    with pytest.raises(hub.HubError, match="Invalid repo id"):
+        hub.repo_folder(bad)
+    assert not cache.exists() or not any(cache.iterdir())
+
+
+def test_only_safetensors_and_json_are_pushed(tmp_path):
+    folder = tmp_path / "p"
+    _make_files(folder, 1.0)
+    (folder / "optimizer.pkl").write_bytes(b"\x80\x04N.")
+    with pytest.raises(hub.HubError, match="never pickles"):
+        hub._collect(folder, hub.MODEL_SUFFIXES)
+
+
+def test_remove_a_revision_moves_main_back_and_drops_unused_blobs(cache, tmp_path):
+    c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model")
+    c2 = hub.push_folder(_make_files(tmp_path / "b", 2.0), "org/model")
+    hub.remove("org/model", revision=c2)
+    assert hub.resolve_revision("org/model").name == c1
+    assert len(list((cache / "models--org--model" / "blobs").iterdir())) == 2
+    hub.remove("org/model")
+    assert hub.list_repos() == []
+
+
+def _push_proc(src: Path, repo_id: str, message: str, pause: str | None = None) -> subprocess.Popen:
+    env = {**os.environ}
+    if pause:
+        env["LEROBOT_EMBODIED_HUB_PAUSE"] = pause
+    return subprocess.Popen(
+        [sys.executable, "-c", PUSH_SCRIPT, str(src), repo_id, message],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+@pytest.mark.parametrize("stage", ["blobs", "snapshot"])
+def test_a_push_killed_midway_leaves_the_previous_revision_loadable(cache, tmp_path, stage):
+    c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model", message="good")
+    _make_files(tmp_path / "b", 2.0)
+    proc = _push_proc(tmp_path / "b", "org/model", "killed", pause=f"{stage}:30")
+    folder = cache / "models--org--model"
+    deadline = time.time() + 60
+    # Wait until the push has reached the pause point (its new blobs are written), then kill it.
+    while len(list((folder / "blobs").iterdir())) < 4 and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert (folder / "refs" / "main").read_text() == c1
+    assert [r.commit for r in hub.revisions("org/model")] == [c1]
+    assert json.loads((_snapshot_download("org/model") / "config.json").read_text())["value"] == 1.0
+    # The next push works normally.
+    c3 = hub.push_folder(_make_files(tmp_path / "c", 3.0), "org/model", message="after")
+    assert hub.resolve_revision("org/model").name == c3
+
+
+def test_two_concurrent_pushes_both_land_as_separate_revisions(cache, tmp_path):
+    _make_files(tmp_path / "a", 1.0)
+    _make_files(tmp_path / "b", 2.0)
+    procs = [_push_proc(tmp_path / n, "org/model", n, pause="blobs:1") for n in ("a", "b")]
+    commits = []
+    for p in procs:
+        out, err = p.communicate(timeout=120)
+        assert p.returncode == 0, err
+        commits.append(out.strip())
+    revs = {r.commit: r for r in hub.revisions("org/model")}
+    assert set(commits) == set(revs)
+    assert hub.resolve_revision("org/model").name in commits
+    values = {
+        json.loads((_snapshot_download("org/model", c) / "config.json").read_text())["value"] for c in commits
+    }
+    assert values == {1.0, 2.0}
