@@ -1,0 +1,190 @@
+"""LeRobot env configs: ``--env.type=fetch`` and ``--env.type=obstacle``.
+
+Both follow LeRobot's ``PushtEnv``: raw env keys ``agent_pos`` / ``environment_state`` / ``pixels`` / ``action`` map
+to ``observation.state`` / ``observation.environment_state`` / ``observation.image`` / ``action``. Every observation
+carries ``agent_pos`` (Ds,) and ``environment_state`` (De,); ``obs_type="pixels_agent_pos"`` adds ``pixels``
+(H, W, 3) uint8.
+
+| type     | task                 | Ds | De | A | fps | episode_length |
+|----------|----------------------|----|----|---|-----|----------------|
+| fetch    | FetchReach-v4        | 10 |  3 | 4 | 25  | 50             |
+| fetch    | FetchPush-v4         | 10 | 15 | 4 | 25  | 50             |
+| fetch    | FetchPickAndPlace-v4 | 10 | 15 | 4 | 25  | 50             |
+| obstacle | Obstacle-v0          |  4 |  2 | 2 | 20  | 100            |
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from lerobot.configs import FeatureType, PolicyFeature
+from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
+
+from lerobot_env_embodied import fetch as _fetch
+from lerobot_env_embodied import obstacle as _obstacle
+from lerobot_env_embodied.randomization import RANDOMIZATION_KEYS, validate_range
+
+PACKAGE_NAME = "lerobot_env_embodied"
+OBS_TYPES: tuple[str, ...] = ("state", "pixels_agent_pos")
+
+# env type -> valid tasks
+TASKS: dict[str, tuple[str, ...]] = {
+    "fetch": _fetch.FETCH_TASKS,
+    "obstacle": _obstacle.OBSTACLE_TASKS,
+}
+
+# task -> (Ds, De, A)
+TASK_DIMS: dict[str, tuple[int, int, int]] = {
+    **{
+        t: (_fetch.AGENT_POS_DIM, _fetch.fetch_env_state_dim(t), _fetch.ACTION_DIM)
+        for t in _fetch.FETCH_TASKS
+    },
+    **{
+        t: (_obstacle.AGENT_POS_DIM, _obstacle.ENV_STATE_DIM, _obstacle.ACTION_DIM)
+        for t in _obstacle.OBSTACLE_TASKS
+    },
+}
+
+
+@dataclass
+class RandomizationConfig:
+    """Per-episode domain randomization, sampled from the reset seed; every field None (off) by default.
+
+    Each field is ``[low, high]``; one value per episode is drawn uniformly from it.
+    """
+
+    # Absolute sliding friction coefficient set on both touching surfaces (Fetch: table, block and fingers,
+    # nominal 1.0; obstacle: floor and puck, nominal 1.0). E.g. [0.5,1.5].
+    friction: list[float] | None = None
+    # Factor on the mass and inertia of the task bodies (Fetch: the block, or the robot for Reach; obstacle: puck).
+    mass_scale: list[float] | None = None
+    # Factor on joint damping (Fetch: every joint but the immobilised base; obstacle: the puck's x/y joints).
+    damping_scale: list[float] | None = None
+
+    def __post_init__(self):
+        for key in RANDOMIZATION_KEYS:
+            value = getattr(self, key)
+            validate_range(key, value)
+            if value is not None:
+                setattr(self, key, [float(v) for v in value])
+
+    @property
+    def enabled(self) -> bool:
+        """True when any field is set."""
+        return any(getattr(self, k) is not None for k in RANDOMIZATION_KEYS)
+
+
+class _EmbodiedEnvMixin:
+    """Validation, features and gym plumbing shared by the suite's env configs."""
+
+    def _validate_and_build_features(self) -> None:
+        valid = TASKS[self.type]
+        if self.task not in valid:
+            raise ValueError(
+                f"Unknown task {self.task!r} for --env.type={self.type}. Valid tasks: {', '.join(valid)}. "
+                f"Pass e.g. --env.task={valid[0]}."
+            )
+        if self.obs_type not in OBS_TYPES:
+            raise ValueError(
+                f"`obs_type` must be one of {list(OBS_TYPES)}. Got {self.obs_type!r}; "
+                "use --env.obs_type=state or --env.obs_type=pixels_agent_pos."
+            )
+        for name in ("observation_height", "observation_width", "episode_length", "fps"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"`{name}` must be a positive integer. Got {value!r}.")
+        if self.render_mode != "rgb_array":
+            raise ValueError(f"`render_mode` must be 'rgb_array'. Got {self.render_mode!r}.")
+        if isinstance(self.randomize, dict):
+            self.randomize = RandomizationConfig(**self.randomize)
+        ds, de, a = TASK_DIMS[self.task]
+        self.features = {
+            ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(a,)),
+            "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(ds,)),
+            "environment_state": PolicyFeature(type=FeatureType.ENV, shape=(de,)),
+        }
+        if self.obs_type == "pixels_agent_pos":
+            self.features["pixels"] = PolicyFeature(
+                type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
+            )
+
+    @property
+    def package_name(self) -> str:
+        return PACKAGE_NAME
+
+    @property
+    def gym_id(self) -> str:
+        return f"{PACKAGE_NAME}/{self.task}"
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {
+            "obs_type": self.obs_type,
+            "render_mode": self.render_mode,
+            "observation_height": self.observation_height,
+            "observation_width": self.observation_width,
+            "randomize": asdict(self.randomize),
+            "max_episode_steps": self.episode_length,
+        }
+
+
+def _features_map() -> dict[str, str]:
+    return {
+        ACTION: ACTION,
+        "agent_pos": OBS_STATE,
+        "environment_state": OBS_ENV_STATE,
+        "pixels": OBS_IMAGE,
+    }
+
+
+@EnvConfig.register_subclass("fetch")
+@dataclass
+class FetchEnv(_EmbodiedEnvMixin, EnvConfig):
+    """gymnasium-robotics Fetch v4 tasks with scripted experts (``--env.type=fetch``)."""
+
+    # One of FetchReach-v4, FetchPush-v4, FetchPickAndPlace-v4.
+    task: str | None = "FetchPush-v4"
+    # Control frequency (20 substeps of 2 ms).
+    fps: int = _fetch.FPS
+    # Steps per episode (gymnasium-robotics' own limit is 50).
+    episode_length: int = _fetch.DEFAULT_EPISODE_LENGTH
+    # "state" (agent_pos + environment_state) or "pixels_agent_pos" (adds a rendered image).
+    obs_type: str = "state"
+    # Rendered image size (pixels observation and render()).
+    observation_height: int = 96
+    observation_width: int = 96
+    render_mode: str = "rgb_array"
+    # Domain randomization, off by default: e.g. --env.randomize.friction=[0.5,1.5].
+    randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=_features_map)
+
+    def __post_init__(self):
+        self._validate_and_build_features()
+
+
+@EnvConfig.register_subclass("obstacle")
+@dataclass
+class ObstacleEnv(_EmbodiedEnvMixin, EnvConfig):
+    """The two-mode planar obstacle task with a bimodal scripted expert (``--env.type=obstacle``)."""
+
+    # Only Obstacle-v0.
+    task: str | None = "Obstacle-v0"
+    # Control frequency (5 substeps of 10 ms).
+    fps: int = _obstacle.FPS
+    # Steps per episode (the expert needs about 50; success or a collision ends an episode early).
+    episode_length: int = _obstacle.DEFAULT_EPISODE_LENGTH
+    # "state" (agent_pos + environment_state) or "pixels_agent_pos" (adds a top-down image).
+    obs_type: str = "state"
+    # Rendered image size (pixels observation and render()).
+    observation_height: int = 96
+    observation_width: int = 96
+    render_mode: str = "rgb_array"
+    # Domain randomization, off by default: e.g. --env.randomize.friction=[0.5,1.5].
+    randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=_features_map)
+
+    def __post_init__(self):
+        self._validate_and_build_features()

@@ -1,0 +1,310 @@
+"""Fetch v4 tasks (gymnasium-robotics) in LeRobot's observation keys, with a stateless scripted expert.
+
+Observation split of gymnasium-robotics' Dict observation (``Ds`` = 10 for every task):
+
+- ``agent_pos`` (10,): gripper position (3), gripper linear velocity * dt (3), finger joint positions (2), finger
+  joint velocities * dt (2).
+- ``environment_state``: ``FetchReach-v4`` -> the goal (3,); tasks with a block -> block position (3), block
+  rotation as Euler angles (3), block linear velocity * dt relative to the gripper (3), block angular
+  velocity * dt (3), goal (3) = (15,).
+- ``pixels`` (H, W, 3) uint8 when ``obs_type="pixels_agent_pos"``.
+
+Action (4,) float32 in [-1, 1]: gripper displacement (dx, dy, dz) in units of 5 cm, and the finger command
+(+1 open, -1 close; ignored by Reach and Push, whose fingers are blocked).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium.envs.registration import load_env_creator
+
+from lerobot_env_embodied._lifecycle import track
+from lerobot_env_embodied.randomization import DomainRandomizer, episode_rng, normalize_randomization
+
+FETCH_TASKS: tuple[str, ...] = ("FetchReach-v4", "FetchPush-v4", "FetchPickAndPlace-v4")
+
+FETCH_TASK_DESCRIPTIONS: dict[str, str] = {
+    "FetchReach-v4": "move the gripper to the red target",
+    "FetchPush-v4": "push the block to the red target",
+    "FetchPickAndPlace-v4": "pick up the block and place it at the red target",
+}
+
+_ENTRY_POINTS: dict[str, str] = {
+    "FetchReach-v4": "gymnasium_robotics.envs.fetch.reach:MujocoFetchReachEnv",
+    "FetchPush-v4": "gymnasium_robotics.envs.fetch.push:MujocoFetchPushEnv",
+    "FetchPickAndPlace-v4": "gymnasium_robotics.envs.fetch.pick_and_place:MujocoFetchPickAndPlaceEnv",
+    "FetchSlide-v4": "gymnasium_robotics.envs.fetch.slide:MujocoFetchSlideEnv",
+}
+
+# A closer view of the table than gymnasium-robotics' default, so small images show the block and the target.
+CAMERA_CONFIG: dict[str, Any] = {
+    "distance": 1.0,
+    "azimuth": 180.0,  # from across the table, facing the robot
+    "elevation": -45.0,
+    "lookat": np.array([1.3, 0.75, 0.42]),
+}
+
+AGENT_POS_DIM = 10
+ACTION_DIM = 4
+FPS = 25  # 20 substeps of 2 ms
+DEFAULT_EPISODE_LENGTH = 50
+_OPEN_WIDTH = 0.09  # finger joint sum above which the gripper counts as open
+_GRASP_WIDTH = 0.06  # finger joint sum below which the fingers hold the block
+
+
+def fetch_has_object(task: str) -> bool:
+    """True for the tasks with a block (everything but Reach)."""
+    return not task.startswith("FetchReach")
+
+
+def fetch_env_state_dim(task: str) -> int:
+    """``De`` of ``environment_state`` for a Fetch task: 3 for Reach, 15 with a block."""
+    return 15 if fetch_has_object(task) else 3
+
+
+def split_fetch_obs(task: str, obs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Split gymnasium-robotics' Dict observation into ``agent_pos`` and ``environment_state``.
+
+    Args:
+        task: a Fetch task id.
+        obs: ``{"observation": (10,) or (25,), "achieved_goal": (3,), "desired_goal": (3,)}``.
+
+    Returns:
+        ``agent_pos`` float32 (10,), ``environment_state`` float32 (3,) for Reach or (15,) with a block.
+    """
+    o = obs["observation"]
+    goal = obs["desired_goal"]
+    if fetch_has_object(task):
+        # grip_pos 0:3, object_pos 3:6, object_rel_pos 6:9, gripper_state 9:11, object_rot 11:14,
+        # object_velp 14:17, object_velr 17:20, grip_velp 20:23, gripper_vel 23:25
+        agent = np.concatenate([o[0:3], o[20:23], o[9:11], o[23:25]])
+        env_state = np.concatenate([o[3:6], o[11:14], o[14:17], o[17:20], goal])
+    else:
+        # grip_pos 0:3, gripper_state 3:5, grip_velp 5:8, gripper_vel 8:10
+        agent = np.concatenate([o[0:3], o[5:8], o[3:5], o[8:10]])
+        env_state = np.asarray(goal)
+    return agent.astype(np.float32), env_state.astype(np.float32)
+
+
+def _to_target(pos: np.ndarray, target: np.ndarray, gain: float = 1.0) -> np.ndarray:
+    """Displacement action (3,) in [-1, 1] moving ``pos`` towards ``target`` (actions are in units of 5 cm)."""
+    delta = gain * (target - pos) / 0.05
+    m = np.max(np.abs(delta))
+    return delta / m if m > 1.0 else delta  # keep the direction when saturating
+
+
+def fetch_expert_action(task: str, agent_pos: np.ndarray, environment_state: np.ndarray) -> np.ndarray:
+    """The scripted privileged expert: a stateless function of the (fully observed) Fetch state.
+
+    Args:
+        task: a Fetch task id (see ``FETCH_TASKS``).
+        agent_pos: (10,) as built by :func:`split_fetch_obs`.
+        environment_state: (3,) for Reach, (15,) with a block.
+
+    Returns:
+        action float32 (4,) in [-1, 1].
+    """
+    agent_pos = np.asarray(agent_pos, dtype=np.float64)
+    env_state = np.asarray(environment_state, dtype=np.float64)
+    grip = agent_pos[0:3]
+    action = np.zeros(4)
+    if task == "FetchReach-v4":
+        action[:3] = _to_target(grip, env_state[0:3])
+    elif task == "FetchPush-v4":
+        action[:3] = _push_expert(grip, env_state[0:3], env_state[12:15])
+    elif task == "FetchPickAndPlace-v4":
+        action[:] = _pick_place_expert(grip, agent_pos[6:8], env_state[0:3], env_state[12:15])
+    else:
+        raise ValueError(f"No expert for task {task!r}. Tasks with an expert: {list(FETCH_TASKS)}.")
+    return np.clip(action, -1.0, 1.0).astype(np.float32)
+
+
+def _push_expert(grip: np.ndarray, obj: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    """(3,) displacement: get behind the block (seen from the goal), descend, push it along the block->goal line."""
+    to_goal = goal[:2] - obj[:2]
+    dist = float(np.linalg.norm(to_goal))
+    if dist < 0.02:  # block well inside the 5 cm success radius: hold still
+        return np.zeros(3)
+    d = to_goal / dist
+    perp = np.array([-d[1], d[0]])
+    rel = grip[:2] - obj[:2]
+    along, lateral = float(rel @ d), float(rel @ perp)
+    behind = obj[:2] - d * 0.055  # gripper centre when touching the block's far side
+    aligned = abs(lateral) < 0.015 and -0.09 < along < -0.03
+    if aligned and grip[2] < obj[2] + 0.02:
+        # push: aim the gripper at where it will be when the block sits on the goal, correcting drift
+        tgt_xy = goal[:2] - d * 0.05 - perp * lateral * 0.5
+        step = tgt_xy - grip[:2]
+        n = np.linalg.norm(step)
+        if n > 0.04:
+            step = step / n * 0.04  # at most 0.8 of the 5 cm step: keep contact gentle
+        return _to_target(grip, np.array([grip[0] + step[0], grip[1] + step[1], obj[2]]))
+    if aligned or float(np.linalg.norm(grip[:2] - behind)) < 0.012:
+        return _to_target(grip, np.array([behind[0], behind[1], obj[2]]))
+    # travel above the block's height to the pre-push point
+    hover_z = obj[2] + 0.06
+    if grip[2] < obj[2] + 0.035:
+        return _to_target(
+            grip, np.array([grip[0], grip[1], hover_z])
+        )  # low: lift first, never sweep the block
+    return _to_target(grip, np.array([behind[0], behind[1], hover_z]))
+
+
+def _pick_place_expert(
+    grip: np.ndarray, fingers: np.ndarray, obj: np.ndarray, goal: np.ndarray
+) -> np.ndarray:
+    """(4,) action: hover over the block, descend open, close on it, carry it to the goal."""
+    rel = obj - grip
+    width = float(fingers[0] + fingers[1])  # ~0.1 open, ~0.05 closed on the block
+    xy_err = float(np.linalg.norm(rel[:2]))
+    between = xy_err < 0.02 and abs(rel[2]) < 0.02  # the block sits between the fingers
+    centred = xy_err < 0.008 and abs(rel[2]) < 0.008
+    out = np.zeros(4)
+    if between and (centred or width < _OPEN_WIDTH - 0.01):
+        out[3] = -1.0  # close (or keep closed)
+        if width < _GRASP_WIDTH:  # closed on the block: carry it so that the block lands on the goal
+            out[:3] = _to_target(grip, goal - rel)
+        return out
+    out[3] = 1.0
+    if xy_err > 0.01:  # travel above the block, then descend
+        z = max(obj[2] + 0.05, grip[2]) if xy_err > 0.03 else grip[2]
+        out[:3] = _to_target(grip, np.array([obj[0], obj[1], z]))
+    else:
+        out[:3] = _to_target(grip, obj)
+    return out
+
+
+class FetchTaskEnv(gym.Env):
+    """One Fetch v4 task with LeRobot observation keys, rendering, randomization and ``expert_action()``.
+
+    Args:
+        task: one of ``FETCH_TASKS``.
+        obs_type: "state" or "pixels_agent_pos".
+        observation_height / observation_width: rendered image size.
+        render_mode: "rgb_array".
+        randomize: ``RandomizationConfig``, a dict or None (off).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
+
+    def __init__(
+        self,
+        task: str = "FetchPush-v4",
+        obs_type: str = "state",
+        observation_height: int = 96,
+        observation_width: int = 96,
+        render_mode: str | None = "rgb_array",
+        randomize: Any = None,
+    ):
+        if task not in _ENTRY_POINTS:
+            raise ValueError(f"Unknown Fetch task {task!r}. Valid tasks: {list(FETCH_TASKS)}.")
+        if obs_type not in ("state", "pixels_agent_pos"):
+            raise ValueError(f"obs_type must be 'state' or 'pixels_agent_pos'. Got {obs_type!r}.")
+        self.task = task
+        self.task_description = FETCH_TASK_DESCRIPTIONS.get(task, task)
+        self.obs_type = obs_type
+        self.render_mode = render_mode
+        self.observation_height = observation_height
+        self.observation_width = observation_width
+        creator = load_env_creator(_ENTRY_POINTS[task])
+        self._raw = creator(
+            render_mode="rgb_array",
+            width=observation_width,
+            height=observation_height,
+            default_camera_config=CAMERA_CONFIG,
+        )
+        m = self._raw.model
+        # Offscreen rendering with shadows/multisampling crawls on Mesa's software EGL.
+        m.vis.quality.shadowsize = 0
+        m.vis.quality.offsamples = 0
+        m.vis.global_.offwidth = observation_width
+        m.vis.global_.offheight = observation_height
+        self._has_object = fetch_has_object(task)
+
+        de = fetch_env_state_dim(task)
+        spaces: dict[str, gym.Space] = {
+            "agent_pos": gym.spaces.Box(-np.inf, np.inf, (AGENT_POS_DIM,), np.float32),
+            "environment_state": gym.spaces.Box(-np.inf, np.inf, (de,), np.float32),
+        }
+        if obs_type == "pixels_agent_pos":
+            spaces["pixels"] = gym.spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
+        self.observation_space = gym.spaces.Dict(spaces)
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+
+        self._randomizer = DomainRandomizer(m, normalize_randomization(randomize), **self._randomized_ids(m))
+        self._closed = False
+        self._tracked = False
+
+    def _randomized_ids(self, m: mujoco.MjModel) -> dict[str, list[int]]:
+        def geom_of(body: str) -> list[int]:
+            bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
+            return [g for g in range(m.ngeom) if m.geom_bodyid[g] == bid] if bid >= 0 else []
+
+        # table0's geom has no name: find it through its body
+        friction = geom_of("table0") + geom_of("object0")
+        friction += geom_of("robot0:r_gripper_finger_link") + geom_of("robot0:l_gripper_finger_link")
+        if self._has_object:
+            bodies = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "object0")]
+        else:
+            bodies = [
+                b
+                for b in range(m.nbody)
+                if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or "").startswith("robot0:")
+            ]
+        dofs = [d for d in range(m.nv) if m.dof_damping[d] < 1e6]  # not the immobilised base slides
+        return {"friction_geoms": friction, "mass_bodies": bodies, "damping_dofs": dofs}
+
+    # -- gym API ---------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Reset; returns ``(obs, info)`` with ``info["is_success"]`` and, when on, ``info["randomization"]``."""
+        super().reset(seed=seed)
+        sampled = self._randomizer.sample_and_apply(episode_rng(seed, 1, self.np_random))
+        raw_obs, raw_info = self._raw.reset(seed=seed)
+        obs = self._convert(raw_obs)
+        info: dict[str, Any] = {"is_success": bool(raw_info.get("is_success", self._success(raw_obs)))}
+        if self._randomizer.enabled:
+            info["randomization"] = sampled
+        return obs, info
+
+    def step(self, action):
+        """Step with a (4,) action in [-1, 1]; ``info["is_success"]`` is a Python bool."""
+        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        raw_obs, reward, terminated, truncated, raw_info = self._raw.step(action)
+        obs = self._convert(raw_obs)
+        info = {"is_success": bool(raw_info["is_success"])}
+        return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def render(self) -> np.ndarray:
+        """RGB frame (H, W, 3) uint8 from MuJoCo's offscreen renderer."""
+        frame = self._raw.render()
+        if not self._tracked:  # the renderer now exists: close it before EGL shuts down
+            self._tracked = True
+            track(self)
+        return frame
+
+    def close(self):
+        """Free the offscreen renderer (idempotent)."""
+        if not self._closed:
+            self._closed = True
+            self._raw.close()
+
+    # -- expert ----------------------------------------------------------------------------------------------
+    def expert_action(self) -> np.ndarray:
+        """The clean scripted expert's action (4,) float32 for the current simulator state."""
+        agent, env_state = split_fetch_obs(self.task, self._raw._get_obs())
+        return fetch_expert_action(self.task, agent, env_state)
+
+    # -- helpers ---------------------------------------------------------------------------------------------
+    def _success(self, raw_obs: dict) -> bool:
+        return bool(self._raw._is_success(raw_obs["achieved_goal"], raw_obs["desired_goal"]))
+
+    def _convert(self, raw_obs: dict) -> dict[str, np.ndarray]:
+        agent, env_state = split_fetch_obs(self.task, raw_obs)
+        obs = {"agent_pos": agent, "environment_state": env_state}
+        if self.obs_type == "pixels_agent_pos":
+            obs["pixels"] = self.render()
+        return obs
