@@ -43,6 +43,9 @@ def policy_card(model_dir: Path, repo_id: str, eval_info: dict | None = None) ->
     from lerobot import __version__
     from lerobot.configs.policies import PreTrainedConfig
 
+    from lerobot_embodied.plugins import register_plugins
+
+    register_plugins()  # the policy type may be a plugin's
     cfg = PreTrainedConfig.from_pretrained(model_dir)
     train = {}
     if (model_dir / "train_config.json").is_file():

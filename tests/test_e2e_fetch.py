@@ -69,7 +69,7 @@ def test_recorded_dataset_loads_with_features_episodes_and_seeds(push_demos):
     assert ds.features["action"]["shape"] == (4,)
     item = ds[0]
     assert item["task"] == "push the block to the red target"
-    seeds = sorted({int(ds.hf_dataset[i]["episode_seed"][0]) for i in range(len(ds.hf_dataset))})
+    seeds = sorted({int(np.asarray(s).reshape(-1)[0]) for s in ds.hf_dataset["episode_seed"]})
     assert seeds == [7, 8, 9]
     # Without noise the executed action is the label.
     assert np.allclose(np.stack(ds.hf_dataset["action"]), np.stack(ds.hf_dataset["executed_action"]))
@@ -187,45 +187,78 @@ def test_native_lerobot_train_and_eval_with_env_type_fetch(push_demos, tmp_path)
     assert len(per_episode) == 2
 
 
-def test_front_door_train_then_eval(push_demos, tmp_path):
+@pytest.fixture(scope="module")
+def act_checkpoint(push_demos, tmp_path_factory):
+    """A tiny ACT trained 2 steps through the front door (`lerobot train`)."""
     root, _ = push_demos
-    out = tmp_path / "act"
+    work = tmp_path_factory.mktemp("act")
+    out = work / "out"
     _run(
-        [
-            str(BIN / "lerobot"),
-            "train",
-            "policy=act",
-            "policy.dim_model=32",
-            "policy.n_heads=2",
-            "policy.dim_feedforward=64",
-            "policy.n_encoder_layers=1",
-            "policy.n_decoder_layers=1",
-            "policy.chunk_size=4",
-            "policy.n_action_steps=4",
-            "policy.use_vae=false",
-            "policy.device=cpu",
-            "dataset.repo_id=local/fetch_push",
-            f"dataset.root={root}",
-            "steps=2",
-            "batch_size=4",
-            "num_workers=0",
-            f"output_dir={out}",
-        ],
-        cwd=tmp_path,
-    )
-    ckpt = out / "checkpoints" / "000002" / "pretrained_model"
+        [str(BIN / "lerobot"), "train", "policy=act", "policy.dim_model=32", "policy.n_heads=2",
+         "policy.dim_feedforward=64", "policy.n_encoder_layers=1", "policy.n_decoder_layers=1",
+         "policy.chunk_size=4", "policy.n_action_steps=4", "policy.use_vae=false", "policy.device=cpu",
+         "dataset.repo_id=local/fetch_push", f"dataset.root={root}", "steps=2", "batch_size=4",
+         "num_workers=0", f"output_dir={out}"],
+        cwd=work,
+    )  # fmt: skip
+    return out
+
+
+def test_front_door_train_then_eval(act_checkpoint, tmp_path):
+    ckpt = act_checkpoint / "checkpoints" / "000002" / "pretrained_model"
     eval_dir = tmp_path / "act_eval"
     proc = _run(
-        [
-            str(BIN / "lerobot"),
-            "eval",
-            f"policy.path={ckpt}",
-            "env=fetch",
-            "env.task=FetchPush-v4",
-            "eval.n_episodes=1",
-            "eval.batch_size=1",
-            f"output_dir={eval_dir}",
-        ],
+        [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
+         "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={eval_dir}"],
         cwd=tmp_path,
-    )
+    )  # fmt: skip
     assert (eval_dir / "eval_info.json").exists(), proc.stdout[-2000:]
+
+
+def test_pushed_policy_loads_offline_by_id_evaluates_and_keeps_old_revisions(act_checkpoint, tmp_path):
+    hf_home = tmp_path / "hf_home"
+    env = {**os.environ, "HF_HOME": str(hf_home), "HF_HUB_OFFLINE": "1"}
+    env.pop("HF_HUB_CACHE", None)
+
+    def run(cmd):
+        proc = subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, f"{cmd}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+        return proc.stdout
+
+    out1 = run([str(BIN / "lerobot"), "push", str(act_checkpoint), "local/fetch_push_act", "-m", "first"])
+    commit1 = out1.split("revision ")[1].split()[0]
+    snap = hf_home / "hub" / "models--local--fetch_push_act" / "snapshots" / commit1
+    names = {p.name for p in snap.iterdir()}
+    assert {"config.json", "model.safetensors", "train_config.json", "README.md"} <= names
+    assert any(n.startswith("policy_preprocessor") for n in names)
+    card = (snap / "README.md").read_text()
+    assert "library_name: lerobot" in card and "local/fetch_push" in card
+
+    # A fresh process loads it by id, offline, with LeRobot's own loaders.
+    code = (
+        "from lerobot.policies.act.modeling_act import ACTPolicy\n"
+        "from lerobot.policies.factory import make_pre_post_processors\n"
+        "p = ACTPolicy.from_pretrained('local/fetch_push_act')\n"
+        "pre, post = make_pre_post_processors(p.config, pretrained_path='local/fetch_push_act')\n"
+        "print('loaded', type(p).__name__, len(pre.steps))\n"
+    )
+    assert "loaded ACTPolicy" in run([sys.executable, "-c", code])
+
+    eval_dir = tmp_path / "eval"
+    run([str(BIN / "lerobot-eval"), "--policy.path=local/fetch_push_act", "--env.type=fetch",
+         "--env.task=FetchPush-v4", "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false",
+         f"--output_dir={eval_dir}"])  # fmt: skip
+    assert (eval_dir / "eval_info.json").exists()
+
+    out2 = run([str(BIN / "lerobot"), "push", str(act_checkpoint), "local/fetch_push_act", "-m", "second",
+                "--eval-info", str(eval_dir / "eval_info.json")])  # fmt: skip
+    commit2 = out2.split("revision ")[1].split()[0]
+    assert commit2 != commit1
+    listing = run([str(BIN / "lerobot"), "hub", "ls", "local/fetch_push_act"])
+    assert commit1 in listing and commit2 in listing
+    pulled = run([str(BIN / "lerobot"), "pull", "local/fetch_push_act", "--revision", commit1]).strip()
+    assert pulled.endswith(commit1)
+    card2 = (
+        hf_home / "hub" / "models--local--fetch_push_act" / "snapshots" / commit2 / "README.md"
+    ).read_text()
+    assert "## Evaluation" in card2 and "Wilson" in card2
