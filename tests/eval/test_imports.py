@@ -5,7 +5,7 @@ import sys
 
 CODE = """
 import sys
-import lerobot_embodied_eval, lerobot_embodied_eval.cli, lerobot_embodied_eval.report
+import lerobot_embodied_eval, lerobot_embodied_eval.cli, lerobot_embodied_eval.report, lerobot_embodied_eval.compare
 heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'lerobot', 'gymnasium'))
 print(heavy)
 sys.exit(1 if heavy else 0)

@@ -1,0 +1,446 @@
+"""``lerobot compare``: a blocked, paired, seeded A/B evaluation of two LeRobot policies on a registered env.
+
+    lerobot compare policy_a=PATH_OR_ID policy_b=PATH_OR_ID env=fetch env.task=FetchPush-v4 trials=100
+                    [sequential=true] [out=DIR] [seed=1000] [device=cpu] [level=0.95] [alpha=0.05] [power=0.8]
+                    [max_discordant=N] [fail_if_worse=true | --fail-if-worse] [env.<field>=VALUE ...]
+
+Protocol:
+
+* Block ``i`` (``i = 0..trials-1``) uses env seed ``seed + i`` for **both** policies (the same initial state), so
+  outcomes are paired; within each block the order of the two arms is drawn at random (``numpy`` generator
+  seeded with ``seed``), so drifts in time (thermal, wear, other load) cannot favour one arm.
+  ``lerobot.utils.random_utils.set_seed(seed + i)`` runs before each episode, so a stochastic policy's own
+  sampling is reproducible too.
+* Each finished episode is appended to ``out/episodes.jsonl`` at once (``{"block", "seed", "arm", "policy",
+  "success", "return", "length", "order"}``) and flushed; a rerun with the same ``out`` skips the episodes already
+  there (resume) after checking ``out/compare_config.json`` describes the same comparison.
+* ``sequential=true`` feeds each completed pair to :class:`~lerobot_embodied_eval.sequential.SequentialTest`
+  (at most ``max_discordant`` discordant pairs, default ``trials``) and stops as soon as it decides.
+* The report (``report.md``, ``report.json``, ``forest.png``, ``difference.png``, ``sequential.png``) analyses the
+  complete pairs; the exit code is 1 with ``fail_if_worse`` when policy_a is significantly worse than policy_b.
+
+Policies load with LeRobot's own ``PreTrainedConfig.from_pretrained`` + ``make_policy`` +
+``make_pre_post_processors`` from a ``pretrained_model`` directory written by ``lerobot-train`` or a Hub id;
+the env from its registered ``EnvConfig`` type (installed plugins are imported first). lerobot and torch are
+imported only inside :func:`compare_main`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import report as report_mod
+from .sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
+
+ARMS = ("a", "b")
+_TRUE = {"1", "true", "yes", "on"}
+_FALSE = {"0", "false", "no", "off"}
+
+
+class CompareError(ValueError):
+    """A ``lerobot compare`` argument or state problem; the message says what to do."""
+
+
+@dataclass
+class CompareArgs:
+    """Parsed ``key=value`` options of ``lerobot compare`` (see the module docstring)."""
+
+    policy_a: str
+    policy_b: str
+    env: str
+    env_kwargs: dict
+    trials: int = 100
+    sequential: bool = False
+    out: str | None = None
+    seed: int = 1000
+    device: str | None = None
+    level: float = 0.95
+    alpha: float = 0.05
+    power: float = 0.8
+    max_discordant: int | None = None
+    fail_if_worse: bool = False
+
+    def identity(self) -> dict:
+        """What must match for a resume: the arms, env, seeds and trial budget."""
+        return {
+            "policy_a": self.policy_a,
+            "policy_b": self.policy_b,
+            "env": self.env,
+            "env_kwargs": self.env_kwargs,
+            "seed": self.seed,
+            "trials": self.trials,
+        }
+
+
+def _literal(value: str):
+    v = value.strip()
+    if v.lower() in ("true", "false"):
+        return v.lower() == "true"
+    if v.lower() in ("none", "null"):
+        return None
+    try:
+        return json.loads(v)
+    except json.JSONDecodeError:
+        return v
+
+
+def _bool(key: str, value: str) -> bool:
+    v = value.strip().lower()
+    if v in _TRUE:
+        return True
+    if v in _FALSE:
+        return False
+    raise CompareError(f"`{key}` must be true or false. Got {value!r}.")
+
+
+def parse_args(argv: list[str]) -> CompareArgs:
+    """Parse the raw ``key=value`` tokens (plus ``--fail-if-worse``) into :class:`CompareArgs`."""
+    opts: dict[str, str] = {}
+    env_kwargs: dict = {}
+    fail = False
+    for tok in argv:
+        if tok in ("--fail-if-worse", "--fail_if_worse"):
+            fail = True
+            continue
+        if tok in ("-h", "--help"):
+            raise CompareError(__doc__.split("Protocol:")[0].strip())
+        key, eq, value = tok.partition("=")
+        key = key.lstrip("-")
+        if not eq or not key:
+            raise CompareError(
+                f"Expected key=value, got {tok!r}. Example: lerobot compare policy_a=DIR policy_b=DIR env=fetch "
+                "env.task=FetchPush-v4 trials=100"
+            )
+        if key.startswith("env."):
+            node = env_kwargs
+            parts = key.split(".")[1:]
+            for p in parts[:-1]:
+                node = node.setdefault(p, {})
+            node[parts[-1]] = _literal(value)
+        else:
+            opts[key] = value
+    known = {"policy_a", "policy_b", "env", "trials", "sequential", "out", "seed", "device", "level", "alpha",
+             "power", "max_discordant", "fail_if_worse"}  # fmt: skip
+    unknown = sorted(set(opts) - known)
+    if unknown:
+        raise CompareError(f"Unknown option(s) {unknown}. Valid: {sorted(known)} and env.<field>=VALUE.")
+    for req in ("policy_a", "policy_b", "env"):
+        if not opts.get(req):
+            raise CompareError(
+                f"Missing `{req}=...`. Example: policy_a=outputs/a/checkpoints/last/pretrained_model"
+            )
+
+    def num(key, cast, default):
+        if key not in opts:
+            return default
+        try:
+            return cast(opts[key])
+        except ValueError:
+            raise CompareError(f"`{key}` must be a {cast.__name__}. Got {opts[key]!r}.") from None
+
+    args = CompareArgs(
+        policy_a=opts["policy_a"],
+        policy_b=opts["policy_b"],
+        env=opts["env"],
+        env_kwargs=env_kwargs,
+        trials=num("trials", int, 100),
+        sequential=_bool("sequential", opts["sequential"]) if "sequential" in opts else False,
+        out=opts.get("out"),
+        seed=num("seed", int, 1000),
+        device=opts.get("device"),
+        level=num("level", float, 0.95),
+        alpha=num("alpha", float, 0.05),
+        power=num("power", float, 0.8),
+        max_discordant=num("max_discordant", int, None),
+        fail_if_worse=fail
+        or (_bool("fail_if_worse", opts["fail_if_worse"]) if "fail_if_worse" in opts else False),
+    )
+    if args.trials < 1:
+        raise CompareError(f"`trials` must be >= 1 (episodes per policy). Got {args.trials}.")
+    for key in ("level", "alpha", "power"):
+        if not 0 < getattr(args, key) < 1:
+            raise CompareError(f"`{key}` must be in (0, 1). Got {getattr(args, key)}.")
+    if args.max_discordant is not None and args.max_discordant < 1:
+        raise CompareError(f"`max_discordant` must be >= 1. Got {args.max_discordant}.")
+    return args
+
+
+def schedule(trials: int, seed: int) -> list[tuple[int, int, str]]:
+    """Blocked, randomized interleaving: ``[(block, env_seed, arm), ...]``, both arms once per block.
+
+    Data contract: returns ``2 * trials`` entries; block ``i`` uses env seed ``seed + i``; the arm order within
+    each block comes from ``numpy.random.default_rng(seed)`` (deterministic per seed).
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(trials):
+        first = ARMS[int(rng.integers(2))]
+        second = "b" if first == "a" else "a"
+        out += [(i, seed + i, first), (i, seed + i, second)]
+    return out
+
+
+def read_episodes(path: Path) -> list[dict]:
+    """Records already in ``episodes.jsonl``; a truncated last line (interrupted write) is dropped."""
+    if not path.exists():
+        return []
+    records = []
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                records.append(json.loads(line))
+            except json.JSONDecodeError:
+                break
+    return records
+
+
+def _complete_pairs(records: list[dict]) -> dict[int, dict[str, dict]]:
+    blocks: dict[int, dict[str, dict]] = {}
+    for r in records:
+        blocks.setdefault(int(r["block"]), {})[r["arm"]] = r
+    return {b: arms for b, arms in sorted(blocks.items()) if set(arms) == set(ARMS)}
+
+
+def make_design(args: CompareArgs) -> SequentialDesign:
+    """The sequential design for this comparison (M = ``max_discordant`` or ``trials``)."""
+    m = args.max_discordant or args.trials
+    return SequentialDesign.create(m, alpha=args.alpha, power=args.power)
+
+
+def replay_sequential(design: SequentialDesign, records: list[dict], trials: int) -> SequentialTest:
+    """Feed the complete pairs, in block order, to a fresh test (used on resume and for the report)."""
+    test = SequentialTest(design, max_pairs=trials)
+    for _, arms in _complete_pairs(records).items():
+        if test.stopped:
+            break
+        test.update(int(bool(arms["a"]["success"])), int(bool(arms["b"]["success"])))
+    return test
+
+
+def analyse_records(
+    records: list[dict], args: CompareArgs, test: SequentialTest | None
+) -> report_mod.Analysis:
+    """Analysis of the complete pairs (paired by seed) plus the sequential state, ready for the report."""
+    pairs = _complete_pairs(records)
+    if test is not None and test.stopped:
+        pairs = dict(list(pairs.items())[: test.n_pairs])
+    trials = []
+    for arm, name in (("a", "policy_a"), ("b", "policy_b")):
+        recs = [p[arm] for p in pairs.values()]
+        trials.append(
+            report_mod.Trials(
+                policy=name,
+                task=str(args.env_kwargs.get("task", args.env)),
+                success=np.array([int(bool(r["success"])) for r in recs], dtype=np.int64),
+                keys=[r["seed"] for r in recs],
+                returns=np.array([float(r.get("return", math.nan)) for r in recs]),
+                source=str(Path(args.out or ".") / "episodes.jsonl"),
+            )
+        )
+    an = report_mod.analyze(trials, level=args.level) if pairs else report_mod.Analysis(args.level, "wilson")
+    an.notes.append(
+        f"policy_a = {args.policy_a}; policy_b = {args.policy_b}; env = {args.env} {args.env_kwargs}."
+    )
+    an.notes.append(
+        f"Paired design: block i ran both policies on env seed {args.seed} + i, arm order randomized per block."
+    )
+    if test is not None:
+        an.sequential = {"test": test.to_dict(), "design": test.design.to_dict()}
+        an.notes.append(
+            "The sequential test's decision is the valid one under early stopping; the fixed-n p-values above "
+            "ignore the optional stopping and are shown for reference."
+        )
+    return an
+
+
+def a_is_worse(an: report_mod.Analysis, test: SequentialTest | None) -> bool:
+    """True when policy_a is significantly worse (sequential decision, else the primary fixed-n test)."""
+    if test is not None:
+        return test.decision == B_BETTER
+    if not an.comparisons:
+        return False
+    c = an.comparisons[0]
+    return c["p_primary"] <= 1.0 - an.level and c["difference"] < 0
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# LeRobot side (lazy imports)
+
+
+def _load_policy(spec: str, env_cfg, device: str | None):
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.envs.factory import make_env_pre_post_processors
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    try:
+        cfg = PreTrainedConfig.from_pretrained(spec)
+    except Exception as e:  # a missing dir, a Hub id not in the offline cache, a bad config.json
+        raise CompareError(
+            f"Cannot load policy {spec!r}: {e}. Pass a `pretrained_model` directory written by lerobot-train "
+            "(outputs/.../checkpoints/<step>/pretrained_model) or a Hub id available offline."
+        ) from e
+    cfg.pretrained_path = spec
+    if device:
+        cfg.device = device
+    policy = make_policy(cfg=cfg, env_cfg=env_cfg)
+    policy.eval()
+    pre, post = make_pre_post_processors(
+        policy_cfg=cfg,
+        pretrained_path=spec,
+        preprocessor_overrides={"device_processor": {"device": str(policy.config.device)}},
+    )
+    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=cfg)
+    return {"policy": policy, "pre": pre, "post": post, "env_pre": env_pre, "env_post": env_post}
+
+
+def _make_env(args: CompareArgs):
+    from lerobot.envs.configs import EnvConfig
+    from lerobot.envs.factory import make_env
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    try:
+        cls = EnvConfig.get_choice_class(args.env)
+    except Exception:
+        known = sorted(EnvConfig.get_known_choices())
+        raise CompareError(
+            f"Unknown env type {args.env!r}. Registered: {', '.join(known)}. Is its plugin installed?"
+        ) from None
+    try:
+        env_cfg = cls(**args.env_kwargs)
+    except TypeError as e:
+        raise CompareError(f"Bad env.* option for env={args.env}: {e}") from e
+    envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
+    groups = [(g, tid, e) for g, d in envs.items() for tid, e in d.items()]
+    for _, _, extra in groups[1:]:
+        extra.close()
+    return env_cfg, groups[0][2]
+
+
+def run_episode(env, bundle: dict, seed: int) -> dict:
+    """One episode with LeRobot's ``rollout``; returns ``success``, ``return``, ``length``."""
+    import torch
+    from lerobot.scripts.lerobot_eval import rollout
+    from lerobot.utils.random_utils import set_seed
+
+    set_seed(seed)
+    with torch.no_grad():
+        data = rollout(
+            env=env,
+            policy=bundle["policy"],
+            env_preprocessor=bundle["env_pre"],
+            env_postprocessor=bundle["env_post"],
+            preprocessor=bundle["pre"],
+            postprocessor=bundle["post"],
+            seeds=[seed],
+        )
+    done = data["done"][0].to(torch.int64)
+    n = done.numel()
+    end = int(torch.argmax(done).item()) if bool(done.any()) else n - 1
+    mask = torch.arange(n) <= end
+    return {
+        "success": bool((data["success"][0] & mask).any().item()),
+        "return": float((data["reward"][0] * mask).sum().item()),
+        "length": end + 1,
+    }
+
+
+def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, SequentialTest | None, Path]:
+    """Run (or resume) the comparison and write the report; returns the analysis, the test and ``out``."""
+    out = Path(args.out or f"outputs/compare/{time.strftime('%Y%m%d_%H%M%S')}")
+    out.mkdir(parents=True, exist_ok=True)
+    cfg_path = out / "compare_config.json"
+    if cfg_path.exists():
+        old = json.loads(cfg_path.read_text())
+        if old.get("identity") != json.loads(json.dumps(args.identity())):
+            raise CompareError(
+                f"{out} holds a different comparison ({old.get('identity')}); pass a new out=DIR or delete it."
+            )
+    else:
+        cfg_path.write_text(
+            json.dumps({"identity": args.identity(), "sequential": args.sequential}, indent=2)
+        )
+    ep_path = out / "episodes.jsonl"
+    records = read_episodes(ep_path)
+    if ep_path.exists():  # drop a torn last line (interrupted write) so appends start on a fresh line
+        clean = "".join(json.dumps(r) + "\n" for r in records)
+        if ep_path.read_text() != clean:
+            tmp = ep_path.with_suffix(".jsonl.tmp")
+            tmp.write_text(clean)
+            os.replace(tmp, ep_path)
+    done_keys = {(int(r["block"]), r["arm"]) for r in records}
+    design = make_design(args) if args.sequential else None
+    test = replay_sequential(design, records, args.trials) if design else None
+    if records:
+        log(f"resuming: {len(records)} episodes already in {ep_path}")
+
+    todo = [s for s in schedule(args.trials, args.seed) if (s[0], s[2]) not in done_keys]
+    if todo and not (test is not None and test.stopped):
+        env_cfg, env = _make_env(args)
+        try:
+            bundles = {arm: _load_policy(spec, env_cfg, args.device)
+                       for arm, spec in (("a", args.policy_a), ("b", args.policy_b))}  # fmt: skip
+            with open(ep_path, "a") as f:
+                for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed)):
+                    if (block, arm) in done_keys:
+                        continue
+                    res = run_episode(env, bundles[arm], seed)
+                    rec = {"block": block, "seed": seed, "arm": arm,
+                           "policy": args.policy_a if arm == "a" else args.policy_b, "order": order, **res}  # fmt: skip
+                    f.write(json.dumps(rec) + "\n")
+                    f.flush()
+                    os.fsync(f.fileno())
+                    records.append(rec)
+                    done_keys.add((block, arm))
+                    if test is not None and {(block, "a"), (block, "b")} <= done_keys:
+                        pair = _complete_pairs(records)[block]
+                        test.update(int(pair["a"]["success"]), int(pair["b"]["success"]))
+                        if test.stopped:
+                            log(f"sequential test stopped after {test.n_pairs} pairs: {test.decision}")
+                            break
+        finally:
+            env.close()
+    if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
+        test.finish()
+    an = analyse_records(records, args, test)
+    report_mod.write_report(
+        an, out, title=f"lerobot compare: {args.env} {args.env_kwargs.get('task', '')}".strip()
+    )
+    return an, test, out
+
+
+def compare_main(argv: list[str]) -> int:
+    """Entry point for ``lerobot compare``; ``argv`` are the raw ``key=value`` tokens after ``compare``.
+
+    Returns 0 on success, 1 with ``fail_if_worse`` when policy_a is significantly worse, 2 on bad input.
+    """
+    try:
+        args = parse_args(list(argv))
+        an, test, out = run_compare(args)
+    except CompareError as e:
+        print(f"lerobot compare: error: {e}", file=sys.stderr)
+        return 2
+    if test is not None:
+        pairs = test.n_pairs
+        word = {A_BETTER: "policy_a is better", B_BETTER: "policy_b is better"}.get(
+            test.decision, test.decision
+        )
+        print(f"sequential verdict after {pairs} pairs: {word} (S={test.s:+d}, {test.discordant} discordant)")
+    for c in an.comparisons:
+        print(report_mod.verdict(c, an.level))
+    print(f"report: {out / 'report.md'}")
+    if args.fail_if_worse and a_is_worse(an, test):
+        print("policy_a is significantly worse than policy_b (--fail-if-worse)", file=sys.stderr)
+        return 1
+    return 0
