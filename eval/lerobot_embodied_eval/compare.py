@@ -12,7 +12,7 @@ Protocol:
   ``lerobot.utils.random_utils.set_seed(seed + i)`` runs before each episode, so a stochastic policy's own
   sampling is reproducible too.
 * Each finished episode is appended to ``out/episodes.jsonl`` at once (``{"block", "seed", "arm", "policy",
-  "success", "return", "length", "order"}``) and flushed; a rerun with the same ``out`` skips the episodes already
+  "task", "success", "return", "length", "order"}``) and flushed; a rerun with the same ``out`` skips the episodes already
   there (resume) after checking ``out/compare_config.json`` describes the same comparison.
 * ``sequential=true`` feeds each completed pair to :class:`~lerobot_embodied_eval.sequential.SequentialTest`
   (at most ``max_discordant`` discordant pairs, default ``trials``) and stops as soon as it decides.
@@ -385,6 +385,7 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
     if records:
         log(f"resuming: {len(records)} episodes already in {ep_path}")
 
+    task = str(args.env_kwargs.get("task", args.env))
     todo = [s for s in schedule(args.trials, args.seed) if (s[0], s[2]) not in done_keys]
     if todo and not (test is not None and test.stopped):
         env_cfg, env = _make_env(args)
@@ -397,7 +398,8 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
                         continue
                     res = run_episode(env, bundles[arm], seed)
                     rec = {"block": block, "seed": seed, "arm": arm,
-                           "policy": args.policy_a if arm == "a" else args.policy_b, "order": order, **res}  # fmt: skip
+                           "policy": args.policy_a if arm == "a" else args.policy_b, "task": task,
+                           "order": order, **res}  # fmt: skip
                     f.write(json.dumps(rec) + "\n")
                     f.flush()
                     os.fsync(f.fileno())

@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 from lerobot_embodied_eval import compare
+from lerobot_embodied_eval.cli import main
 from lerobot_embodied_eval.compare import compare_main, parse_args, read_episodes, schedule
 
 
@@ -54,7 +55,7 @@ def test_fixed_run_writes_jsonl_report_and_plots(fake_lerobot, tmp_path, capsys)
     recs = read_episodes(out / "episodes.jsonl")
     assert len(recs) == 20 and len(calls) == 20
     assert {tuple(sorted(r)) for r in recs} == {
-        ("arm", "block", "length", "order", "policy", "return", "seed", "success")
+        ("arm", "block", "length", "order", "policy", "return", "seed", "success", "task")
     }
     # Each block's two episodes share the env seed.
     by_block = {}
@@ -66,6 +67,12 @@ def test_fixed_run_writes_jsonl_report_and_plots(fake_lerobot, tmp_path, capsys)
     for name in ("report.md", "forest.png", "difference.png"):
         assert (out / name).exists()
     assert "report:" in capsys.readouterr().out
+    # The JSONL is itself a `lerobot stats report` input, paired by seed.
+    assert main(["report", str(out / "episodes.jsonl"), "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    assert again["comparisons"][0]["design"] == "paired"
+    assert again["comparisons"][0]["task"] == "FetchPush-v4"
+    assert again["comparisons"][0]["p_primary"] == rep["comparisons"][0]["p_primary"]
 
 
 def test_resume_after_interruption_skips_done_episodes(fake_lerobot, tmp_path, monkeypatch):
