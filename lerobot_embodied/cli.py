@@ -33,6 +33,7 @@ commands:
   push           push a trained policy to the Hub-style local cache (from_pretrained("org/name") offline)
   pull           resolve / copy a pushed policy (--revision R, --to DIR)
   hub            ls [org/name] | rm org/name [--revision R]
+  view           a dataset episode in Rerun: dataset.repo_id=R dataset.root=DIR episode=N save=out.rrd
 
 `lerobot <command> --help` shows the options of one command."""
 
@@ -99,15 +100,53 @@ def cmd_train(tokens: list[str]) -> int:
     return _run_lerobot_script("lerobot-train", "lerobot.scripts.lerobot_train", flags)
 
 
+def _split_rerun(tokens: list[str]) -> tuple[list[str], dict[str, str]]:
+    """Take ``rerun=PATH``, ``rerun.spawn=true`` and ``rerun.seed=N`` out of the tokens given to lerobot-eval."""
+    rest, opts = [], {}
+    for tok in tokens:
+        key = tok.lstrip("-").split("=", 1)[0]
+        if key in ("rerun", "rerun.spawn", "rerun.seed") and "=" in tok:
+            opts[key] = tok.split("=", 1)[1]
+        else:
+            rest.append(tok)
+    return rest, opts
+
+
+def _env_config_from_flags(flags: list[str]):
+    """The EnvConfig that ``--env.*`` flags describe, parsed by draccus exactly as lerobot-eval parses it."""
+    import draccus
+
+    from lerobot_embodied.record import EnvOnly
+
+    return draccus.parse(EnvOnly, args=[f for f in flags if f.startswith("--env.")]).env
+
+
 def cmd_eval(tokens: list[str]) -> int:
-    """``lerobot eval ...`` -> LeRobot's lerobot-eval."""
+    """``lerobot eval ...`` -> LeRobot's lerobot-eval; ``rerun=out.rrd`` also logs one rollout to Rerun."""
     from lerobot_embodied.plugins import register_plugins
 
+    tokens, rerun = _split_rerun(tokens)
     flags = eval_flags(tokens)
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
         _check_types(flags)
-    return _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
+    code = _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
+    if code != 0 or not rerun:
+        return code
+    from lerobot_embodied.viz import record_rollout
+
+    policy_path = flag_value(flags, "policy.path")
+    if policy_path is None or flag_value(flags, "env.type") is None:
+        raise CliError("rerun= needs policy.path=... and env=... to replay a rollout.")
+    seed = int(rerun.get("rerun.seed", flag_value(flags, "seed") or 1000))
+    spawn = rerun.get("rerun.spawn", "false").lower() in ("1", "true", "yes")
+    record = record_rollout(policy_path, _env_config_from_flags(flags), seed=seed,
+                            save=rerun.get("rerun") or None, spawn=spawn)  # fmt: skip
+    print(
+        f"Rerun: logged 1 rollout (seed {seed}, {record.steps} steps, success={record.success}, "
+        f"{record.plans} planned chunks)" + (f" to {record.path}" if record.path else "")
+    )
+    return 0
 
 
 def cmd_info(tokens: list[str]) -> int:
@@ -151,6 +190,7 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "push": _lazy("lerobot_embodied.hub_cli:push_main"),
     "pull": _lazy("lerobot_embodied.hub_cli:pull_main"),
     "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),
+    "view": _lazy("lerobot_embodied.viz:view_main"),
 }
 
 

@@ -55,6 +55,13 @@ class RecordDemosConfig:
     overwrite: bool = False
 
 
+@dataclass
+class EnvOnly:
+    """Just an env choice, for parsing ``--env.*`` flags on their own."""
+
+    env: EnvConfig
+
+
 def dataset_features(env_cfg) -> dict[str, dict]:
     """LeRobotDataset features for an env config's observations and actions, plus provenance columns.
 

@@ -262,3 +262,59 @@ def test_pushed_policy_loads_offline_by_id_evaluates_and_keeps_old_revisions(act
         hf_home / "hub" / "models--local--fetch_push_act" / "snapshots" / commit2 / "README.md"
     ).read_text()
     assert "## Evaluation" in card2 and "Wilson" in card2
+
+
+def _rrd_rows(path) -> dict[str, int]:
+    """Rows per entity in an .rrd, read back with Rerun's own reader."""
+    import re
+
+    from rerun.experimental import RrdReader
+
+    rows: dict[str, int] = {}
+    for line in str(RrdReader(str(path)).store().summary()).splitlines():
+        m = re.match(r"^(\S+) rows=(\d+)", line.strip())
+        if m:
+            rows[m.group(1)] = rows.get(m.group(1), 0) + int(m.group(2))
+    return rows
+
+
+def test_view_dataset_episode_in_rerun(tmp_path):
+    from lerobot_embodied.cli import main
+
+    root = tmp_path / "reach_px"
+    assert main(["record-demos", "env=fetch", "env.task=FetchReach-v4", "obs_type=pixels_agent_pos",
+                 "env.observation_height=32", "env.observation_width=32", "episodes=2", "repo_id=local/reach_px",
+                 f"root={root}", "action_noise=0.05"]) == 0  # fmt: skip
+    rrd = tmp_path / "ep1.rrd"
+    assert (
+        main(["view", "dataset.repo_id=local/reach_px", f"dataset.root={root}", "episode=1", f"save={rrd}"])
+        == 0
+    )
+    rows = _rrd_rows(rrd)
+    assert rows["/observation.image"] == 50
+    assert (
+        rows["/observation/state/state_0"] == 50
+        and rows["/observation/environment_state/environment_state_0"] == 50
+    )
+    assert rows["/action/action_0"] == 50 and rows["/executed_action/action_0"] == 50
+    assert rows["/task"] == 1
+    assert (
+        main(["view", "dataset.repo_id=local/reach_px", f"dataset.root={root}", "episode=5", f"save={rrd}"])
+        == 2
+    )
+
+
+def test_eval_rollout_in_rerun_shows_the_planned_chunk(act_checkpoint, tmp_path):
+    rrd = tmp_path / "rollout.rrd"
+    ckpt = act_checkpoint / "checkpoints" / "000002" / "pretrained_model"
+    proc = _run(
+        [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
+         "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={tmp_path / 'ev'}", f"rerun={rrd}"],
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert "Rerun: logged 1 rollout" in proc.stdout
+    rows = _rrd_rows(rrd)
+    assert rows["/action/0"] == 50 and rows["/observation/state/0"] == 50
+    plans = [e for e in rows if e.startswith("/policy/plan/chunk_")]
+    # ACT with chunk_size = n_action_steps = 4 re-plans every 4 steps: 13 chunks over 50 steps.
+    assert len({e.rsplit("/", 1)[0] for e in plans}) == 13

@@ -1,0 +1,262 @@
+"""Episodes and rollouts in Rerun: ``lerobot view`` and ``lerobot eval ... rerun=out.rrd``.
+
+Entity layout (one timeline ``frame`` in steps, one ``time`` in seconds)::
+
+    observation.image[s.<cam>]         camera frames (Hi, Wi, 3)
+    observation/state/<name>           proprioceptive state, one scalar series per dimension
+    observation/environment_state/...  environment state
+    action/<name>                      the recorded label (datasets) or the executed action (rollouts)
+    executed_action/<name>             the executed action when it differs from the label (noisy demos, DAgger)
+    policy/plan/chunk_<t>/<name>       a rollout's planned chunk made at step t, drawn ahead of the executed action
+    success, reward                    scalars
+    task                               the task text (TextDocument at frame 0, TextLog when it changes)
+
+Without a viewer, ``save=PATH`` writes an ``.rrd`` file (``rerun rrd verify PATH`` checks it); ``spawn=true`` opens
+the viewer instead (needs the ``rerun`` binary).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from lerobot_embodied.args import CliError, translate_args
+
+_TIMELINE = "frame"
+
+
+def _stream(app_id: str, save: str | Path | None, spawn: bool):
+    """A rerun RecordingStream writing to ``save`` (an .rrd) or to a spawned viewer."""
+    import rerun as rr
+
+    if save is None and not spawn:
+        raise CliError("Give save=PATH.rrd (no viewer needed) or spawn=true (opens the Rerun viewer).")
+    rec = rr.RecordingStream(app_id)
+    if save is not None:
+        Path(save).parent.mkdir(parents=True, exist_ok=True)
+        rec.save(str(save))
+    else:
+        rec.spawn()
+    return rec
+
+
+def _names(n: int, names: list[str] | None) -> list[str]:
+    return list(names) if names and len(names) == n else [f"{i}" for i in range(n)]
+
+
+def log_vector(rec, entity: str, values, names: list[str] | None = None) -> None:
+    """Log a (D,) vector as D scalar series ``entity/<name>``."""
+    import rerun as rr
+
+    values = np.asarray(values, dtype=np.float64).reshape(-1)
+    for name, v in zip(_names(len(values), names), values):
+        rec.log(f"{entity}/{name}", rr.Scalars(float(v)))
+
+
+def log_image(rec, entity: str, image) -> None:
+    """Log an image given as (Hi, Wi, 3) uint8 or (3, Hi, Wi) float in [0, 1]."""
+    import rerun as rr
+
+    img = np.asarray(image)
+    if img.ndim == 3 and img.shape[0] in (1, 3) and img.shape[-1] not in (1, 3):
+        img = np.transpose(img, (1, 2, 0))
+    if img.dtype != np.uint8:
+        img = (np.clip(img, 0.0, 1.0) * 255).round().astype(np.uint8)
+    rec.log(entity, rr.Image(img))
+
+
+def set_frame(rec, frame: int, fps: float) -> None:
+    """Move the recording's clocks to step ``frame`` (and ``frame / fps`` seconds)."""
+    rec.set_time(_TIMELINE, sequence=int(frame))
+    rec.set_time("time", duration=float(frame) / float(fps))
+
+
+def log_task(rec, task: str, previous: str | None) -> str:
+    """Log the task text when it changes; returns the current task."""
+    import rerun as rr
+
+    if task and task != previous:
+        if previous is None:
+            rec.log("task", rr.TextDocument(task))
+        rec.log("task_log", rr.TextLog(task))
+    return task
+
+
+def view_dataset(
+    repo_id: str,
+    root: str | Path | None,
+    episode: int,
+    *,
+    save: str | Path | None = None,
+    spawn: bool = False,
+) -> Path | None:
+    """Log one LeRobotDataset episode (cameras, state, env state, action, executed action, task) to Rerun.
+
+    Returns:
+        The .rrd path when ``save`` is given, else None.
+
+    Raises:
+        CliError: when the episode index is out of range (the message gives the valid range).
+    """
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from tqdm import tqdm
+
+    meta_ds = LeRobotDataset(repo_id, root=root, episodes=[0])
+    n_eps = meta_ds.meta.total_episodes
+    if not 0 <= episode < n_eps:
+        raise CliError(f"episode={episode} is out of range: {repo_id} has episodes 0..{n_eps - 1}.")
+    ds = LeRobotDataset(repo_id, root=root, episodes=[episode])
+    rec = _stream(f"{repo_id}/episode_{episode}", save, spawn)
+    features = ds.meta.features
+    vector_keys = [
+        k
+        for k, ft in features.items()
+        if ft["dtype"] in ("float32", "float64")
+        and (k.startswith("observation.") or k in ("action", "executed_action"))
+        and k not in ds.meta.camera_keys
+    ]
+    task = None
+    for i in tqdm(range(len(ds)), desc=f"view episode {episode}", unit="frame"):
+        item = ds[i]
+        set_frame(rec, int(item["frame_index"]), ds.fps)
+        for cam in ds.meta.camera_keys:
+            log_image(rec, cam, item[cam].numpy())
+        for key in vector_keys:
+            entity = key.replace("observation.", "observation/", 1)
+            log_vector(rec, entity, item[key].numpy(), features[key].get("names"))
+        for key, entity in (("next.success", "success"), ("next.reward", "reward")):
+            if key in item:
+                log_vector(rec, entity, np.asarray(item[key], dtype=np.float64).reshape(-1)[:1], ["value"])
+        task = log_task(rec, item.get("task", ""), task)
+    rec.flush()
+    if save is not None:
+        rec.disconnect()
+        return Path(save)
+    return None
+
+
+def planned_chunk(policy) -> np.ndarray | None:
+    """The actions a policy has planned but not yet executed, (H', A) in the policy's normalized space, or None.
+
+    Reads the chunk queue the policy keeps between ``select_action`` calls: ``planned_actions()`` when the policy
+    offers it (the suite's policies do), else LeRobot's queues (``_action_queue`` for act, ``_queues["action"]``
+    for diffusion).
+    """
+    import torch
+
+    if hasattr(policy, "planned_actions"):
+        chunk = policy.planned_actions()
+        return None if chunk is None else torch.as_tensor(chunk)[0].detach().cpu().numpy()
+    queue = getattr(policy, "_action_queue", None)
+    if queue is None and isinstance(getattr(policy, "_queues", None), dict):
+        queue = policy._queues.get("action")
+    if not queue:
+        return None
+    return torch.stack([torch.as_tensor(a)[0] for a in queue]).detach().cpu().numpy()
+
+
+@dataclass
+class RolloutRecord:
+    """What one logged rollout produced (for the caller's summary)."""
+
+    path: Path | None
+    steps: int
+    success: bool
+    plans: int
+
+
+def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | None, spawn: bool = False):
+    """Roll out a pretrained policy for one seeded episode and log it to Rerun.
+
+    Logs camera, state, environment state, the executed action, and the policy's planned chunk (when it keeps
+    one) as series ahead of the executed action. Uses LeRobot's own ``rollout`` and its
+    ``predicted_latents_callback`` hook.
+    """
+    import torch
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.envs.factory import make_env, make_env_pre_post_processors
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.scripts.lerobot_eval import rollout
+
+    policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
+    policy_cfg.pretrained_path = policy_path
+    policy_cfg.device = "cpu"
+    envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
+    vec_env = next(iter(next(iter(envs.values())).values()))
+    policy = make_policy(policy_cfg, env_cfg=env_cfg)
+    policy.eval()
+    pre, post = make_pre_post_processors(policy_cfg, pretrained_path=policy_path)
+    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
+
+    plans: list[tuple[int, np.ndarray]] = []
+    state = {"t": 0, "prev": 0}
+
+    def on_action(pol) -> None:
+        # Called by LeRobot's rollout after every select_action at step t. The queue shrinks by one per step and
+        # grows back when a new chunk is planned; the planned remainder covers steps t+1, t+2, ...
+        t = state["t"]
+        state["t"] += 1
+        chunk = planned_chunk(pol)
+        n = 0 if chunk is None else len(chunk)
+        if n > 0 and n >= state["prev"]:
+            plans.append((t + 1, post(torch.as_tensor(chunk)).detach().cpu().numpy()))  # (H', A) unnormalized
+        state["prev"] = n
+
+    with torch.no_grad():
+        data = rollout(vec_env, policy, env_pre, env_post, pre, post, seeds=[seed], return_observations=True,
+                       predicted_latents_callback=on_action)  # fmt: skip
+    vec_env.close()
+    done = data["done"][0].numpy()
+    steps = int(np.argmax(done) + 1) if done.any() else len(done)
+    rec = _stream(f"rollout/{policy_cfg.type}/{env_cfg.type}/{env_cfg.task}/seed_{seed}", save, spawn)
+    obs = data["observation"]
+    fps = env_cfg.fps
+    for t in range(steps):
+        set_frame(rec, t, fps)
+        for key, value in obs.items():
+            if not isinstance(value, torch.Tensor):
+                continue
+            if value.ndim == 5:  # (B, T+1, C, Hi, Wi)
+                log_image(rec, key, value[0, t].numpy())
+            elif value.ndim == 3:
+                log_vector(rec, key.replace("observation.", "observation/", 1), value[0, t].numpy())
+        log_vector(rec, "action", data["action"][0, t].numpy())
+        log_vector(rec, "reward", [float(data["reward"][0, t])], ["value"])
+        log_vector(rec, "success", [float(data["success"][0, t])], ["value"])
+    for t0, actions in plans:
+        entity = f"policy/plan/chunk_{t0:04d}"
+        for k, a in enumerate(actions):  # actions: (H', A)
+            if t0 + k >= steps:
+                break
+            set_frame(rec, t0 + k, fps)
+            log_vector(rec, entity, a)
+    rec.flush()
+    if save is not None:
+        rec.disconnect()
+    success = bool(data["success"][0, :steps].any())
+    return RolloutRecord(Path(save) if save else None, steps, success, len(plans))
+
+
+def view_main(tokens: list[str]) -> int:
+    """``lerobot view dataset.repo_id=R dataset.root=DIR episode=N [save=out.rrd] [spawn=true]``."""
+    flags = dict(f[2:].split("=", 1) for f in translate_args(tokens) if f.startswith("--") and "=" in f)
+    allowed = {"dataset.repo_id", "dataset.root", "episode", "save", "spawn"}
+    unknown = sorted(set(flags) - allowed)
+    if unknown:
+        raise CliError(f"Unknown option(s) {unknown} for `lerobot view`; use {sorted(allowed)}.")
+    if "dataset.repo_id" not in flags:
+        raise CliError(
+            "`lerobot view` needs dataset.repo_id=org/name (and dataset.root=DIR for a local dataset)."
+        )
+    try:
+        episode = int(flags.get("episode", "0"))
+    except ValueError as e:
+        raise CliError(f"episode must be an integer, got {flags['episode']!r}.") from e
+    spawn = flags.get("spawn", "false").lower() in ("1", "true", "yes")
+    path = view_dataset(flags["dataset.repo_id"], flags.get("dataset.root"), episode, save=flags.get("save"),
+                        spawn=spawn)  # fmt: skip
+    if path is not None:
+        print(f"Saved {path} (open with `rerun {path}`)")
+    return 0
