@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .bootstrap import stratified_bootstrap_ci
 from .intervals import proportion_ci
 from .multiple import benjamini_hochberg, holm
 from .two_arm import PairedCounts, compare_independent, compare_paired
@@ -215,7 +216,12 @@ class Analysis:
 
 
 def analyze(
-    trials: Sequence[Trials], *, level: float = 0.95, method: str = "wilson", paired: bool | None = None
+    trials: Sequence[Trials],
+    *,
+    level: float = 0.95,
+    method: str = "wilson",
+    paired: bool | None = None,
+    bootstrap_seed: int = 0,
 ) -> Analysis:
     """Intervals for every (policy, task) and every pairwise comparison within a task.
 
@@ -224,6 +230,7 @@ def analyze(
             (their pairing keys are dropped).
         level, method: for every interval.
         paired: None pairs whenever keys match; False forces independent-arm analysis.
+        bootstrap_seed: seed of the percentile bootstrap interval for the mean return (arms with returns).
 
     The primary p-value is McNemar's exact test for paired arms and Boschloo's exact test otherwise; Holm and
     Benjamini-Hochberg adjust the primary p-values across all comparisons in the report.
@@ -244,7 +251,11 @@ def analyze(
             an.notes.append(f"{pol} on {task}: no trials, skipped.")
             continue
         ci = proportion_ci(t.k, t.n, method=method, level=level)
-        an.arms.append({"policy": pol, "task": task, **ci.to_dict()})
+        arm = {"policy": pol, "task": task, **ci.to_dict()}
+        if t.returns is not None and t.returns.size >= 2 and np.isfinite(t.returns).all():
+            boot = stratified_bootstrap_ci(t.returns, statistic="mean", level=level, seed=bootstrap_seed)
+            arm.update(return_mean=boot.estimate, return_low=boot.low, return_high=boot.high)
+        an.arms.append(arm)
     tasks = list(dict.fromkeys(task for _, task in merged))
     for task in tasks:
         arms = [t for (p, tk), t in merged.items() if tk == task and t.n > 0]
@@ -323,9 +334,11 @@ def write_report(
     md += [f"## Success rates ({lvl} {analysis.method} intervals)", ""]
     md.append(
         _md_table(
-            ["policy", "task", "successes / trials", "rate", "interval"],
+            ["policy", "task", "successes / trials", "rate", "interval", "mean return [bootstrap]"],
             [[a["policy"], a["task"], f"{a['successes']} / {a['trials']}", f"{a['estimate']:.3f}",
-              f"[{a['low']:.3f}, {a['high']:.3f}]"] for a in analysis.arms],
+              f"[{a['low']:.3f}, {a['high']:.3f}]",
+              f"{a['return_mean']:.2f} [{a['return_low']:.2f}, {a['return_high']:.2f}]" if "return_mean" in a else "-"]
+             for a in analysis.arms],
         )
     )  # fmt: skip
     if analysis.comparisons:

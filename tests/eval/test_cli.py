@@ -97,12 +97,17 @@ def _eval_info(path, successes, rewards=None):
 
 
 def test_report_from_eval_info_files(tmp_path, capsys):
-    a = _eval_info(tmp_path / "policy_a" / "eval_info.json", [True] * 18 + [False] * 2)
+    a = _eval_info(
+        tmp_path / "policy_a" / "eval_info.json", [True] * 18 + [False] * 2, [float(i) for i in range(20)]
+    )
     b = _eval_info(tmp_path / "policy_b" / "eval_info.json", [True] * 8 + [False] * 12)
     out_dir = tmp_path / "report"
     out = run_json(capsys, ["report", str(a), str(b), "--out", str(out_dir)])
     arms = {x["policy"]: x for x in out["arms"]}
     assert arms["policy_a"]["successes"] == 18 and arms["policy_b"]["trials"] == 20
+    assert (
+        arms["policy_a"]["return_low"] <= arms["policy_a"]["return_mean"] <= arms["policy_a"]["return_high"]
+    )
     (cmp,) = out["comparisons"]
     assert cmp["design"] == "paired" and cmp["primary_test"] == "mcnemar"
     assert cmp["paired_counts"] == {"both": 8, "a_only": 10, "b_only": 0, "neither": 2, "n": 20}
