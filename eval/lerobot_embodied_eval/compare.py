@@ -264,14 +264,14 @@ def analyse_records(
     return an
 
 
-def a_is_worse(an: report_mod.Analysis, test: SequentialTest | None) -> bool:
-    """True when policy_a is significantly worse (sequential decision, else the primary fixed-n test)."""
+def a_is_worse(an: report_mod.Analysis, test: SequentialTest | None, alpha: float) -> bool:
+    """True when policy_a is significantly worse (sequential decision, else the primary fixed-n test at alpha)."""
     if test is not None:
         return test.decision == B_BETTER
     if not an.comparisons:
         return False
     c = an.comparisons[0]
-    return c["p_primary"] <= 1.0 - an.level and c["difference"] < 0
+    return c["p_primary"] <= alpha and c["difference"] < 0
 
 
 # ----------------------------------------------------------------------------------------------------------------
@@ -442,7 +442,7 @@ def compare_main(argv: list[str]) -> int:
     for c in an.comparisons:
         print(report_mod.verdict(c, an.level))
     print(f"report: {out / 'report.md'}")
-    if args.fail_if_worse and a_is_worse(an, test):
+    if args.fail_if_worse and a_is_worse(an, test, args.alpha):
         print("policy_a is significantly worse than policy_b (--fail-if-worse)", file=sys.stderr)
         return 1
     return 0

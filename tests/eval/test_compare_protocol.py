@@ -125,10 +125,13 @@ def test_sequential_stops_early_and_fail_if_worse(fake_lerobot, tmp_path, capsys
     assert calls == []
 
 
-def test_fail_if_worse_passes_when_a_is_better(fake_lerobot, tmp_path):
+def test_fixed_n_fail_if_worse_both_ways(fake_lerobot, tmp_path):
     _, rates = fake_lerobot
     rates.update(a=0.95, b=0.1)
     assert compare_main([*BASE, "trials=30", f"out={tmp_path / 'x'}", "fail_if_worse=true"]) == 0
+    rates.update(a=0.1, b=0.95)
+    assert compare_main([*BASE, "trials=30", f"out={tmp_path / 'y'}", "fail_if_worse=true"]) == 1
+    assert compare_main([*BASE, "trials=30", f"out={tmp_path / 'y'}"]) == 0  # no gate, same data (resumed)
 
 
 @pytest.mark.parametrize(
