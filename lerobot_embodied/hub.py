@@ -57,14 +57,31 @@ class Revision:
     size: int  # bytes, sum of the files
 
 
+def _hf_home() -> Path:
+    home = os.environ.get("HF_HOME") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "huggingface"
+    )
+    return Path(home).expanduser()
+
+
 def hub_cache() -> Path:
     """The Hub cache folder the ``huggingface_hub`` client reads now (``$HF_HUB_CACHE`` or ``$HF_HOME/hub``)."""
     if os.environ.get("HF_HUB_CACHE"):
         return Path(os.environ["HF_HUB_CACHE"]).expanduser()
-    home = os.environ.get("HF_HOME") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME", os.path.expanduser("~/.cache")), "huggingface"
-    )
-    return Path(home).expanduser() / "hub"
+    return _hf_home() / "hub"
+
+
+def lerobot_home() -> Path:
+    """LeRobot's dataset home (``$HF_LEROBOT_HOME``, default ``$HF_HOME/lerobot``), as LeRobot computes it."""
+    if os.environ.get("HF_LEROBOT_HOME"):
+        return Path(os.environ["HF_LEROBOT_HOME"]).expanduser()
+    return _hf_home() / "lerobot"
+
+
+def cache_for(repo_type: str) -> Path:
+    """Where repos of ``repo_type`` live: models in the Hub cache, datasets in LeRobot's own revision-safe cache
+    (``$HF_LEROBOT_HOME/hub``, the ``cache_dir`` LeRobotDataset passes to ``snapshot_download``)."""
+    return hub_cache() if repo_type == "model" else lerobot_home() / "hub"
 
 
 def validate_repo_id(repo_id: str) -> tuple[str, str]:
@@ -95,7 +112,7 @@ def repo_folder(repo_id: str, repo_type: str = "model") -> Path:
     if repo_type not in REPO_TYPES:
         raise HubError(f"Unknown repo type {repo_type!r}; use one of {', '.join(REPO_TYPES)}.")
     org, name = validate_repo_id(repo_id)
-    cache = hub_cache().resolve()
+    cache = cache_for(repo_type).resolve()
     folder = (cache / f"{repo_type}s--{org}--{name}").resolve()
     if folder.parent != cache:  # defence in depth: the id rules above already forbid escaping
         raise HubError(f"Repo id {repo_id!r} resolves outside the cache {cache}.")
@@ -255,7 +272,9 @@ def resolve_revision(repo_id: str, revision: str | None = None, repo_type: str =
     """The snapshot folder of ``revision`` (a ref name such as ``main``, or a full or unique short commit)."""
     folder = repo_folder(repo_id, repo_type)
     if not folder.is_dir():
-        raise HubError(f"{repo_type} {repo_id!r} is not in the local cache {hub_cache()}; push it first.")
+        raise HubError(
+            f"{repo_type} {repo_id!r} is not in the local cache {cache_for(repo_type)}; push it first."
+        )
     revision = revision or "main"
     commit = _current_ref(folder, revision) if re.fullmatch(r"[\w.-]+", revision) else None
     if commit is None:
@@ -273,8 +292,12 @@ def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") 
     """Delete a repo from the cache, or one revision of it (its blobs stay if another revision uses them)."""
     folder = repo_folder(repo_id, repo_type)
     if not folder.is_dir():
-        raise HubError(f"{repo_type} {repo_id!r} is not in the local cache {hub_cache()}.")
+        raise HubError(f"{repo_type} {repo_id!r} is not in the local cache {cache_for(repo_type)}.")
     if revision is None:
+        if repo_type == "dataset":
+            home = lerobot_home() / repo_id
+            if home.is_symlink():
+                home.unlink()
         trash = folder.parent / f".trash-{folder.name}-{uuid.uuid4().hex[:8]}"
         os.rename(folder, trash)  # disappears atomically, then is deleted
         shutil.rmtree(trash, ignore_errors=True)
@@ -296,3 +319,41 @@ def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") 
     for blob in (folder / "blobs").iterdir():
         if blob.name not in used:
             blob.unlink()
+
+
+def _point_dataset_home(repo_id: str, snapshot: Path) -> None:
+    """Make ``$HF_LEROBOT_HOME/<repo_id>`` a symlink to ``snapshot`` (replaced atomically).
+
+    LeRobotDataset(repo_id) with no root looks there first and, finding the metadata, loads offline; its Hub path
+    would otherwise ask the Hub for the dataset's version tags, which fails offline.
+    """
+    org, name = validate_repo_id(repo_id)
+    home = lerobot_home() / org / name
+    home.parent.mkdir(parents=True, exist_ok=True)
+    if home.exists() and not home.is_symlink():
+        raise HubError(
+            f"{str(home)!r} is a real folder (a local dataset?), not a pushed one; it was left as is. Move it away "
+            f"to let LeRobotDataset({repo_id!r}) resolve the pushed revision."
+        )
+    tmp = home.parent / f".{name}.link-{uuid.uuid4().hex[:8]}"
+    os.symlink(snapshot, tmp)
+    os.replace(tmp, home)
+
+
+def push_dataset(root: str | Path, repo_id: str, *, message: str = "") -> str:
+    """Push a LeRobotDataset folder (meta/, data/, videos/) as a new revision of ``datasets--ORG--NAME``.
+
+    Tags the revision with the dataset's codebase version (e.g. ``v3.0``) beside ``main``, as the Hub does, and
+    points ``$HF_LEROBOT_HOME/<repo_id>`` at it so ``LeRobotDataset(repo_id)`` loads it offline. Returns the commit.
+    """
+    root = Path(root)
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        raise HubError(
+            f"No LeRobotDataset at {str(root)!r}: expected meta/info.json. Pass the dataset's root folder."
+        )
+    version = json.loads(info_path.read_text()).get("codebase_version", "v3.0")
+    files = _collect(root, DATASET_SUFFIXES)
+    commit = push_folder(files, repo_id, repo_type="dataset", message=message, refs=("main", version))
+    _point_dataset_home(repo_id, repo_folder(repo_id, "dataset") / "snapshots" / commit)
+    return commit

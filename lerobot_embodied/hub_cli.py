@@ -71,8 +71,11 @@ def _human(n: int) -> str:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="lerobot", description="Hub-style local cache for policies.")
     sub = p.add_subparsers(dest="cmd", required=True)
-    push = sub.add_parser("push", help="push a trained policy as a new revision")
-    push.add_argument("src", help="lerobot-train output_dir, checkpoint folder or pretrained_model folder")
+    push = sub.add_parser("push", help="push a trained policy (or a LeRobotDataset folder) as a new revision")
+    push.add_argument(
+        "src",
+        help="lerobot-train output_dir, checkpoint or pretrained_model folder; or a dataset root (meta/)",
+    )
     push.add_argument("repo_id", help="org/name")
     push.add_argument("--message", "-m", default="", help="revision message")
     push.add_argument("--eval-info", default=None, help="lerobot-eval eval_info.json to report in the card")
@@ -80,11 +83,14 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("repo_id")
     pl.add_argument("--revision", default=None, help="ref name or (short) commit; default main")
     pl.add_argument("--to", default=None, help="copy the snapshot's files into this folder")
+    pl.add_argument("--repo-type", default="model", choices=hub.REPO_TYPES)
     ls = sub.add_parser("ls", help="list repos, or one repo's revisions")
     ls.add_argument("repo_id", nargs="?")
+    ls.add_argument("--repo-type", default="model", choices=hub.REPO_TYPES)
     rm = sub.add_parser("rm", help="delete a repo or one revision")
     rm.add_argument("repo_id")
     rm.add_argument("--revision", default=None)
+    rm.add_argument("--repo-type", default="model", choices=hub.REPO_TYPES)
     return p
 
 
@@ -92,10 +98,15 @@ def run(argv: list[str]) -> int:
     """Run ``push``/``pull``/``ls``/``rm`` with argv such as ``["push", "OUT", "org/name"]``."""
     args = _parser().parse_args(argv)
     if args.cmd == "push":
-        commit = push_policy(args.src, args.repo_id, message=args.message, eval_info=args.eval_info)
-        print(f"Pushed {args.repo_id} revision {commit} to {hub.repo_folder(args.repo_id)}")
+        if (Path(args.src) / "meta" / "info.json").is_file():
+            commit = hub.push_dataset(args.src, args.repo_id, message=args.message)
+            where = hub.repo_folder(args.repo_id, "dataset")
+        else:
+            commit = push_policy(args.src, args.repo_id, message=args.message, eval_info=args.eval_info)
+            where = hub.repo_folder(args.repo_id)
+        print(f"Pushed {args.repo_id} revision {commit} to {where}")
     elif args.cmd == "pull":
-        print(pull(args.repo_id, revision=args.revision, to=args.to))
+        print(pull(args.repo_id, revision=args.revision, to=args.to, repo_type=args.repo_type))
     elif args.cmd == "ls":
         if args.repo_id is None:
             for repo_type, repo_id in hub.list_repos():
@@ -103,12 +114,12 @@ def run(argv: list[str]) -> int:
                 size = sum(r.size for r in revs[-1:])
                 print(f"{repo_type:8s} {repo_id:40s} {len(revs):3d} revisions  main {_human(size)}")
         else:
-            main_commit = hub.resolve_revision(args.repo_id).name
-            for r in hub.revisions(args.repo_id):
+            main_commit = hub.resolve_revision(args.repo_id, None, args.repo_type).name
+            for r in hub.revisions(args.repo_id, args.repo_type):
                 mark = "main" if r.commit == main_commit else ""
                 print(f"{r.commit}  {_human(r.size):>9s}  {len(r.files):3d} files  {mark:4s}  {r.message}")
     elif args.cmd == "rm":
-        hub.remove(args.repo_id, args.revision)
+        hub.remove(args.repo_id, args.revision, args.repo_type)
         print(f"Removed {args.repo_id}" + (f" revision {args.revision}" if args.revision else ""))
     return 0
 

@@ -318,3 +318,25 @@ def test_eval_rollout_in_rerun_shows_the_planned_chunk(act_checkpoint, tmp_path)
     plans = [e for e in rows if e.startswith("/policy/plan/chunk_")]
     # ACT with chunk_size = n_action_steps = 4 re-plans every 4 steps: 13 chunks over 50 steps.
     assert len({e.rsplit("/", 1)[0] for e in plans}) == 13
+
+
+def test_pushed_dataset_loads_offline_by_id(push_demos, tmp_path):
+    root, _ = push_demos
+    hf_home = tmp_path / "hf_home"
+    env = {**os.environ, "HF_HOME": str(hf_home), "HF_HUB_OFFLINE": "1"}
+    for var in ("HF_HUB_CACHE", "HF_LEROBOT_HOME"):
+        env.pop(var, None)
+    push = subprocess.run([str(BIN / "lerobot"), "push", str(root), "local/fetch_push_demos"], env=env,
+                          capture_output=True, text=True, timeout=300)  # fmt: skip
+    assert push.returncode == 0, push.stderr[-3000:]
+    code = (
+        "from lerobot.datasets.lerobot_dataset import LeRobotDataset\n"
+        "ds = LeRobotDataset('local/fetch_push_demos')\n"
+        "print('episodes', ds.num_episodes, 'frames', ds.num_frames)\n"
+        "ds = LeRobotDataset('local/fetch_push_demos', revision='main')\n"
+        "print('main ok', ds[0]['action'].shape)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "episodes 3" in proc.stdout and "main ok" in proc.stdout
+    assert (hf_home / "lerobot" / "hub" / "datasets--local--fetch_push_demos" / "refs" / "v3.0").is_file()
