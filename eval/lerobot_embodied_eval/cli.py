@@ -206,8 +206,9 @@ def _cmd_plan(a) -> int:
           f"(savings {s['savings_h1']:.0%} / {s['savings_h0']:.0%})")  # fmt: skip
     if a.trials is not None:
         up, down = out["minimal_detectable_increase"], out["minimal_detectable_decrease"]
-        fmt = lambda x: "none" if x is None else f"{x:.3f}"  # noqa: E731
-        print(f"  with {a.trials} trials per arm: detectable +{fmt(up)} / -{fmt(down)} from p1={a.p1:g}")
+        fmt = lambda x, sign: "none reaches the power" if x is None else f"{sign}{x:.3f}"  # noqa: E731
+        print(f"  with {a.trials} trials per arm, smallest detectable change from p1={a.p1:g}: "
+              f"increase {fmt(up, '+')}, decrease {fmt(down, '-')}")  # fmt: skip
     if a.plot:
         print(f"  plot: {out['plot']}")
     return 0

@@ -71,10 +71,6 @@ def _step(dist: np.ndarray, theta: float) -> np.ndarray:
     return out
 
 
-def _abs_s(d: int) -> np.ndarray:
-    return np.abs(2 * np.arange(d + 1) - d)
-
-
 def _cum_top(dist: np.ndarray, d: int) -> np.ndarray:
     """``out[j] = P(|S_d| >= d - 2j)`` for ``j = 0..d//2`` (``W = j`` and ``W = d - j`` give ``|S| = d - 2j``)."""
     half = d // 2
