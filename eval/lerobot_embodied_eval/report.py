@@ -221,7 +221,8 @@ def analyze(
     level: float = 0.95,
     method: str = "wilson",
     paired: bool | None = None,
-    bootstrap_seed: int = 0,
+    seed: int | None = 0,
+    rng: np.random.Generator | None = None,
 ) -> Analysis:
     """Intervals for every (policy, task) and every pairwise comparison within a task.
 
@@ -230,7 +231,8 @@ def analyze(
             (their pairing keys are dropped).
         level, method: for every interval.
         paired: None pairs whenever keys match; False forces independent-arm analysis.
-        bootstrap_seed: seed of the percentile bootstrap interval for the mean return (arms with returns).
+        seed, rng: randomness of the percentile bootstrap interval for the mean return (arms with returns);
+            ``rng`` wins when given. The default seed 0 makes reports reproducible.
 
     The primary p-value is McNemar's exact test for paired arms and Boschloo's exact test otherwise; Holm and
     Benjamini-Hochberg adjust the primary p-values across all comparisons in the report.
@@ -246,6 +248,7 @@ def analyze(
         else:
             merged[key] = t
     an = Analysis(level=level, method=method, sources=sorted({t.source for t in trials}))
+    rng = rng if rng is not None else np.random.default_rng(seed)
     for (pol, task), t in merged.items():
         if t.n == 0:
             an.notes.append(f"{pol} on {task}: no trials, skipped.")
@@ -253,7 +256,7 @@ def analyze(
         ci = proportion_ci(t.k, t.n, method=method, level=level)
         arm = {"policy": pol, "task": task, **ci.to_dict()}
         if t.returns is not None and t.returns.size >= 2 and np.isfinite(t.returns).all():
-            boot = stratified_bootstrap_ci(t.returns, statistic="mean", level=level, seed=bootstrap_seed)
+            boot = stratified_bootstrap_ci(t.returns, statistic="mean", level=level, rng=rng)
             arm.update(return_mean=boot.estimate, return_low=boot.low, return_high=boot.high)
         an.arms.append(arm)
     tasks = list(dict.fromkeys(task for _, task in merged))

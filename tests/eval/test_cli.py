@@ -149,3 +149,15 @@ def test_report_csv_without_block_is_independent_and_bad_rows_fail(tmp_path, cap
     nocol.write_text("name,outcome\na,1\n")
     assert main(["report", str(nocol)]) == 2
     assert "policy" in capsys.readouterr().err
+
+
+def test_analyze_bootstrap_is_seeded():
+    import numpy as np
+    from lerobot_embodied_eval.report import Trials, analyze
+
+    rets = np.random.default_rng(0).normal(size=30)
+    t = [Trials("p", "t", (rets > 0).astype(int), None, rets)]
+    a = analyze(t, seed=5).arms[0]
+    b = analyze(t, rng=np.random.default_rng(5)).arms[0]
+    c = analyze(t, seed=6).arms[0]
+    assert a == b and a["return_low"] != c["return_low"]
