@@ -181,6 +181,9 @@ def main(argv=None) -> int:
         print(f"[train] {label}: {train[label]}", flush=True)
         if ptype == "rh_diffusion":
             lat[label] = latency(policy, pre, ds, args.latency_reps)
+            torch.set_num_threads(1)  # tiny ops: one thread avoids contention on shared cores
+            lat[label + ", 1 thread"] = latency(policy, pre, ds, args.latency_reps)
+            torch.set_num_threads(args.threads)
         elif kw:
             policy, pre, ds = build(ptype, root, noise_scheduler_type="DDIM", num_inference_steps=10, **kw)
             lat[label + ", DDIM-10"] = latency(policy, pre, ds, max(5, args.latency_reps // 5))
@@ -189,13 +192,14 @@ def main(argv=None) -> int:
                 print(f"[latency] {k}: {lat[k]}", flush=True)
         del policy
 
+    load = os.getloadavg()[0]
     rh = train["rh_diffusion (defaults)"]
     cmd = "python bench/rh_diffusion.py " + " ".join(argv if argv is not None else sys.argv[1:])
     rows = [
         f"{SECTION}",
         "",
         f"Command: `{cmd.strip()}` ({args.threads} torch threads, CPU: {os.cpu_count()} visible cores, shared;"
-        f" {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}). Dataset: {args.episodes} scripted FetchPush-v4"
+        f" 1-min load average {load:.1f} at the end; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}). Dataset: {args.episodes} scripted FetchPush-v4"
         " episodes (state observations) recorded with `lerobot_embodied.record.record_demos`, seed 0.",
         "Train samples/s: forward + backward + Adam step (+ EMA update for rh_diffusion) after one warm-up step;"
         " *e2e* includes LeRobotDataset + DataLoader (num_workers=0) + preprocessor, *model* excludes data loading.",

@@ -126,3 +126,11 @@ def test_seeded_training_loss_is_reproducible():
     assert torch.equal(losses[0], losses[1])
     per_sample, _ = policy.forward(batch, reduction="none")
     assert per_sample.shape == (4,)
+
+
+def test_inference_uses_ema_only_after_the_first_update():
+    policy = RhDiffusionPolicy(tiny_config())
+    assert policy.inference_model is policy.model  # no update yet: the EMA copy would be the init weights
+    policy.update()
+    assert policy.inference_model is policy.ema_model
+    assert RhDiffusionPolicy(tiny_config(use_ema=False)).inference_model is not None

@@ -412,6 +412,17 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             b_ema.copy_(b)
         self.ema_step += 1
 
+    @property
+    def inference_model(self) -> RhDiffusionModel:
+        """The EMA weights once `update()` has run at least once, else the online weights.
+
+        Custom training loops must call `policy.update()` after each optimizer step (lerobot-train does) for
+        the EMA to follow training; before the first update the online weights are used.
+        """
+        if self.ema_model is not None and int(self.ema_step) > 0:
+            return self.ema_model
+        return self.model
+
     def supports_rtc(self) -> bool:
         return True
 
@@ -475,7 +486,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         known: Tensor | None = None,
         weights: Tensor | None = None,
     ) -> Tensor:
-        """Sample one chunk per batch element with the inference sampler (EMA weights when enabled).
+        """Sample one chunk per batch element with the inference sampler and `inference_model`.
 
         Args:
             obs: stacked observations (B, To, ...) as for `forward`.
@@ -485,7 +496,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             weights: (H,) blend weight of `known` per step (1 = replaced exactly); required with `known`.
         Returns: (B, H, A).
         """
-        net = self.ema_model if self.ema_model is not None else self.model
+        net = self.inference_model
         cond = net.encoder(obs)  # (B, Dc)
         B = cond.shape[0]  # noqa: N806
         H, A = self.config.horizon, self.config.action_feature.shape[0]  # noqa: N806
