@@ -32,10 +32,7 @@ import json, sys
 info = json.load(open(sys.argv[1]))
 successes = [bool(s) for s in info["per_task"][0]["metrics"]["successes"]]
 k, n = sum(successes), len(successes)
-try:
-    from lerobot_embodied_eval.intervals import wilson
-    lo, hi = wilson(k, n)
-    print(f"FetchPush success rate: {k}/{n} = {k / n:.2f} (95% Wilson interval [{lo:.2f}, {hi:.2f}])")
-except ImportError:
-    print(f"FetchPush success rate: {k}/{n} = {k / n:.2f}")
+from lerobot_embodied_eval.intervals import proportion_ci
+ci = proportion_ci(k, n, method="wilson")
+print(f"FetchPush success rate: {k}/{n} = {k / n:.2f} (95% Wilson interval [{ci.low:.2f}, {ci.high:.2f}])")
 PY
