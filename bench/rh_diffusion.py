@@ -131,6 +131,54 @@ def latency(policy, pre, ds, reps: int) -> dict:
             "rate_hz": rate, "n_action_steps": n_exec}  # fmt: skip
 
 
+def seam_report(policy, pre, ds, train_steps: int, batch_size: int, episodes: int, seed: int = 0) -> dict:
+    """Train briefly from an in-memory copy of the dataset, then replay recorded episodes' observations.
+
+    Returns {variant: (seam jump, inner jump)}: the mean L2 jump (normalized action units) between consecutive
+    executed actions at chunk boundaries (the first free action of a new chunk) and inside chunks.
+    """
+    from lerobot_policy_rh_diffusion.modeling_rh_diffusion import seam_jump
+
+    full = next(iter(torch.utils.data.DataLoader(ds, batch_size=len(ds), shuffle=False, num_workers=0)))
+    full = {k: v for k, v in pre(full).items() if isinstance(v, torch.Tensor)}
+    g = torch.Generator().manual_seed(seed)
+    policy.train()
+    opt = policy.config.get_optimizer_preset().build(policy.get_optim_params())
+    keys = [*policy.config.input_features, "action", "action_is_pad"]
+    for _ in range(train_steps):
+        idx = torch.randint(0, len(ds), (batch_size,), generator=g)
+        loss, _ = policy.forward({k: full[k][idx] for k in keys}, generator=g)
+        loss.backward()
+        opt.step()
+        opt.zero_grad()
+        policy.update()
+    policy.eval()
+    ep = full["episode_index"]
+    cfg, out = policy.config, {}
+    variants = [("receding_horizon", 0), ("inpainting", 0), ("receding_horizon", 2), ("inpainting", 2)]
+    for mode, delay in variants:
+        cfg.execution_mode, cfg.inference_delay = mode, delay
+        seams, inner = [], []
+        for e in ep.unique()[:episodes].tolist():
+            frames = (ep == e).nonzero().flatten().tolist()
+            policy.reset(seed=seed)
+            acts = torch.cat(
+                [
+                    policy.select_action({k: full[k][i : i + 1, -1] for k in cfg.input_features})
+                    for i in frames
+                ]
+            )
+            bounds = list(range(cfg.n_action_steps, len(frames), cfg.n_action_steps))
+            seams.append(seam_jump(acts, bounds))
+            inner.append(seam_jump(acts, [t for t in range(1, len(frames)) if t not in bounds]))
+        out[f"{mode}, d={delay}"] = (statistics.mean(seams), statistics.mean(inner))
+        print(
+            f"[seam] {mode} d={delay}: seam {out[f'{mode}, d={delay}'][0]:.3f} inner {out[f'{mode}, d={delay}'][1]:.3f}"
+        )
+    cfg.execution_mode, cfg.inference_delay = "receding_horizon", 0
+    return out
+
+
 def write_results(text: str) -> None:
     """Replace (or append) the `## rh_diffusion` section of bench/RESULTS.md, leaving other sections alone."""
     old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
@@ -159,6 +207,8 @@ def main(argv=None) -> int:
     ap.add_argument("--default-batch-size", type=int, default=8)
     ap.add_argument("--default-steps", type=int, default=2)
     ap.add_argument("--latency-reps", type=int, default=50)
+    ap.add_argument("--seam-train-steps", type=int, default=300, help="0 skips the seam-jump report")
+    ap.add_argument("--seam-episodes", type=int, default=5)
     ap.add_argument("--skip-default", action="store_true", help="skip LeRobot diffusion at its defaults")
     ap.add_argument("--write-results", action="store_true")
     args = ap.parse_args(argv)
@@ -174,7 +224,7 @@ def main(argv=None) -> int:
     ]  # fmt: skip
     if not args.skip_default:
         runs.append(("diffusion (defaults)", "diffusion", {}, args.default_batch_size, args.default_steps))
-    train, lat = {}, {}
+    train, lat, seams = {}, {}, {}
     for label, ptype, kw, bs, steps in runs:
         policy, pre, ds = build(ptype, root, **kw)
         train[label] = train_throughput(policy, pre, ds, bs, steps)
@@ -184,6 +234,10 @@ def main(argv=None) -> int:
             torch.set_num_threads(1)  # tiny ops: one thread avoids contention on shared cores
             lat[label + ", 1 thread"] = latency(policy, pre, ds, args.latency_reps)
             torch.set_num_threads(args.threads)
+            if args.seam_train_steps > 0:
+                seams = seam_report(
+                    policy, pre, ds, args.seam_train_steps, args.batch_size, args.seam_episodes
+                )
         elif kw:
             policy, pre, ds = build(ptype, root, noise_scheduler_type="DDIM", num_inference_steps=10, **kw)
             lat[label + ", DDIM-10"] = latency(policy, pre, ds, max(5, args.latency_reps // 5))
@@ -223,6 +277,17 @@ def main(argv=None) -> int:
             f"| {label} | {r['chunk_ms']:.2f} ms ({r['chunk_ms_p90']:.2f}) | {r['n_action_steps']} |"
             f" {r['rate_hz']:.0f} Hz |"
         )
+    if seams:
+        rows += [
+            "",
+            f"Seam jump: rh_diffusion trained {args.seam_train_steps} steps (batch {args.batch_size}, in-memory batches),"
+            f" then select_action replayed on the recorded observations of {args.seam_episodes} episodes (open loop);"
+            " mean L2 jump between consecutive actions, normalized units, at chunk boundaries vs inside chunks.",
+            "",
+            "| execution mode | seam jump | jump inside chunks |",
+            "|---|---|---|",
+        ]
+        rows += [f"| {k} | {v[0]:.3f} | {v[1]:.3f} |" for k, v in seams.items()]
     text = "\n".join(rows) + "\n"
     print("\n" + text)
     if args.write_results:
