@@ -16,6 +16,7 @@ Action (2,) float32 in [-1, 1]: the commanded puck velocity in units of 1 m/s. C
 
 from __future__ import annotations
 
+import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -55,6 +56,9 @@ _LATERAL_Y = 0.0  # y of the lateral waypoint: level with the obstacle, so the t
 _PAST_Y = OBSTACLE_HALF[1] + PUCK_RADIUS + 0.05  # y beyond which the way to the goal is free: 0.18
 _CLEARLY_ON_SIDE_X = 0.15  # |x| beyond which the expert keeps the side the puck is already on
 _GAIN = 4.0  # 1/s: commanded velocity per metre of error
+# Chebyshev distance of the puck centre from the obstacle box beyond which no contact is possible within one
+# control step (puck radius + 3x the 5 cm a control step covers at full speed).
+_FAR_FROM_OBSTACLE = PUCK_RADIUS + 0.15
 
 OBSTACLE_XML = f"""
 <mujoco model="embodied_obstacle">
@@ -192,6 +196,8 @@ class ObstacleTaskEnv(gym.Env):
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
 
         self.goal = np.array(GOAL_CENTRE, dtype=np.float64)
+        self._goal_xy = self.goal.tolist()
+        self._goal_f32 = self.goal.astype(np.float32)
         self.mode: str = "left"
         self.detour_side: str | None = None
         self._collided = False
@@ -209,6 +215,8 @@ class ObstacleTaskEnv(gym.Env):
         mujoco.mj_resetData(m, d)
         d.qpos[:2] = start
         m.site_pos[self._goal_site, :2] = self.goal
+        self._goal_xy = self.goal.tolist()
+        self._goal_f32 = self.goal.astype(np.float32)
         mujoco.mj_forward(m, d)
         self.detour_side = None
         self._collided = False
@@ -219,21 +227,25 @@ class ObstacleTaskEnv(gym.Env):
 
     def step(self, action):
         """Step with a (2,) velocity command in [-1, 1]; terminates on success or collision."""
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(ACTION_DIM), -1.0, 1.0)
+        ax, ay = np.asarray(action, dtype=np.float64).reshape(ACTION_DIM).tolist()  # python floats: cheap
         m, d = self.model, self.data
-        d.ctrl[:] = a * MAX_SPEED
-        for _ in range(N_SUBSTEPS):
-            mujoco.mj_step(m, d)
-            if d.ncon > 1 and self._touches_obstacle():
-                self._collided = True
-                break
-        x, y = d.qpos[0], d.qpos[1]
-        if self.detour_side is None and y >= 0.0 and not self._collided:
-            self.detour_side = "left" if x < 0 else "right"
+        d.ctrl[0] = min(max(ax, -1.0), 1.0) * MAX_SPEED
+        d.ctrl[1] = min(max(ay, -1.0), 1.0) * MAX_SPEED
+        x, y = d.qpos[:2].tolist()
+        if max(abs(x) - OBSTACLE_HALF[0], abs(y) - OBSTACLE_HALF[1]) > _FAR_FROM_OBSTACLE:
+            # cannot reach the obstacle within one control step (at most ~5 cm): one call, no checks
+            mujoco.mj_step(m, d, nstep=N_SUBSTEPS)
+        else:
+            for _ in range(N_SUBSTEPS):  # near it: check for contact after every substep
+                mujoco.mj_step(m, d)
+                if d.ncon > 1 and self._touches_obstacle():  # contact 0 is the floor
+                    self._collided = True
+                    break
+        if self.detour_side is None and not self._collided and d.qpos[1] >= 0.0:
+            self.detour_side = "left" if d.qpos[0] < 0 else "right"
         info = self._info()
         success = info["is_success"]
-        reward = 1.0 if success else 0.0
-        return self._obs(), reward, bool(success or self._collided), False, info
+        return self._obs(), float(success), success or self._collided, False, info
 
     def render(self) -> np.ndarray:
         """RGB frame (H, W, 3) uint8 from the top-down camera."""
@@ -262,21 +274,21 @@ class ObstacleTaskEnv(gym.Env):
         return bool(np.any((con.geom1 == self._obstacle_geom) | (con.geom2 == self._obstacle_geom)))
 
     def _info(self) -> dict[str, Any]:
-        d = self.data
-        dist = float(np.hypot(d.qpos[0] - self.goal[0], d.qpos[1] - self.goal[1]))
+        x, y = self.data.qpos[:2].tolist()
+        dist = math.hypot(x - self._goal_xy[0], y - self._goal_xy[1])
         return {
-            "is_success": bool(dist < SUCCESS_RADIUS and not self._collided),
-            "collision": bool(self._collided),
+            "is_success": dist < SUCCESS_RADIUS and not self._collided,
+            "collision": self._collided,
             "mode": self.mode,
             "detour_side": self.detour_side,
         }
 
     def _obs(self) -> dict[str, np.ndarray]:
         d = self.data
-        obs = {
-            "agent_pos": np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1]], dtype=np.float32),
-            "environment_state": self.goal.astype(np.float32),
-        }
+        agent = np.empty(AGENT_POS_DIM, dtype=np.float32)
+        agent[:2] = d.qpos[:2]
+        agent[2:] = d.qvel[:2]
+        obs = {"agent_pos": agent, "environment_state": self._goal_f32.copy()}
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self.render()
         return obs
