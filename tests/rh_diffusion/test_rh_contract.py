@@ -119,3 +119,19 @@ def test_processors_normalize_and_unnormalize():
     out = pre({OBS_STATE: torch.full((4,), 2.0), "observation.environment_state": torch.zeros(3)})
     torch.testing.assert_close(out[OBS_STATE], torch.ones(1, 4))  # batched and mapped to [-1, 1]
     torch.testing.assert_close(post(torch.ones(1, 2)), torch.full((1, 2), 0.5))
+
+
+def test_resnet18_encoder_loads_local_weights(tmp_path):
+    import torchvision
+    from lerobot.configs.types import FeatureType, PolicyFeature
+
+    reference = torchvision.models.resnet18(weights=None)
+    torch.save(reference.state_dict(), tmp_path / "resnet18.pth")
+    cfg = tiny_config(image_encoder="resnet18", image_encoder_weights_path=str(tmp_path / "resnet18.pth"))
+    cfg.input_features["observation.images.front"] = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
+    policy = RhDiffusionPolicy(cfg).eval()
+    backbone = policy.model.encoder.image_encoder.backbone
+    assert torch.equal(backbone.conv1.weight, reference.conv1.weight)
+    obs = observation(1)
+    obs["observation.images.front"] = torch.rand(1, 3, 32, 32)
+    assert policy.select_action(obs).shape == (1, ACTION_DIM)
