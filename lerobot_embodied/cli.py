@@ -33,6 +33,8 @@ commands:
   push           push a trained policy to the Hub-style local cache (from_pretrained("org/name") offline)
   pull           resolve / copy a pushed policy (--revision R, --to DIR)
   hub            ls [org/name] | rm org/name [--revision R]
+  tokenizer      action tokenizers: fit | report (uniform, quantile, rvq, fast)
+  dagger         DAgger rounds around any LeRobot policy with a scripted expert
   view           a dataset episode in Rerun: dataset.repo_id=R dataset.root=DIR episode=N save=out.rrd
 
 `lerobot <command> --help` shows the options of one command."""
@@ -191,6 +193,8 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "pull": _lazy("lerobot_embodied.hub_cli:pull_main"),
     "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),
     "view": _lazy("lerobot_embodied.viz:view_main"),
+    "tokenizer": _lazy("lerobot_policy_tok_vla.tokenizers.cli:main"),
+    "dagger": _lazy("lerobot_policy_dagger.cli:main"),
 }
 
 

@@ -1,0 +1,1 @@
+"""DAgger around any LeRobot policy (work in progress)."""

@@ -1,0 +1,1 @@
+"""Action tokenizers and the tokenized VLA policy (work in progress)."""
