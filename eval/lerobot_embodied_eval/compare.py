@@ -257,6 +257,12 @@ def analyse_records(
     )
     if test is not None:
         an.sequential = {"test": test.to_dict(), "design": test.design.to_dict()}
+        eff = test.design.efficacy
+        if all(eff[d] > d for d in range(len(eff))):
+            an.notes.append(
+                f"With at most {test.design.max_discordant} discordant pairs no outcome can reach significance at "
+                f"alpha={test.design.alpha:g}; raise trials= (or max_discordant=)."
+            )
         an.notes.append(
             "The sequential test's decision is the valid one under early stopping; the fixed-n p-values above "
             "ignore the optional stopping and are shown for reference."

@@ -159,3 +159,9 @@ def test_env_kwargs_nesting_and_literals():
         "randomize": {"friction": [0.5, 1.5]},
     }
     assert a.seed == 3 and not a.sequential
+
+
+def test_too_few_trials_to_ever_reject_is_noted(fake_lerobot, tmp_path):
+    out = tmp_path / "tiny"
+    assert compare_main([*BASE, "trials=3", "sequential=true", f"out={out}"]) == 0
+    assert "no outcome can reach significance" in (out / "report.md").read_text()
