@@ -161,3 +161,23 @@ def test_analyze_bootstrap_is_seeded():
     b = analyze(t, rng=np.random.default_rng(5)).arms[0]
     c = analyze(t, seed=6).arms[0]
     assert a == b and a["return_low"] != c["return_low"]
+
+
+def test_report_multi_task_eval_info_holm_across_tasks(tmp_path, capsys):
+    def write(name, per_task):
+        p = tmp_path / name / "eval_info.json"
+        p.parent.mkdir()
+        p.write_text(json.dumps({"per_task": [
+            {"task_group": "fetch", "task_id": i, "metrics": {"successes": s}} for i, s in enumerate(per_task)
+        ]}))  # fmt: skip
+        return str(p)
+
+    a = write("a", [[1] * 20, [1] * 10 + [0] * 10])
+    b = write("b", [[0] * 20, [1] * 10 + [0] * 10])
+    out = run_json(capsys, ["report", a, b])
+    by_task = {c["task"]: c for c in out["comparisons"]}
+    assert set(by_task) == {"fetch_0", "fetch_1"}
+    p0 = by_task["fetch_0"]["p_primary"]
+    assert p0 == pytest.approx(2 * 0.5**20, rel=1e-9)
+    assert by_task["fetch_0"]["p_holm"] == pytest.approx(2 * p0, rel=1e-9)  # m = 2 comparisons
+    assert by_task["fetch_1"]["p_holm"] == 1.0
