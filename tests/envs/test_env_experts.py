@@ -81,3 +81,26 @@ def test_fetch_expert_labels_off_distribution_states():
 def test_fetch_expert_rejects_unknown_task():
     with pytest.raises(ValueError, match="FetchReach-v4"):
         le.fetch_expert_action("FetchSlide-v4", np.zeros(10), np.zeros(15))
+
+
+@pytest.mark.parametrize(("env_type", "task"), ALL)
+def test_seeded_episodes_are_deterministic(env_type, task):
+    """Same seed -> bit-identical observations, with randomization on as well."""
+    rnd = le.RandomizationConfig(friction=[0.5, 1.5], mass_scale=[0.8, 1.2], damping_scale=[0.8, 1.2])
+    runs = []
+    for _ in range(2):
+        env = make(env_type, task=task, randomize=rnd)
+        _, info, traj = rollout(env, 11)
+        env.close()
+        runs.append(
+            (info, np.concatenate([np.concatenate([o["agent_pos"], o["environment_state"]]) for o in traj]))
+        )
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][0]["is_success"] == runs[1][0]["is_success"]
+
+
+def test_fetch_slide_is_not_offered():
+    with pytest.raises(ValueError, match="FetchPickAndPlace-v4"):
+        le.FetchEnv(task="FetchSlide-v4")
+    with pytest.raises(ValueError, match="FetchPush-v4"):
+        le.FetchTaskEnv(task="FetchSlide-v4")

@@ -25,6 +25,8 @@ from gymnasium.envs.registration import load_env_creator
 from lerobot_env_embodied._lifecycle import track
 from lerobot_env_embodied.randomization import DomainRandomizer, episode_rng, normalize_randomization
 
+# FetchSlide-v4 is left out: its stateless expert reached only ~55-70% on seeds 0..49 (the puck must be released
+# at the right speed and the arm's mocap lag limits the push speed to ~0.8 m/s), below the 90% bar.
 FETCH_TASKS: tuple[str, ...] = ("FetchReach-v4", "FetchPush-v4", "FetchPickAndPlace-v4")
 
 FETCH_TASK_DESCRIPTIONS: dict[str, str] = {
@@ -37,7 +39,6 @@ _ENTRY_POINTS: dict[str, str] = {
     "FetchReach-v4": "gymnasium_robotics.envs.fetch.reach:MujocoFetchReachEnv",
     "FetchPush-v4": "gymnasium_robotics.envs.fetch.push:MujocoFetchPushEnv",
     "FetchPickAndPlace-v4": "gymnasium_robotics.envs.fetch.pick_and_place:MujocoFetchPickAndPlaceEnv",
-    "FetchSlide-v4": "gymnasium_robotics.envs.fetch.slide:MujocoFetchSlideEnv",
 }
 
 # A closer view of the table than gymnasium-robotics' default, so small images show the block and the target.
@@ -263,9 +264,9 @@ class FetchTaskEnv(gym.Env):
         """Reset; returns ``(obs, info)`` with ``info["is_success"]`` and, when on, ``info["randomization"]``."""
         super().reset(seed=seed)
         sampled = self._randomizer.sample_and_apply(episode_rng(seed, 1, self.np_random))
-        raw_obs, raw_info = self._raw.reset(seed=seed)
+        raw_obs, _ = self._raw.reset(seed=seed)
         obs = self._convert(raw_obs)
-        info: dict[str, Any] = {"is_success": bool(raw_info.get("is_success", self._success(raw_obs)))}
+        info: dict[str, Any] = {"is_success": self._success(raw_obs)}
         if self._randomizer.enabled:
             info["randomization"] = sampled
         return obs, info
