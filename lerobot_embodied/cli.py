@@ -91,14 +91,52 @@ def eval_flags(tokens: list[str]) -> list[str]:
     return flags
 
 
+def _split_fast_data(tokens: list[str]) -> tuple[list[str], str]:
+    """Take ``fast_data=true|false|auto`` out of the tokens (default auto)."""
+    rest, value = [], "auto"
+    for tok in tokens:
+        if tok.lstrip("-").startswith("fast_data="):
+            value = tok.split("=", 1)[1].lower()
+            if value not in ("true", "false", "auto"):
+                raise CliError(f"fast_data must be true, false or auto; got {value!r}.")
+        else:
+            rest.append(tok)
+    return rest, value
+
+
+def _dataset_is_low_dimensional(flags: list[str]) -> bool:
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+    from lerobot_embodied.fast_data import low_dimensional
+
+    repo_id, root = flag_value(flags, "dataset.repo_id"), flag_value(flags, "dataset.root")
+    if repo_id is None:
+        return False
+    try:
+        meta = LeRobotDatasetMetadata(repo_id, root=root)
+    except Exception:  # not local (yet): let lerobot-train resolve it
+        return False
+    return low_dimensional(meta.features)
+
+
 def cmd_train(tokens: list[str]) -> int:
-    """``lerobot train ...`` -> LeRobot's lerobot-train."""
+    """``lerobot train ...`` -> LeRobot's training loop.
+
+    ``fast_data=auto`` (default) trains low-dimensional datasets through :mod:`lerobot_embodied.fast_data`
+    (in-memory windows, LeRobot's own step and checkpoints) and everything else through lerobot-train itself.
+    """
     from lerobot_embodied.plugins import register_plugins
 
+    tokens, fast = _split_fast_data(tokens)
     flags = train_flags(tokens)
     register_plugins()
-    if not any(f in ("-h", "--help") for f in flags):
+    helping = any(f in ("-h", "--help") for f in flags)
+    if not helping:
         _check_types(flags)
+    if not helping and fast != "false":
+        use_fast = fast == "true" or _dataset_is_low_dimensional(flags)
+        if use_fast:
+            return _run_lerobot_script("lerobot-train", "lerobot_embodied.fast_data", flags)
     return _run_lerobot_script("lerobot-train", "lerobot.scripts.lerobot_train", flags)
 
 

@@ -1,0 +1,315 @@
+"""Fast training on low-dimensional LeRobotDatasets: in-memory windows + LeRobot's own training step.
+
+Why: one ``LeRobotDataset[i]`` with observation/action windows costs milliseconds (a Hugging Face ``datasets`` row
+access per key and per window step, then per-row torch conversion), so for a small policy ``lerobot-train`` spends
+most of its time building batches. A state-only dataset fits in memory many times over, so
+:class:`InMemoryWindows` loads its columns once into tensors and gathers whole batches with tensor indexing.
+
+It reproduces LeRobotDataset's item semantics exactly (tested on every index of a recorded dataset): windows from
+the policy's delta indices clamped to the episode, ``<key>_is_pad`` masks, scalar columns, the task string. The
+order of samples comes from LeRobot's own :class:`EpisodeAwareSampler` (``drop_n_last_frames`` included), and the
+step is LeRobot's own ``update_policy`` with its ``make_policy`` / ``make_pre_post_processors`` /
+``make_optimizer_and_scheduler``, its metrics tracker and its checkpoint writer, so checkpoints load in
+``lerobot-eval`` and resume in ``lerobot-train`` (and vice versa).
+
+Datasets with camera features keep LeRobot's path (video/image decoding dominates there).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+LOW_DIM_DTYPES = frozenset({"float32", "float64", "int64", "int32", "bool"})
+
+
+def low_dimensional(features: dict[str, dict]) -> bool:
+    """True when no feature of a dataset is an image or video (every one is a small numeric vector)."""
+    return all(ft["dtype"] in LOW_DIM_DTYPES or ft["dtype"] == "string" for ft in features.values())
+
+
+@dataclass
+class _Episodes:
+    start: torch.Tensor  # (E,) absolute index of each episode's first frame
+    end: torch.Tensor  # (E,) absolute index one past each episode's last frame
+
+
+class InMemoryWindows:
+    """A low-dimensional LeRobotDataset held as tensors, gathering LeRobotDataset-identical items in batches.
+
+    Args:
+        dataset: a LeRobotDataset (optionally episode-filtered) with ``delta_indices`` set as lerobot-train sets
+            them (from the policy's ``observation_delta_indices`` / ``action_delta_indices``).
+
+    Raises:
+        ValueError: if the dataset has image or video features (use LeRobot's own DataLoader for those).
+    """
+
+    def __init__(self, dataset):
+        features = dataset.meta.features
+        if not low_dimensional(features):
+            cams = [k for k, ft in features.items() if ft["dtype"] in ("image", "video")]
+            raise ValueError(
+                f"InMemoryWindows needs a low-dimensional dataset; {dataset.repo_id} has camera features {cams}. "
+                f"Train it with LeRobot's own data path (fast_data=false)."
+            )
+        import pyarrow as pa
+
+        hf = dataset.hf_dataset
+        from lerobot.datasets.feature_utils import get_delta_indices
+
+        delta_ts = dataset.delta_timestamps
+        self.delta_indices: dict[str, list[int]] = (
+            dict(get_delta_indices(delta_ts, dataset.fps)) if delta_ts is not None else {}
+        )
+        self.columns: dict[str, torch.Tensor] = {}
+        table = hf.with_format(None).data  # pyarrow table: one column read, no per-row Python objects
+        for name in table.column_names:
+            if features.get(name, {}).get("dtype") == "string":
+                continue
+            col = table.column(name).combine_chunks()
+            if pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
+                values = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1)  # (N, D), dtype kept
+            else:
+                values = col.to_numpy(zero_copy_only=False)  # (N,)
+            self.columns[name] = torch.from_numpy(np.ascontiguousarray(values))
+        self.tasks: list[str] = [str(t) for t in dataset.meta.tasks.index]
+        self.task_order = dataset.meta.tasks["task_index"].to_numpy()
+        index = self.columns["index"].long()
+        self._abs_to_rel = torch.full((int(index.max()) + 1,), -1, dtype=torch.long)
+        self._abs_to_rel[index] = torch.arange(len(index))
+        eps = dataset.meta.episodes
+        self._episodes = _Episodes(
+            torch.as_tensor(np.asarray(eps["dataset_from_index"]), dtype=torch.long),
+            torch.as_tensor(np.asarray(eps["dataset_to_index"]), dtype=torch.long),
+        )
+        self._task_names = {int(i): name for name, i in zip(self.tasks, self.task_order)}
+
+    def __len__(self) -> int:
+        return len(self.columns["index"])
+
+    def batch(self, rel_indices) -> dict:
+        """The collated batch for relative indices (B,), equal to ``default_collate([dataset[i] for i in ...])``.
+
+        Returns:
+            ``{key: (B, T, D) windows for delta keys, (B, D) or (B,) otherwise, key_is_pad: (B, T) bool, task: list}``.
+        """
+        idx = torch.as_tensor(rel_indices, dtype=torch.long)  # (B,)
+        out: dict = {name: col[idx] for name, col in self.columns.items()}
+        abs_idx = self.columns["index"][idx].long()  # (B,)
+        ep = self.columns["episode_index"][idx].long()  # (B,)
+        start = self._episodes.start[ep][:, None]  # (B, 1)
+        end = self._episodes.end[ep][:, None]  # (B, 1)
+        for key, deltas in self.delta_indices.items():
+            q = abs_idx[:, None] + torch.as_tensor(deltas, dtype=torch.long)[None, :]  # (B, T)
+            out[f"{key}_is_pad"] = (q < start) | (q >= end)
+            clamped = torch.maximum(torch.minimum(q, end - 1), start)
+            out[key] = self.columns[key][self._abs_to_rel[clamped]]  # (B, T, D)
+        out["task"] = [self._task_names[int(t)] for t in self.columns["task_index"][idx]]
+        return out
+
+
+def fast_path_blockers(cfg) -> list[str]:
+    """Reasons a TrainPipelineConfig cannot use the fast path (empty list = it can)."""
+    reasons = []
+    if getattr(cfg, "is_reward_model_training", False):
+        reasons.append("reward-model training")
+    if cfg.dataset.streaming:
+        reasons.append("a streaming dataset")
+    if cfg.peft is not None:
+        reasons.append("PEFT")
+    if cfg.env is not None and cfg.env_eval_freq > 0:
+        reasons.append("in-training env evaluation (env_eval_freq > 0 with env set)")
+    if cfg.wandb.enable:
+        reasons.append("wandb logging")
+    if getattr(cfg, "sample_weighting", None) is not None:
+        reasons.append("sample weighting")
+    if getattr(cfg.job, "is_remote", False):
+        reasons.append("a remote job")
+    if getattr(cfg, "eval_split", 0) or getattr(cfg, "eval_steps", 0):
+        reasons.append("a held-out eval split")
+    return reasons
+
+
+def fast_train(cfg) -> None:
+    """Train like ``lerobot.scripts.lerobot_train.train`` (single process) with in-memory batches.
+
+    Same config, seeding, policy/processor/optimizer construction, sample order (EpisodeAwareSampler), training
+    step (``update_policy``), metrics logging, checkpoint layout and resume as lerobot-train.
+    """
+    from accelerate import Accelerator
+    from lerobot.common.train_utils import (
+        get_step_checkpoint_dir,
+        load_training_state,
+        save_checkpoint,
+        should_save_checkpoint,
+        update_last_checkpoint,
+    )
+    from lerobot.datasets import EpisodeAwareSampler, compute_sampler_state
+    from lerobot.datasets.factory import make_train_eval_datasets
+    from lerobot.optim.factory import make_optimizer_and_scheduler
+    from lerobot.policies import make_policy, make_pre_post_processors
+    from lerobot.scripts.lerobot_train import update_policy
+    from lerobot.utils.logging_utils import AverageMeter, MetricsTracker
+    from lerobot.utils.random_utils import set_seed
+    from lerobot.utils.utils import init_logging
+    from tqdm import tqdm
+
+    cfg.validate()
+    blockers = fast_path_blockers(cfg)
+    if blockers:
+        raise ValueError(f"fast_data=true cannot train with {', '.join(blockers)}; use fast_data=false.")
+    accelerator = Accelerator(step_scheduler_with_optimizer=False, cpu=cfg.policy.device == "cpu")
+    init_logging(accelerator=accelerator)
+    logging.info("lerobot-embodied fast data path: in-memory windows, LeRobot's training step")
+    if cfg.seed is not None:
+        set_seed(cfg.seed, accelerator=accelerator)
+    device = accelerator.device
+
+    dataset, _ = make_train_eval_datasets(cfg)
+    policy = make_policy(cfg=cfg.policy, ds_meta=dataset.meta, rename_map=cfg.rename_map)
+    active_cfg = cfg.trainable_config
+    pretrained = active_cfg.pretrained_path
+    processor_kwargs: dict = {}
+    if (pretrained and not cfg.resume) or not pretrained:
+        processor_kwargs["dataset_stats"] = dataset.meta.stats
+    if pretrained is not None:
+        pre_over = {
+            "device_processor": {"device": device.type},
+            "normalizer_processor": {
+                "features": {**policy.config.input_features, **policy.config.output_features},
+                "norm_map": policy.config.normalization_mapping,
+            },
+            "rename_observations_processor": {"rename_map": cfg.rename_map},
+        }
+        post_over = {
+            "unnormalizer_processor": {
+                "features": policy.config.output_features,
+                "norm_map": policy.config.normalization_mapping,
+            }
+        }
+        if not cfg.resume:
+            pre_over["normalizer_processor"]["stats"] = dataset.meta.stats
+            post_over["unnormalizer_processor"]["stats"] = dataset.meta.stats
+        processor_kwargs["preprocessor_overrides"] = pre_over
+        processor_kwargs["postprocessor_overrides"] = post_over
+    preprocessor, postprocessor = make_pre_post_processors(
+        policy_cfg=cfg.policy,
+        pretrained_path=pretrained,
+        pretrained_revision=getattr(cfg.policy, "pretrained_revision", None),
+        **processor_kwargs,
+    )
+    optimizer, lr_scheduler = make_optimizer_and_scheduler(cfg, policy)
+    step = 0
+    if cfg.resume:
+        step, optimizer, lr_scheduler = load_training_state(cfg.checkpoint_path, optimizer, lr_scheduler)
+
+    sampler = EpisodeAwareSampler(
+        dataset.meta.episodes["dataset_from_index"],
+        dataset.meta.episodes["dataset_to_index"],
+        episode_indices_to_use=dataset.episodes,
+        drop_n_last_frames=getattr(active_cfg, "drop_n_last_frames", 0),
+        shuffle=True,
+        seed=cfg.seed if cfg.seed is not None else 0,
+        absolute_to_relative_idx=dataset.absolute_to_relative_idx,
+    )
+    if cfg.resume and step > 0:
+        sampler.load_state_dict(compute_sampler_state(step, len(sampler), cfg.batch_size, 1))
+    windows = InMemoryWindows(dataset)
+    policy, optimizer, lr_scheduler = accelerator.prepare(policy, optimizer, lr_scheduler)
+
+    def batches():
+        while True:
+            # torch's DataLoader draws one base seed from the global RNG per epoch; doing the same keeps the
+            # global RNG stream (diffusion noise, dropout) identical to lerobot-train's for a given seed.
+            torch.empty((), dtype=torch.int64).random_()
+            buf: list[int] = []
+            for i in sampler:
+                buf.append(int(i))
+                if len(buf) == cfg.batch_size:
+                    yield windows.batch(buf)
+                    buf = []
+            if buf:
+                yield windows.batch(buf)
+
+    train_metrics = {
+        "loss": AverageMeter("loss", ":.3f", reduction="mean"),
+        "grad_norm": AverageMeter("grdn", ":.3f"),
+        "lr": AverageMeter("lr", ":0.1e"),
+        "update_s": AverageMeter("updt_s", ":.3f", reduction="max"),
+        "dataloading_s": AverageMeter("data_s", ":.3f", reduction="max"),
+        "samples_per_s": AverageMeter("smp/s", ":.0f"),
+    }
+    tracker = MetricsTracker(
+        cfg.batch_size, dataset.num_frames, dataset.num_episodes, train_metrics, initial_step=step,
+        accelerator=accelerator,
+    )  # fmt: skip
+    logging.info(f"{cfg.steps=} {dataset.num_frames=} {dataset.num_episodes=} output_dir={cfg.output_dir}")
+    policy.train()
+    it = batches()
+    losses: list[float] = []
+    progbar = tqdm(total=cfg.steps - step, desc="Training (fast data)", unit="step")
+    for _ in range(step, cfg.steps):
+        t0 = time.perf_counter()
+        batch = preprocessor(next(it))
+        tracker.dataloading_s = time.perf_counter() - t0
+        tracker, _ = update_policy(
+            tracker, policy, batch, optimizer, cfg.optimizer.grad_clip_norm, accelerator=accelerator,
+            lr_scheduler=lr_scheduler,
+        )  # fmt: skip
+        losses.append(float(tracker.loss.val))
+        step += 1
+        progbar.update(1)
+        tracker.step()
+        if cfg.log_freq > 0 and step % cfg.log_freq == 0:
+            step_time = tracker.update_s.avg + tracker.dataloading_s.avg
+            if step_time > 0:
+                tracker.samples_per_s = cfg.batch_size / step_time
+            logging.info(tracker)
+            tracker.reset_averages()
+        if cfg.save_checkpoint and should_save_checkpoint(step, cfg.save_freq, cfg.steps):
+            logging.info(f"Checkpoint policy after step {step}")
+            checkpoint_dir = get_step_checkpoint_dir(cfg.output_dir, cfg.steps, step)
+            save_checkpoint(
+                checkpoint_dir=checkpoint_dir, step=step, cfg=cfg, policy=accelerator.unwrap_model(policy),
+                optimizer=optimizer, scheduler=lr_scheduler, preprocessor=preprocessor,
+                postprocessor=postprocessor, num_processes=1, batch_size=cfg.batch_size,
+            )  # fmt: skip
+            update_last_checkpoint(checkpoint_dir)
+    progbar.close()
+    logging.info("End of training")
+    accelerator.end_training()
+    return losses
+
+
+def main() -> None:
+    """``lerobot train ... fast_data=true``: parse the command line exactly as lerobot-train does, then train.
+
+    Falls back to LeRobot's own ``train`` (with a log line saying why) when the config needs something the fast
+    path does not do (camera features, env evaluation during training, wandb, PEFT, ...).
+    """
+    from lerobot.configs import parser
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot.scripts import lerobot_train
+
+    def _entry(cfg: TrainPipelineConfig):
+        reasons = fast_path_blockers(cfg)
+        if not reasons:
+            from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
+
+            meta = LeRobotDatasetMetadata(
+                cfg.dataset.repo_id, root=cfg.dataset.root, revision=cfg.dataset.revision
+            )
+            if not low_dimensional(meta.features):
+                reasons.append("camera features")
+        if reasons:
+            logging.warning(f"fast data path not used ({', '.join(reasons)}): running lerobot-train as is")
+            return lerobot_train.train(cfg)
+        return fast_train(cfg)
+
+    _entry.__annotations__["cfg"] = TrainPipelineConfig  # draccus reads the real class (module uses PEP 563)
+    parser.wrap()(_entry)()

@@ -1,0 +1,122 @@
+"""The fast data path: LeRobotDataset-identical windows, lerobot-train-identical losses, compatible checkpoints."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+BIN = Path(sys.executable).parent
+TINY_DIFFUSION = [
+    "policy=diffusion", "policy.horizon=8", "policy.n_action_steps=4", "policy.n_obs_steps=2",
+    "policy.down_dims=[16,32]", "policy.diffusion_step_embed_dim=16", "policy.num_inference_steps=2",
+    "policy.device=cpu",
+]  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def demos(tmp_path_factory):
+    from lerobot_env_embodied import FetchEnv
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    root = tmp_path_factory.mktemp("fast") / "push"
+    cfg = RecordDemosConfig(env=FetchEnv(task="FetchPush-v4"), episodes=4, repo_id="local/push", root=str(root),
+                            seed=11, action_noise=0.05)  # fmt: skip
+    return record_demos(cfg)[0]
+
+
+def _run(cmd, cwd):
+    proc = subprocess.run(cmd, cwd=cwd, env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True,
+                          text=True, timeout=600)  # fmt: skip
+    assert proc.returncode == 0, f"{cmd}\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    return proc.stdout + proc.stderr
+
+
+@pytest.mark.parametrize("n_obs, horizon", [(2, 16), (1, 8), (3, 5)])
+def test_windows_equal_lerobot_dataset_items_on_every_index(demos, n_obs, horizon):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from torch.utils.data import default_collate
+
+    from lerobot_embodied.fast_data import InMemoryWindows
+
+    fps = 25
+    delta = {
+        "observation.state": [i / fps for i in range(1 - n_obs, 1)],
+        "observation.environment_state": [i / fps for i in range(1 - n_obs, 1)],
+        "action": [i / fps for i in range(1 - n_obs, 1 - n_obs + horizon)],
+    }
+    ds = LeRobotDataset("local/push", root=demos, delta_timestamps=delta)
+    win = InMemoryWindows(ds)
+    assert len(win) == len(ds)
+    for i in range(len(ds)):
+        item, got = ds[i], win.batch([i])
+        assert set(got) == set(item), set(got) ^ set(item)
+        for key, value in item.items():
+            if isinstance(value, str):
+                assert got[key] == [value]
+            else:
+                assert got[key].dtype == value.dtype, key
+                assert torch.equal(got[key][0], value), (key, i)
+    rng = np.random.default_rng(0)
+    idx = rng.integers(0, len(ds), size=17).tolist()
+    ref = default_collate([ds[i] for i in idx])
+    got = win.batch(idx)
+    for key in ref:
+        if key == "task":
+            assert got[key] == ref[key]
+        else:
+            assert torch.equal(got[key], ref[key]), key
+
+
+def test_camera_datasets_are_refused_with_the_fix(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot_env_embodied import FetchEnv
+
+    from lerobot_embodied.fast_data import InMemoryWindows
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    env = FetchEnv(
+        task="FetchReach-v4", obs_type="pixels_agent_pos", observation_height=16, observation_width=16
+    )
+    root, _ = record_demos(
+        RecordDemosConfig(env=env, episodes=1, repo_id="local/px", root=str(tmp_path / "px"))
+    )
+    with pytest.raises(ValueError, match="fast_data=false"):
+        InMemoryWindows(LeRobotDataset("local/px", root=root))
+
+
+def _losses(log: str) -> list[float]:
+    return [float(x) for x in re.findall(r"loss:([0-9.]+)", log)]
+
+
+def test_same_losses_as_lerobot_train_and_checkpoints_interoperate(demos, tmp_path):
+    common = [*TINY_DIFFUSION, "dataset.repo_id=local/push", f"dataset.root={demos}", "steps=6", "batch_size=8",
+              "log_freq=1", "seed=3", "num_workers=0", "save_freq=3"]  # fmt: skip
+    ref_log = _run([str(BIN / "lerobot"), "train", *common, "fast_data=false", f"output_dir={tmp_path / 'ref'}"],
+                   tmp_path)  # fmt: skip
+    fast_log = _run([str(BIN / "lerobot"), "train", *common, "fast_data=true", f"output_dir={tmp_path / 'fast'}"],
+                    tmp_path)  # fmt: skip
+    assert "fast data path" in fast_log and "fast data path" not in ref_log
+    ref, fast = _losses(ref_log), _losses(fast_log)
+    assert len(ref) == len(fast) == 6, (ref, fast)
+    np.testing.assert_allclose(fast, ref, atol=1.5e-3)  # logs print 3 decimals
+
+    ckpt = tmp_path / "fast" / "checkpoints" / "000006" / "pretrained_model"
+    assert {"config.json", "model.safetensors", "train_config.json"} <= {p.name for p in ckpt.iterdir()}
+    # lerobot-train resumes the fast path's step-3 checkpoint and continues to step 6.
+    resume_cfg = tmp_path / "fast" / "checkpoints" / "000003" / "pretrained_model" / "train_config.json"
+    resumed = _run([str(BIN / "lerobot-train"), f"--config_path={resume_cfg}", "--resume=true"], tmp_path)
+    # (Losses after a resume are not compared: lerobot-train's own resume does not continue the global RNG stream.)
+    assert "Resuming data order at epoch" in resumed and len(_losses(resumed)) == 3
+    # lerobot-eval loads the fast path's checkpoint.
+    out = tmp_path / "eval"
+    _run([str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=fetch", "--env.task=FetchPush-v4",
+          "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false", f"--output_dir={out}"],
+         tmp_path)  # fmt: skip
+    assert len(json.loads((out / "eval_info.json").read_text())["per_task"][0]["metrics"]["successes"]) == 1
