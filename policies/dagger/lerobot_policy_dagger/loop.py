@@ -1,0 +1,487 @@
+"""The DAgger round loop around any LeRobot policy, with a stateless simulated expert.
+
+    from lerobot_policy_dagger.loop import DaggerRunConfig, run_dagger
+    records = run_dagger(DaggerRunConfig(env=FetchEnv(task="FetchPush-v4"), policy=DaggerConfig(learner=...), ...))
+
+Round 0: ``demo_episodes`` expert demonstrations (beta = 1), then behaviour cloning. Round i >= 1: roll out the
+mixture (expert action with probability beta_i, else the round i-1 learner's) and label EVERY visited state with
+the expert; append to the same LeRobotDataset with provenance; retrain through LeRobot's own training loop
+(``lerobot.scripts.lerobot_train.train``, warm-started from round i-1 or from scratch); evaluate the learner
+alone on fixed seeds. Outputs under ``out``:
+
+    out/dataset/                          the aggregated LeRobotDataset (unless root= is given)
+    out/checkpoints/round_<i>/pretrained_model/   one checkpoint per round (loadable like any policy)
+    out/train/round_<i>/                  lerobot-train's output dir of that round
+    out/rounds.json                       one record per completed round (see ``RoundRecord``)
+    out/learning_curve.png                success (Wilson interval) against expert labels spent
+
+``resume=true`` continues a killed run: finished rounds are skipped, a round whose episodes are partly in the
+dataset collects only the missing ones (same seeds), an unfinished training restarts.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+import sys
+import time
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.envs.configs import EnvConfig
+
+from .rollout import Gate, load_learner, run_batch
+from .schedules import parse_schedule
+
+log = logging.getLogger("lerobot_policy_dagger")
+
+
+class DaggerRunError(RuntimeError):
+    """A DAgger run that cannot start or continue as configured; the message says what to change."""
+
+
+@dataclass
+class DaggerRunConfig:
+    """Options of ``lerobot dagger`` / :func:`run_dagger`."""
+
+    # The task: env=fetch env.task=FetchPush-v4 (any registered env whose envs have expert_action()).
+    env: EnvConfig | None = None
+    # The policy to train: policy.learner.type=<type> (wrapped as --policy.type=dagger), or policy=<type> directly.
+    policy: PreTrainedConfig | None = None
+    # Mixture rounds after round 0 (round 0 = expert demonstrations + behaviour cloning).
+    rounds: int = 3
+    # Episodes rolled out per mixture round.
+    episodes_per_round: int = 10
+    # Expert demonstrations of round 0 (default: episodes_per_round).
+    demo_episodes: int | None = None
+    # Beta schedule: constant:C, linear, linear:R, exp:D or a list 0.9,0.5,0.2 (one value per mixture round).
+    beta: str = "exp:0.7"
+    # `dagger` (beta coins, every visited state labelled) or `hg_dagger` (expert takes over beyond hg_threshold;
+    # only takeover frames are labelled and aggregated).
+    variant: str = "dagger"
+    # HG-DAgger: the expert takes over while ||a_expert - a_learner||_2 exceeds this (action units).
+    hg_threshold: float = 0.5
+    # Training steps per round (lerobot-train --steps).
+    steps_per_round: int = 1000
+    # Training batch size.
+    batch_size: int = 64
+    # Learning rate override (None = the learner's preset).
+    lr: float | None = None
+    # Warm-start round i from round i-1's weights (false: retrain from scratch each round).
+    warm_start: bool = True
+    # Evaluation episodes per round (learner alone, seeds eval_seed + j, the same every round).
+    eval_episodes: int = 20
+    # First evaluation seed (default 1_000_000 + seed, disjoint from the training seeds).
+    eval_seed: int | None = None
+    # Confidence level of the Wilson intervals.
+    level: float = 0.95
+    # Envs stepped in lockstep (the learner sees them as one batch).
+    n_envs: int = 5
+    # Dataset repo id and folder (default out/dataset).
+    repo_id: str = "local/dagger"
+    root: str | None = None
+    # Output folder (checkpoints, rounds.json, learning_curve.png).
+    out: str = "outputs/dagger"
+    # Seed: episode j of round i is reset with seed + 100_000 * i + j; training uses seed + i.
+    seed: int = 0
+    # Continue a run in `out` from its last completed round.
+    resume: bool = False
+    # Torch device for training and rollouts.
+    device: str = "cpu"
+    # Dataloader workers of lerobot-train.
+    num_workers: int = 0
+    # Store camera frames as MP4 (pixels observations only).
+    video: bool = False
+    # Extra lerobot-train flags appended verbatim, e.g. ["--log_freq=50"].
+    train_args: list[str] = field(default_factory=list)
+
+
+@dataclass
+class RoundRecord:
+    """One line of ``rounds.json``."""
+
+    round: int
+    beta: float
+    variant: str
+    episodes: int  # episodes collected this round
+    frames: int  # frames aggregated this round
+    expert_labels: int  # expert labels aggregated this round
+    expert_labels_total: int  # expert labels in the dataset after this round (the budget spent so far)
+    expert_executed: int  # frames this round where the expert's action was executed
+    takeovers: int  # HG-DAgger takeovers this round (0 for dagger)
+    rollout_success_rate: float  # success of the collection rollouts (mixture) this round
+    success_rate: float  # evaluation success of the learner trained after this round
+    ci_low: float
+    ci_high: float
+    ci_method: str
+    eval_episodes: int
+    eval_successes: list[bool]
+    checkpoint: str
+    seconds: dict[
+        str, float
+    ]  # collect, train, eval wall-clock; expert_query, learner_inference within collect
+
+
+def episode_seed(cfg: DaggerRunConfig, round_index: int, j: int) -> int:
+    """Reset seed of episode ``j`` of round ``round_index``."""
+    return int(cfg.seed + 100_000 * round_index + j)
+
+
+def _validate(cfg: DaggerRunConfig) -> None:
+    if cfg.env is None:
+        raise DaggerRunError("dagger needs an env, e.g. env=fetch env.task=FetchPush-v4.")
+    if cfg.policy is None:
+        raise DaggerRunError(
+            "dagger needs a learner, e.g. policy.learner.type=rh_diffusion (or policy=<type> to train it bare)."
+        )
+    for name in ("rounds",):
+        if getattr(cfg, name) < 0:
+            raise DaggerRunError(f"{name} must be >= 0, got {getattr(cfg, name)}.")
+    for name in ("episodes_per_round", "steps_per_round", "batch_size", "eval_episodes", "n_envs"):
+        if getattr(cfg, name) < 1:
+            raise DaggerRunError(f"{name} must be >= 1, got {getattr(cfg, name)}.")
+    if cfg.demo_episodes is not None and cfg.demo_episodes < 1:
+        raise DaggerRunError(f"demo_episodes must be >= 1, got {cfg.demo_episodes}.")
+    if cfg.variant not in ("dagger", "hg_dagger"):
+        raise DaggerRunError(f"variant must be dagger or hg_dagger, got {cfg.variant!r}.")
+    if not cfg.hg_threshold > 0:
+        raise DaggerRunError(f"hg_threshold must be > 0, got {cfg.hg_threshold}.")
+    parse_schedule(cfg.beta, rounds=cfg.rounds).betas(cfg.rounds)  # raises ScheduleError early
+
+
+def _paths(cfg: DaggerRunConfig) -> dict[str, Path]:
+    out = Path(cfg.out)
+    return {
+        "out": out,
+        "root": Path(cfg.root) if cfg.root else out / "dataset",
+        "rounds": out / "rounds.json",
+        "curve": out / "learning_curve.png",
+        "ckpt": out / "checkpoints",
+        "train": out / "train",
+        "config": out / "dagger_config.json",
+    }
+
+
+def _atomic_write_json(path: Path, obj) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2))
+    os.replace(tmp, path)
+
+
+def read_rounds(out: str | Path) -> list[dict]:
+    """The records of ``out/rounds.json`` (empty when absent)."""
+    path = Path(out) / "rounds.json"
+    return json.loads(path.read_text())["rounds"] if path.exists() else []
+
+
+def _make_envs(env_cfg, n: int) -> list:
+    import gymnasium as gym
+
+    envs = [gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs) for _ in range(n)]
+    try:
+        envs[0].get_wrapper_attr("expert_action")
+    except AttributeError:
+        for e in envs:
+            e.close()
+        raise DaggerRunError(
+            f"env {env_cfg.type!r} task {env_cfg.task!r} has no expert_action(); DAgger needs a queryable expert."
+        ) from None
+    return envs
+
+
+@contextmanager
+def _argv(argv: list[str]):
+    saved = sys.argv
+    sys.argv = argv
+    try:
+        yield
+    finally:
+        sys.argv = saved
+
+
+def _policy_for_training(cfg: DaggerRunConfig, prev_ckpt: Path | None, round_index: int) -> PreTrainedConfig:
+    import copy
+
+    if prev_ckpt is not None and cfg.warm_start:
+        policy = PreTrainedConfig.from_pretrained(prev_ckpt)
+        policy.pretrained_path = prev_ckpt
+    else:
+        policy = copy.deepcopy(cfg.policy)
+        policy.pretrained_path = None
+    policy.device = cfg.device
+    policy.push_to_hub = False
+    if cfg.lr is not None:
+        _set_lr(policy, cfg.lr)
+    return policy
+
+
+def _set_lr(policy: PreTrainedConfig, lr: float) -> None:
+    target = getattr(policy, "learner", None) or policy
+    if not hasattr(target, "optimizer_lr"):
+        raise DaggerRunError(
+            f"lr= is not supported for policy type {target.type!r} (it has no optimizer_lr)."
+        )
+    target.optimizer_lr = lr
+
+
+def train_round(
+    cfg: DaggerRunConfig, *, root: Path, train_dir: Path, prev_ckpt: Path | None, round_index: int
+) -> Path:
+    """Train on the whole dataset with LeRobot's own loop; returns the new ``pretrained_model`` folder.
+
+    Runs ``lerobot.scripts.lerobot_train.train`` in this process (exactly what ``lerobot-train`` runs, without a
+    new interpreter per round: no re-import of torch and the plugins).
+    """
+    from lerobot.configs.default import DatasetConfig, WandBConfig
+    from lerobot.configs.train import TrainPipelineConfig
+    from lerobot.scripts.lerobot_train import train
+
+    if train_dir.exists():  # an interrupted training of this round: start it again
+        shutil.rmtree(train_dir)
+    train_dir.parent.mkdir(parents=True, exist_ok=True)
+    policy = _policy_for_training(cfg, prev_ckpt, round_index)
+    tcfg = TrainPipelineConfig(
+        dataset=DatasetConfig(repo_id=cfg.repo_id, root=str(root), video_backend="pyav"),
+        policy=policy,
+        output_dir=train_dir,
+        job_name=f"dagger_round_{round_index}",
+        seed=cfg.seed + round_index,
+        num_workers=cfg.num_workers,
+        batch_size=cfg.batch_size,
+        steps=cfg.steps_per_round,
+        env_eval_freq=0,
+        log_freq=max(1, cfg.steps_per_round // 5),
+        save_checkpoint=True,
+        save_freq=cfg.steps_per_round,
+        wandb=WandBConfig(enable=False),
+    )
+    lerobot_logger = logging.getLogger()
+    level = lerobot_logger.level
+    # validate() re-reads sys.argv for --policy.path; show it a bare lerobot-train command line.
+    with _argv(["lerobot-train"]):
+        try:
+            train(tcfg)
+        finally:
+            lerobot_logger.setLevel(level)
+    last = train_dir / "checkpoints" / "last" / "pretrained_model"
+    if not last.exists():
+        raise DaggerRunError(f"training of round {round_index} wrote no checkpoint at {last}.")
+    return last
+
+
+def _install_checkpoint(src: Path, dst: Path) -> None:
+    """Copy ``src`` to ``dst`` (``.../round_<i>/pretrained_model``) so that ``dst`` appears complete or not at all."""
+    dst.parent.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.parent.parent / f".{dst.parent.name}.tmp"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    shutil.copytree(src, tmp / "pretrained_model")
+    if dst.parent.exists():
+        shutil.rmtree(dst.parent)
+    os.replace(tmp, dst.parent)
+
+
+def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
+    """Success of the learner at ``ckpt`` alone (beta = 0) on seeds ``eval_seed + j``, j < eval_episodes."""
+    from lerobot.utils.random_utils import set_seed
+
+    bundle = load_learner(str(ckpt), cfg.env, device=cfg.device)
+    first = cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed
+    set_seed(first)
+    successes: list[bool] = []
+    for start in range(0, cfg.eval_episodes, cfg.n_envs):
+        seeds = [first + j for j in range(start, min(cfg.eval_episodes, start + cfg.n_envs))]
+        rngs = [np.random.default_rng([cfg.seed, 7, s]) for s in seeds]
+        results, _ = run_batch(envs, seeds, env_cfg=cfg.env, learner=bundle, beta=0.0, rngs=rngs)
+        successes.extend(r.success for r in results)
+    return successes
+
+
+def collect_round(
+    cfg: DaggerRunConfig, round_index: int, beta: float, *, envs: list, writer, done_seeds: set[int], learner
+) -> dict:
+    """Collect the episodes of one round not yet in the dataset; each is written as soon as it ends."""
+    n_episodes = (cfg.demo_episodes or cfg.episodes_per_round) if round_index == 0 else cfg.episodes_per_round
+    todo = [episode_seed(cfg, round_index, j) for j in range(n_episodes)]
+    todo = [s for s in todo if s not in done_seeds]
+    gate = Gate("hg", cfg.hg_threshold) if (cfg.variant == "hg_dagger" and round_index > 0) else Gate("beta")
+    acc = {
+        "episodes": 0,
+        "frames": 0,
+        "expert_labels": 0,
+        "expert_executed": 0,
+        "takeovers": 0,
+        "successes": [],
+    }
+    timing = {"expert_query": 0.0, "learner_inference": 0.0}
+    for start in range(0, len(todo), cfg.n_envs):
+        seeds = todo[start : start + cfg.n_envs]
+        rngs = [np.random.default_rng([cfg.seed, round_index, s]) for s in seeds]
+        results, t = run_batch(
+            envs,
+            seeds,
+            env_cfg=cfg.env,
+            learner=learner,
+            beta=beta,
+            rngs=rngs,
+            gate=gate,
+            record={"round": round_index, "beta": beta},
+            features=writer.features,
+        )
+        timing["expert_query"] += t["expert_s"]
+        timing["learner_inference"] += t["learner_s"]
+        for res in results:
+            if res.frames:
+                writer.write_episode(res.frames)
+            acc["episodes"] += 1
+            acc["frames"] += len(res.frames)
+            acc["expert_labels"] += res.expert_labels
+            acc["expert_executed"] += res.expert_executed
+            acc["takeovers"] += res.takeovers
+            acc["successes"].append(res.success)
+            res.frames = []
+    acc["timing"] = timing
+    return acc
+
+
+def _round_counts_from_dataset(root: Path, round_index: int) -> dict:
+    """Frames / labels / executed-by-expert of a round as stored (used for episodes written before a resume)."""
+    from .aggregate import read_provenance
+
+    prov = read_provenance(root)
+    m = prov["round"] == round_index
+    return {
+        "frames": int(m.sum()),
+        "expert_executed": int((prov["intervention"][m]).sum()) if m.any() else 0,
+        "episodes": len(np.unique(prov["episode_index"][m])) if m.any() else 0,
+    }
+
+
+def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
+    """Run (or, with ``cfg.resume``, continue) DAgger; returns the ``rounds.json`` records.
+
+    Args:
+        cfg: the run's options (:class:`DaggerRunConfig`).
+        on_round: optional callback ``on_round(record_dict)`` after each completed round.
+
+    Raises:
+        DaggerRunError: bad options; ``out`` already holds a run and ``resume`` is false.
+        ExpertError: the expert raised or answered a wrong-shaped / non-finite action (completed episodes kept).
+    """
+    from lerobot_embodied_eval.intervals import proportion_ci
+
+    from .aggregate import AggregateWriter, dagger_features, episodes_per_round
+    from .plots import plot_learning_curve
+
+    _validate(cfg)
+    p = _paths(cfg)
+    records = read_rounds(p["out"])
+    started = p["rounds"].exists() or p["root"].exists() or p["ckpt"].exists()
+    if started and not cfg.resume:
+        raise DaggerRunError(
+            f"{str(p['out'])!r} already holds a DAgger run (rounds.json / dataset / checkpoints); pass resume=true "
+            f"to continue it from its last completed round, or choose another out= (and root=)."
+        )
+    p["out"].mkdir(parents=True, exist_ok=True)
+    if not p["rounds"].exists():
+        _atomic_write_json(p["rounds"], {"rounds": []})
+    schedule = parse_schedule(cfg.beta, rounds=cfg.rounds)
+    writer = AggregateWriter(
+        root=p["root"],
+        repo_id=cfg.repo_id,
+        fps=cfg.env.fps,
+        features=dagger_features(cfg.env),
+        video=cfg.video,
+    )
+    envs = _make_envs(cfg.env, cfg.n_envs)
+    try:
+        for r in range(len(records), cfg.rounds + 1):
+            beta = schedule(r)
+            t_round = time.perf_counter()
+            done = episodes_per_round(p["root"]).get(r, [])
+            prev_ckpt = p["ckpt"] / f"round_{r - 1}" / "pretrained_model" if r > 0 else None
+            learner = None if r == 0 else load_learner(str(prev_ckpt), cfg.env, device=cfg.device)
+            if done:
+                log.info("round %d: %d episodes already in the dataset, collecting the rest", r, len(done))
+            before = _round_counts_from_dataset(p["root"], r) if done else None
+            acc = collect_round(cfg, r, beta, envs=envs, writer=writer, done_seeds=set(done), learner=learner)
+            t_collect = time.perf_counter() - t_round
+            ckpt = p["ckpt"] / f"round_{r}" / "pretrained_model"
+            t0 = time.perf_counter()
+            if not ckpt.exists():
+                last = train_round(cfg, root=p["root"], train_dir=p["train"] / f"round_{r}", prev_ckpt=prev_ckpt,
+                                   round_index=r)  # fmt: skip
+                _install_checkpoint(last, ckpt)
+            t_train = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            successes = evaluate(cfg, ckpt, envs)
+            t_eval = time.perf_counter() - t0
+            ci = proportion_ci(sum(successes), len(successes), method="wilson", level=cfg.level)
+            stored = _round_counts_from_dataset(p["root"], r)
+            from .aggregate import read_provenance
+
+            total_labels = int(read_provenance(p["root"])["round"].size)
+            round_labels = stored["frames"]  # every stored frame carries an expert label
+            rec = RoundRecord(
+                round=r,
+                beta=beta,
+                variant=cfg.variant if r > 0 else "expert_demos",
+                episodes=(before["episodes"] if before else 0) + acc["episodes"],
+                frames=round_labels,
+                expert_labels=round_labels,
+                expert_labels_total=total_labels,
+                expert_executed=stored["expert_executed"],
+                takeovers=acc["takeovers"],
+                rollout_success_rate=float(np.mean(acc["successes"])) if acc["successes"] else float("nan"),
+                success_rate=ci.estimate,
+                ci_low=ci.low,
+                ci_high=ci.high,
+                ci_method=f"wilson {cfg.level:g}",
+                eval_episodes=len(successes),
+                eval_successes=[bool(s) for s in successes],
+                checkpoint=str(ckpt),
+                seconds={
+                    "collect": round(t_collect, 3),
+                    "train": round(t_train, 3),
+                    "eval": round(t_eval, 3),
+                    "expert_query": round(acc["timing"]["expert_query"], 3),
+                    "learner_inference": round(acc["timing"]["learner_inference"], 3),
+                },
+            )
+            records.append(asdict(rec))
+            _atomic_write_json(p["rounds"], {"config": _config_summary(cfg), "rounds": records})
+            plot_learning_curve(records, p["curve"], title=f"DAgger on {cfg.env.type}/{cfg.env.task}")
+            log.info(
+                "round %d: beta=%.3f labels=%d success=%.3f [%.3f, %.3f]",
+                r, beta, total_labels, ci.estimate, ci.low, ci.high,
+            )  # fmt: skip
+            if on_round is not None:
+                on_round(records[-1])
+    finally:
+        for e in envs:
+            e.close()
+    return records
+
+
+def _config_summary(cfg: DaggerRunConfig) -> dict:
+    policy = cfg.policy
+    learner = getattr(policy, "learner", None)
+    return {
+        "env": {"type": cfg.env.type, "task": getattr(cfg.env, "task", None)},
+        "policy_type": policy.type,
+        "learner_type": learner.type if learner is not None else policy.type,
+        "rounds": cfg.rounds,
+        "episodes_per_round": cfg.episodes_per_round,
+        "demo_episodes": cfg.demo_episodes or cfg.episodes_per_round,
+        "beta": cfg.beta,
+        "variant": cfg.variant,
+        "steps_per_round": cfg.steps_per_round,
+        "warm_start": cfg.warm_start,
+        "eval_episodes": cfg.eval_episodes,
+        "seed": cfg.seed,
+    }

@@ -1,0 +1,55 @@
+"""The DAgger learning curve: success (with its interval) against expert labels spent."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+
+def plot_learning_curve(
+    records: Sequence[dict],
+    path: str | Path,
+    *,
+    title: str = "DAgger learning curve",
+    baseline: Sequence[dict] | None = None,
+    baseline_label: str = "behaviour cloning",
+) -> str:
+    """PNG of ``success_rate`` with ``[ci_low, ci_high]`` error bars against ``expert_labels_total``.
+
+    Data contract: ``records`` (and ``baseline``) are ``rounds.json`` records (K,) with keys ``round``,
+    ``expert_labels_total``, ``success_rate``, ``ci_low``, ``ci_high``. Returns the path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=True)
+    import matplotlib.pyplot as plt
+
+    if not records:
+        raise ValueError("plot_learning_curve needs at least one round record.")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    series = [(records, "DAgger", "tab:blue")]
+    if baseline:
+        series.append((baseline, baseline_label, "tab:orange"))
+    for recs, label, color in series:
+        x = [r["expert_labels_total"] for r in recs]
+        y = [r["success_rate"] for r in recs]
+        lo = [r["success_rate"] - r["ci_low"] for r in recs]
+        hi = [r["ci_high"] - r["success_rate"] for r in recs]
+        ax.errorbar(x, y, yerr=[lo, hi], marker="o", capsize=3, color=color, label=label)
+        if label == "DAgger":
+            for r, xi, yi in zip(recs, x, y):
+                ax.annotate(f"r{r['round']}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    ax.set_xlabel("expert labels spent (frames)")
+    ax.set_ylabel("success rate (95% Wilson interval)")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp.png")
+    fig.savefig(tmp, dpi=100)
+    plt.close(fig)
+    tmp.replace(path)
+    return str(path)

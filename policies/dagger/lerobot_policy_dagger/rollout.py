@@ -1,0 +1,202 @@
+"""Batched mixture rollouts: N envs in lockstep, the expert labelling every visited state, a learner acting.
+
+Shapes: ``N`` envs in a batch, ``A`` action dim, ``T`` steps of an episode.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .aggregate import EXPERT_LABELER
+from .mixing import mix_actions, query_experts
+
+
+@dataclass
+class EpisodeResult:
+    """One finished episode: its frames (dataset rows, when recorded) and its accounting."""
+
+    seed: int
+    success: bool
+    length: int
+    expert_labels: int  # frames whose `action` label came from the expert (and were kept)
+    expert_executed: int  # frames where the executed action was the expert's
+    takeovers: int = 0  # HG-DAgger: learner -> expert switches
+    frames: list[dict] = field(default_factory=list)
+
+
+@dataclass
+class Gate:
+    """Who decides when the expert acts.
+
+    Attributes:
+        kind: ``beta`` (DAgger: a coin with probability beta each step, every visited state labelled) or
+            ``hg`` (HG-DAgger: the expert takes over while ``||a_expert - a_learner||_2 > threshold`` and only
+            takeover frames are kept as labels).
+        threshold: HG-DAgger's deviation threshold in action units.
+    """
+
+    kind: str = "beta"
+    threshold: float = 0.5
+
+
+def load_learner(path: str, env_cfg, *, device: str = "cpu") -> dict[str, Any]:
+    """Load a saved policy (any type; ``dagger`` too) and its processors for rollouts from ``path``.
+
+    Returns:
+        ``{"policy", "pre", "post", "env_pre", "env_post"}``.
+    """
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.envs.factory import make_env_pre_post_processors
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    cfg = PreTrainedConfig.from_pretrained(path)
+    cfg.pretrained_path = path
+    cfg.device = device
+    policy = make_policy(cfg=cfg, env_cfg=env_cfg)
+    policy.eval()
+    pre, post = make_pre_post_processors(
+        policy_cfg=cfg, pretrained_path=path, preprocessor_overrides={"device_processor": {"device": device}}
+    )
+    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=cfg)
+    return {"policy": policy, "pre": pre, "post": post, "env_pre": env_pre, "env_post": env_post}
+
+
+def _learner_actions(bundle: dict, raw_obs: list[dict], task: str) -> np.ndarray:
+    """(N, A) learner actions for N raw env observations, through LeRobot's eval pipeline order."""
+    import torch
+    from lerobot.envs.utils import preprocess_observation
+    from lerobot.utils.constants import ACTION
+
+    stacked = {k: np.stack([o[k] for o in raw_obs]) for k in raw_obs[0]}
+    obs = preprocess_observation(stacked)
+    obs["task"] = [task] * len(raw_obs)
+    obs = bundle["env_pre"](obs)
+    obs = bundle["pre"](obs)
+    with torch.inference_mode():
+        action = bundle["policy"].select_action(obs)  # (N, A)
+    action = bundle["post"](action)
+    action = bundle["env_post"]({ACTION: action})[ACTION]
+    return action.to("cpu").numpy().astype(np.float32)
+
+
+def run_batch(
+    envs: list,
+    seeds: list[int],
+    *,
+    env_cfg,
+    learner: dict | None,
+    beta: float,
+    rngs: list[np.random.Generator],
+    gate: Gate | None = None,
+    record: dict | None = None,
+    features: dict[str, dict] | None = None,
+) -> tuple[list[EpisodeResult], dict[str, float]]:
+    """Roll out ``len(seeds)`` episodes at once (env n reset with ``seeds[n]``).
+
+    Args:
+        envs: at least ``len(seeds)`` gym envs of ``env_cfg`` (each with ``expert_action()``).
+        seeds: the episodes' reset seeds.
+        env_cfg: the LeRobot env config (features / features_map for dataset rows).
+        learner: a :func:`load_learner` bundle, or None (pure expert: ``beta`` must be 1).
+        beta: probability of executing the expert's action (``gate.kind == "beta"``).
+        rngs: one generator per episode; episode n draws exactly one coin per step from ``rngs[n]``.
+        gate: :class:`Gate`; default beta mixing.
+        record: when not None, the provenance to stamp on every kept frame: ``{"round": int, "beta": float}``;
+            the frames are returned in :attr:`EpisodeResult.frames`.
+        features: dataset features (needed with ``record``).
+
+    Returns:
+        (episode results in seed order, timing ``{"expert_s", "learner_s", "env_s"}``).
+
+    Raises:
+        ExpertError: the expert raised or answered a wrong-shaped / non-finite action.
+    """
+    from lerobot.utils.constants import ACTION
+
+    from lerobot_embodied.record import _frame, _task_string
+
+    gate = gate or Gate()
+    if learner is None and not (gate.kind == "beta" and beta == 1.0):
+        raise ValueError("a rollout without a learner needs beta=1 (pure expert demonstrations).")
+    n = len(seeds)
+    envs = envs[:n]
+    action_dim = int(env_cfg.features[ACTION].shape[0])
+    experts = [e.get_wrapper_attr("expert_action") for e in envs]
+    task = _task_string(envs[0])
+    obs = [e.reset(seed=int(s))[0] for e, s in zip(envs, seeds)]
+    if learner is not None:
+        learner["policy"].reset()
+    active = np.ones(n, dtype=bool)
+    results = [
+        EpisodeResult(seed=int(s), success=False, length=0, expert_labels=0, expert_executed=0) for s in seeds
+    ]
+    in_takeover = np.zeros(n, dtype=bool)
+    timing = {"expert_s": 0.0, "learner_s": 0.0, "env_s": 0.0}
+    step = 0
+    while active.any():
+        t0 = time.perf_counter()
+        idx = np.flatnonzero(active)
+        labels = np.zeros((n, action_dim), dtype=np.float32)
+        labels[idx] = query_experts(
+            [experts[i] for i in idx],
+            action_dim=action_dim,
+            where=lambda k, idx=idx, step=step: f"episode seed {seeds[idx[k]]}, step {step}",
+        )
+        t1 = time.perf_counter()
+        timing["expert_s"] += t1 - t0
+        need_learner = learner is not None and not (gate.kind == "beta" and beta == 1.0)
+        # The learner sees every env (finished ones repeat their last observation) so its batch stays (N, ...).
+        acts = _learner_actions(learner, obs, task) if need_learner else labels.copy()
+        t2 = time.perf_counter()
+        timing["learner_s"] += t2 - t1
+        if gate.kind == "hg":
+            deviation = np.linalg.norm(labels - acts, axis=1)  # (N,)
+            from_expert = deviation > gate.threshold
+            executed = np.where(from_expert[:, None], labels, acts).astype(np.float32)
+            keep = from_expert
+        else:
+            executed, from_expert = mix_actions(labels, acts, beta, rng=rngs)
+            keep = np.ones(n, dtype=bool)
+        for i in idx:
+            res = results[i]
+            frame = None
+            if record is not None and keep[i]:
+                frame = _frame(obs[i], env_cfg, features)
+            if gate.kind == "hg" and from_expert[i] and not in_takeover[i]:
+                res.takeovers += 1
+            in_takeover[i] = from_expert[i]
+            obs_i, reward, terminated, truncated, info = envs[i].step(executed[i])
+            step_success = bool(info.get("is_success", False))
+            done = bool(terminated or truncated)
+            res.success = res.success or step_success
+            res.length += 1
+            res.expert_executed += int(from_expert[i])
+            if keep[i]:
+                res.expert_labels += 1
+            if frame is not None:
+                frame.update(
+                    {
+                        ACTION: labels[i],
+                        "executed_action": executed[i],
+                        "next.reward": np.array([reward], dtype=np.float32),
+                        "next.success": np.array([step_success]),
+                        "next.done": np.array([done]),
+                        "episode_seed": np.array([res.seed], dtype=np.int64),
+                        "task": task,
+                        "round": np.array([record["round"]], dtype=np.int64),
+                        "beta": np.array([record["beta"]], dtype=np.float32),
+                        "labeler": EXPERT_LABELER,
+                        "intervention": np.array([bool(from_expert[i])]),
+                    }
+                )
+                res.frames.append(frame)
+            obs[i] = obs_i
+            if done:
+                active[i] = False
+        timing["env_s"] += time.perf_counter() - t2
+        step += 1
+    return results, timing
