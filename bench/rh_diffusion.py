@@ -179,6 +179,20 @@ def seam_report(policy, pre, ds, train_steps: int, batch_size: int, episodes: in
     return out
 
 
+def obstacle_report() -> str:
+    """Run the slow statistical obstacle test (tests/rh_diffusion/test_rh_obstacle_learning.py) and return its
+    report line; the test holds the one implementation of that experiment."""
+    import subprocess
+
+    test = Path(__file__).resolve().parents[1] / "tests" / "rh_diffusion" / "test_rh_obstacle_learning.py"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cmd = [sys.executable, "-m", "pytest", "-q", "-s", "-m", "slow", "-p", "no:cacheprovider", str(test)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
+    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("rh_diffusion {")]
+    status = "passed" if proc.returncode == 0 else f"FAILED (rc {proc.returncode})"
+    return f"{lines[-1] if lines else 'no report line'} -> test {status}"
+
+
 def write_results(text: str) -> None:
     """Replace (or append) the `## rh_diffusion` section of bench/RESULTS.md, leaving other sections alone."""
     old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
@@ -209,6 +223,9 @@ def main(argv=None) -> int:
     ap.add_argument("--latency-reps", type=int, default=50)
     ap.add_argument("--seam-train-steps", type=int, default=300, help="0 skips the seam-jump report")
     ap.add_argument("--seam-episodes", type=int, default=5)
+    ap.add_argument(
+        "--obstacle", action="store_true", help="also run the slow obstacle learning test (~5 min)"
+    )
     ap.add_argument("--skip-default", action="store_true", help="skip LeRobot diffusion at its defaults")
     ap.add_argument("--write-results", action="store_true")
     args = ap.parse_args(argv)
@@ -288,6 +305,15 @@ def main(argv=None) -> int:
             "|---|---|---|",
         ]
         rows += [f"| {k} | {v[0]:.3f} | {v[1]:.3f} |" for k, v in seams.items()]
+    if args.obstacle:
+        rows += [
+            "",
+            "Obstacle (bimodal demos, 50 demos, 1500 training steps, 40 seeded episodes; an MLP chunk policy of"
+            " similar size trained with MSE as baseline), from `pytest -m slow"
+            " tests/rh_diffusion/test_rh_obstacle_learning.py` (1 thread):",
+            "",
+            f"    {obstacle_report()}",
+        ]
     text = "\n".join(rows) + "\n"
     print("\n" + text)
     if args.write_results:
