@@ -1,0 +1,54 @@
+"""Helpers of the dagger tests: a tiny rh_diffusion learner and tiny-run settings on FetchReach-v4."""
+
+from __future__ import annotations
+
+TINY_LEARNER_FIELDS: dict[str, object] = {
+    "horizon": 8,
+    "n_action_steps": 4,
+    "n_obs_steps": 2,
+    "down_dims": (32, 64),
+    "state_encoder_dim": 32,
+    "diffusion_step_embed_dim": 32,
+    "num_inference_steps": 3,
+}
+
+# The same learner as front-door tokens.
+TINY_LEARNER_TOKENS: list[str] = [
+    "policy.learner.type=rh_diffusion",
+    "policy.learner.horizon=8",
+    "policy.learner.n_action_steps=4",
+    "policy.learner.down_dims=[32,64]",
+    "policy.learner.state_encoder_dim=32",
+    "policy.learner.diffusion_step_embed_dim=32",
+    "policy.learner.num_inference_steps=3",
+]
+
+
+def tiny_learner(**overrides):
+    from lerobot_policy_rh_diffusion import RhDiffusionConfig
+
+    kwargs = {**TINY_LEARNER_FIELDS, "device": "cpu", "push_to_hub": False, **overrides}
+    return RhDiffusionConfig(**kwargs)
+
+
+def tiny_run(out, **overrides):
+    """A DaggerRunConfig on FetchReach-v4: 2 demo + 2 per round, 3 training steps, 2 eval episodes."""
+    from lerobot_env_embodied import FetchEnv
+    from lerobot_policy_dagger import DaggerConfig
+    from lerobot_policy_dagger.loop import DaggerRunConfig
+
+    kwargs = {
+        "env": FetchEnv(task="FetchReach-v4"),
+        "policy": DaggerConfig(learner=tiny_learner(), device="cpu"),
+        "rounds": 2,
+        "episodes_per_round": 2,
+        "beta": "0.5,0.25",
+        "steps_per_round": 3,
+        "batch_size": 8,
+        "eval_episodes": 2,
+        "n_envs": 2,
+        "out": str(out),
+        "repo_id": "local/dagger_test",
+    }
+    kwargs.update(overrides)
+    return DaggerRunConfig(**kwargs)
