@@ -108,7 +108,7 @@ def test_select_action_shape_and_processors(tmp_path):
     assert action.shape == (3, A)  # (B, A)
     chunk = policy.predict_action_chunk(_obs(3))
     assert chunk.shape[0] == 3 and chunk.shape[-1] == A  # (B, T, A)
-    pre, post = make_pre_post_processors(cfg, dataset_stats=None)
+    pre, _post = make_pre_post_processors(cfg, dataset_stats=None)
     pre_l, _ = make_pre_post_processors(cfg.learner, dataset_stats=None)
     assert [type(s) for s in pre.steps] == [type(s) for s in pre_l.steps]
 
