@@ -45,7 +45,7 @@ def test_two_round_loop_writes_every_output(two_rounds):
 def test_checkpoint_is_a_dagger_policy_that_loads_like_any(two_rounds):
     from lerobot.configs.policies import PreTrainedConfig
 
-    _cfg, out, records, _ = two_rounds
+    _cfg, _out, records, _ = two_rounds
     cfg = PreTrainedConfig.from_pretrained(records[-1]["checkpoint"])
     assert cfg.type == "dagger" and cfg.learner.type == "rh_diffusion"
     assert cfg.learner.input_features and cfg.learner.output_features
@@ -77,7 +77,7 @@ def test_provenance_columns_present_and_correct(two_rounds):
 
 
 def test_aggregation_keeps_every_earlier_episode(two_rounds):
-    cfg, out, _records, _ = two_rounds
+    _cfg, out, _records, _ = two_rounds
     per_round = episodes_per_round(out / "dataset")
     assert per_round == {
         0: [0, 1],
@@ -88,7 +88,7 @@ def test_aggregation_keeps_every_earlier_episode(two_rounds):
 
 
 def test_finished_run_refuses_to_restart_and_resume_is_a_no_op(two_rounds):
-    cfg, out, records, _ = two_rounds
+    cfg, _out, records, _ = two_rounds
     with pytest.raises(DaggerRunError, match="resume=true"):
         run_dagger(cfg)
     cfg.resume = True
