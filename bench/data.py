@@ -1,0 +1,92 @@
+"""End-to-end training throughput: `lerobot train fast_data=true` against LeRobot's own `lerobot-train`.
+
+Same policy (rh_diffusion defaults), same dataset (recorded state-only FetchPush demos), same batch size and thread
+count, in one run. Each path is run twice (S1 and S2 steps) as a fresh `lerobot train` process and the
+samples/s is (S2 - S1) * batch / (t2 - t1), so process start-up, dataset loading and checkpoint writing cancel out.
+
+    python bench/data.py [--episodes 50] [--batch 64] [--steps 20 120] [--threads 2] [--write-results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+
+
+def _train(root: Path, out: Path, steps: int, batch: int, fast: bool, threads: int) -> float:
+    cmd = [
+        str(BIN / "lerobot"), "train", "policy=rh_diffusion", "policy.device=cpu", "dataset.repo_id=local/bench_push",
+        f"dataset.root={root}", f"steps={steps}", f"batch_size={batch}", "num_workers=0", "seed=0",
+        f"save_freq={steps}", f"log_freq={max(steps, 1)}", f"output_dir={out}", f"fast_data={'true' if fast else 'false'}",
+    ]  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": str(threads), "HF_HUB_OFFLINE": "1"}
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    elapsed = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed:\n{proc.stderr[-3000:]}")
+    return elapsed
+
+
+def main() -> None:
+    """Record a dataset, time both training paths, print the ratio (and optionally append to bench/RESULTS.md)."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--episodes", type=int, default=50)
+    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--steps", type=int, nargs=2, default=[20, 120])
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--write-results", action="store_true")
+    args = ap.parse_args()
+
+    from lerobot_env_embodied import FetchEnv
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    work = Path(tempfile.mkdtemp(prefix="bench_data_"))
+    root, _ = record_demos(
+        RecordDemosConfig(env=FetchEnv(task="FetchPush-v4"), episodes=args.episodes, repo_id="local/bench_push",
+                          root=str(work / "push"), seed=0)
+    )  # fmt: skip
+    s1, s2 = args.steps
+    rows = {}
+    for fast in (False, True):
+        t1 = _train(root, work / f"o{fast}{s1}", s1, args.batch, fast, args.threads)
+        t2 = _train(root, work / f"o{fast}{s2}", s2, args.batch, fast, args.threads)
+        rows[fast] = ((s2 - s1) * args.batch / (t2 - t1), t1, t2)
+        print(f"{'fast_data=true ' if fast else 'lerobot-train  '}: {rows[fast][0]:8.1f} samples/s "
+              f"({s1} steps {t1:.1f} s, {s2} steps {t2:.1f} s)")  # fmt: skip
+    ratio = rows[True][0] / rows[False][0]
+    print(f"ratio fast / lerobot-train: {ratio:.1f}x")
+    if args.write_results:
+        load = os.getloadavg()[0]
+        text = (
+            f"\n## data (end-to-end training throughput)\n\n"
+            f"Command: `python bench/data.py --episodes {args.episodes} --batch {args.batch} --steps {s1} {s2} "
+            f"--threads {args.threads} --write-results` ({platform.processor() or platform.machine()}, "
+            f"{os.cpu_count()} visible cores, {args.threads} torch threads, 1-min load {load:.1f} at the end, "
+            f"{datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC). rh_diffusion defaults, batch {args.batch}, "
+            f"{args.episodes} FetchPush expert episodes; samples/s = ({s2} - {s1}) x batch / (t{s2} - t{s1}) of two "
+            f"fresh `lerobot train` processes per path.\n\n"
+            f"| path | samples/s | t({s1} steps) | t({s2} steps) |\n|---|---|---|---|\n"
+            f"| `lerobot train fast_data=false` (LeRobot's lerobot-train) | {rows[False][0]:.1f} | "
+            f"{rows[False][1]:.1f} s | {rows[False][2]:.1f} s |\n"
+            f"| `lerobot train fast_data=true` | {rows[True][0]:.1f} | {rows[True][1]:.1f} s | {rows[True][2]:.1f} s |\n"
+            f"\nRatio: **{ratio:.1f}x** (target >= 5x).\n"
+        )
+        path = Path(__file__).with_name("RESULTS.md")
+        with open(path, "a", encoding="utf-8") as f:
+            f.write(text)
+        print(f"appended to {path}")
+
+
+if __name__ == "__main__":
+    main()
