@@ -308,7 +308,7 @@ def main(argv=None) -> int:
     if args.obstacle:
         rows += [
             "",
-            "Obstacle (bimodal demos, 50 demos, 1500 training steps, 40 seeded episodes; an MLP chunk policy of"
+            "Obstacle (bimodal demos, 50 demos, 2500 training steps, 40 seeded episodes; an MLP chunk policy of"
             " similar size trained with MSE as baseline), from `pytest -m slow"
             " tests/rh_diffusion/test_rh_obstacle_learning.py` (1 thread):",
             "",
