@@ -85,8 +85,12 @@ def check_tokens(tokens: Any, *, name: str = "tokens") -> np.ndarray:
 
 
 def code_usage(codes: np.ndarray, n_codes: int) -> tuple[float, float]:
-    """Fraction of ``n_codes`` used and perplexity ``exp(H(p))`` of codes ``(N,)`` in ``[0, n_codes)``."""
-    counts = np.bincount(np.asarray(codes, dtype=np.int64).ravel(), minlength=n_codes).astype(np.float64)
+    """Fraction of ``n_codes`` used and perplexity ``exp(H(p))`` of codes ``(N,)`` in ``[0, n_codes)``.
+
+    Negative codes (a level dropped by quantizer dropout) are ignored.
+    """
+    codes = np.asarray(codes, dtype=np.int64).ravel()
+    counts = np.bincount(codes[codes >= 0], minlength=n_codes).astype(np.float64)
     p = counts / max(counts.sum(), 1.0)
     nz = p[p > 0]
     return float((counts > 0).mean()), float(np.exp(-(nz * np.log(nz)).sum()))
