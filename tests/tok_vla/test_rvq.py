@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 import torch
@@ -45,7 +47,7 @@ def test_error_shrinks_as_levels_are_added(fitted, data):
     _, test = data
     codes = fitted.encode(test)
     errs = [np.abs(fitted.decode(codes[:, : 2 * q]) - test).mean() for q in range(1, 5)]
-    assert all(b < a for a, b in zip(errs, errs[1:])), errs
+    assert all(b < a for a, b in itertools.pairwise(errs)), errs
     assert errs[-1] < 0.6 * errs[0]
 
 

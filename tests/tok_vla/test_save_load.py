@@ -20,7 +20,7 @@ OPTIONS = {
         "steps": 20,
         "batch_size": 32,
         "progress": False,
-    },  # fmt: skip
+    },
     "fast": {"scale": 5.0, "vocab_size": 128, "bounds": "minmax"},
 }
 

@@ -107,7 +107,7 @@ class FASTTokenizer(ActionTokenizer):
         self.low = np.where(narrow, (lo + hi) / 2 - _MIN_WIDTH / 2, lo)
         self.high = np.where(narrow, (lo + hi) / 2 + _MIN_WIDTH / 2, hi)
         # |orthonormal DCT coefficient| <= ||x||_2 <= sqrt(H) for x in [-1, 1]^H: a fixed, complete alphabet
-        self.max_int = int(math.ceil(math.sqrt(self.horizon) * self.scale))
+        self.max_int = math.ceil(math.sqrt(self.horizon) * self.scale)
         alphabet = [chr(_CHAR_BASE + i) for i in range(2 * self.max_int + 1)]
         if self.requested_vocab_size - 1 < len(alphabet):
             raise ValueError(

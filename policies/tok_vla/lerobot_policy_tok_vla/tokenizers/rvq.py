@@ -293,7 +293,7 @@ class RVQTokenizer(ActionTokenizer):
                             "train_mse": float(mse.item()),
                             "usage": list(used),
                             "perplexity": list(ppl),
-                        }  # fmt: skip
+                        }
                     )
             bar.close()
         model.eval()
