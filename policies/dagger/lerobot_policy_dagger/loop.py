@@ -336,15 +336,15 @@ def collect_round(
         timing["expert_query"] += t["expert_s"]
         timing["learner_inference"] += t["learner_s"]
         for res in results:
-            if res.frames:
-                writer.write_episode(res.frames)
+            for segment in res.segments:
+                writer.write_episode(segment)
+                acc["frames"] += len(segment)
             acc["episodes"] += 1
-            acc["frames"] += len(res.frames)
             acc["expert_labels"] += res.expert_labels
             acc["expert_executed"] += res.expert_executed
             acc["takeovers"] += res.takeovers
             acc["successes"].append(res.success)
-            res.frames = []
+            res.segments = []
     acc["timing"] = timing
     return acc
 

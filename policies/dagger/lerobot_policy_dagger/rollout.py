@@ -25,7 +25,14 @@ class EpisodeResult:
     expert_labels: int  # frames whose `action` label came from the expert (and were kept)
     expert_executed: int  # frames where the executed action was the expert's
     takeovers: int = 0  # HG-DAgger: learner -> expert switches
-    frames: list[dict] = field(default_factory=list)
+    # Recorded frames as contiguous segments: one per episode for DAgger; one per takeover for HG-DAgger
+    # (only takeover frames are labelled, and each segment is written as its own dataset episode).
+    segments: list[list[dict]] = field(default_factory=list)
+
+    @property
+    def frames(self) -> list[dict]:
+        """All recorded frames, in order."""
+        return [f for seg in self.segments for f in seg]
 
 
 @dataclass
@@ -168,6 +175,8 @@ def run_batch(
                 frame = _frame(obs[i], env_cfg, features)
             if gate.kind == "hg" and from_expert[i] and not in_takeover[i]:
                 res.takeovers += 1
+            if frame is not None and (not res.segments or (gate.kind == "hg" and not in_takeover[i])):
+                res.segments.append([])  # a new episode, or a new takeover
             in_takeover[i] = from_expert[i]
             obs_i, reward, terminated, truncated, info = envs[i].step(executed[i])
             step_success = bool(info.get("is_success", False))
@@ -193,7 +202,7 @@ def run_batch(
                         "intervention": np.array([bool(from_expert[i])]),
                     }
                 )
-                res.frames.append(frame)
+                res.segments[-1].append(frame)
             obs[i] = obs_i
             if done:
                 active[i] = False

@@ -1,0 +1,24 @@
+"""HG-DAgger: the expert takes over beyond a deviation threshold; only takeover frames are labelled, each takeover
+is its own dataset episode, and the budget (labels, takeovers) is accounted per round."""
+
+import numpy as np
+from dagger_helpers import tiny_run
+from lerobot_policy_dagger.aggregate import read_provenance
+from lerobot_policy_dagger.loop import run_dagger
+
+
+def test_hg_dagger_labels_only_takeovers(tmp_path):
+    cfg = tiny_run(
+        tmp_path, rounds=1, beta="constant:0", variant="hg_dagger", hg_threshold=1.0, demo_episodes=2
+    )
+    records = run_dagger(cfg)
+    r0, r1 = records
+    assert r0["variant"] == "expert_demos" and r1["variant"] == "hg_dagger"
+    prov = read_provenance(tmp_path / "dataset")
+    m = prov["round"] == 1
+    assert prov["intervention"][m].all()  # every aggregated round-1 frame is a takeover frame
+    assert r1["expert_labels"] == r1["expert_executed"] == int(m.sum())
+    assert r1["expert_labels"] < 2 * 50  # the learner drove some of the 100 steps unlabelled
+    n_segments = len(np.unique(prov["episode_index"][m]))
+    assert r1["takeovers"] == n_segments >= 1  # one dataset episode per takeover
+    assert r1["expert_labels_total"] == 100 + r1["expert_labels"]
