@@ -1,0 +1,206 @@
+"""DAgger vs behaviour cloning: success (95% Wilson interval) against expert labels spent, same task and expert.
+
+    python bench/dagger.py [--task FetchPush-v4] [--rounds 2] [--demo-episodes 10] [--episodes-per-round 10]
+        [--steps 200] [--eval-episodes 20] [--out DIR] [--write-results]
+
+DAgger: ``lerobot_policy_dagger.loop.run_dagger`` (round 0 = ``demo_episodes`` expert demos + BC, then ``rounds``
+mixture rounds of ``episodes_per_round``, warm-started, ``steps`` training steps per round, beta from ``--beta``).
+BC: the same learner trained from scratch on expert demonstrations only, one run per DAgger label budget
+(``demo_episodes + k * episodes_per_round`` episodes) with the same cumulative number of training steps as DAgger
+had after round k (``(k + 1) * steps``); it is ``run_dagger`` with ``rounds=0``, so recording, training and
+evaluation (same seeds) are identical code. Every run uses the same tiny rh_diffusion learner.
+
+``--write-results`` appends (or replaces) the ``## dagger`` section of ``bench/RESULTS.md``.
+imitation's DAgger is not run: see the RESULTS section for why.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _learner():
+    from lerobot_policy_rh_diffusion import RhDiffusionConfig
+
+    return RhDiffusionConfig(
+        horizon=16,
+        n_action_steps=8,
+        n_obs_steps=2,
+        scheduler_warmup_steps=20,
+        num_inference_steps=10,
+        device="cpu",
+        push_to_hub=False,
+    )
+
+
+def _run(args, out: Path, *, rounds: int, demo_episodes: int, steps: int) -> tuple[list[dict], float]:
+    from lerobot_env_embodied import FetchEnv
+    from lerobot_policy_dagger import DaggerConfig
+    from lerobot_policy_dagger.loop import DaggerRunConfig, run_dagger
+
+    cfg = DaggerRunConfig(
+        env=FetchEnv(task=args.task),
+        policy=DaggerConfig(learner=_learner(), device="cpu"),
+        rounds=rounds,
+        demo_episodes=demo_episodes,
+        episodes_per_round=args.episodes_per_round,
+        beta=args.beta,
+        steps_per_round=steps,
+        batch_size=args.batch_size,
+        eval_episodes=args.eval_episodes,
+        n_envs=args.n_envs,
+        out=str(out),
+        repo_id=f"local/{out.name}",
+        seed=args.seed,
+        resume=True,
+    )
+    t = time.perf_counter()
+    records = run_dagger(cfg, on_round=lambda r: print(_fmt(out.name, r), flush=True))
+    return records, time.perf_counter() - t
+
+
+def _fmt(name: str, r: dict) -> str:
+    return (
+        f"{name} round {r['round']}: beta={r['beta']:.2f} labels={r['expert_labels_total']} "
+        f"success={r['success_rate']:.3f} [{r['ci_low']:.3f}, {r['ci_high']:.3f}] "
+        f"train {r['seconds']['train']:.0f}s collect {r['seconds']['collect']:.0f}s eval {r['seconds']['eval']:.0f}s"
+    )
+
+
+def _labels_to_reach(records: list[dict], target: float) -> int | None:
+    for r in records:
+        if r["success_rate"] >= target:
+            return r["expert_labels_total"]
+    return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--task", default="FetchPush-v4")
+    ap.add_argument("--rounds", type=int, default=2)
+    ap.add_argument("--demo-episodes", type=int, default=10)
+    ap.add_argument("--episodes-per-round", type=int, default=10)
+    ap.add_argument("--beta", default="exp:0.5")
+    ap.add_argument("--steps", type=int, default=200)
+    ap.add_argument("--batch-size", type=int, default=64)
+    ap.add_argument("--eval-episodes", type=int, default=20)
+    ap.add_argument("--n-envs", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", default="outputs/bench_dagger")
+    ap.add_argument("--write-results", action="store_true")
+    args = ap.parse_args(argv)
+
+    import logging
+
+    import torch
+
+    torch.set_num_threads(args.threads)
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    logging.getLogger().setLevel(logging.WARNING)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    dagger, dagger_s = _run(
+        args, out / "dagger", rounds=args.rounds, demo_episodes=args.demo_episodes, steps=args.steps
+    )
+    bc: list[dict] = []
+    bc_s = 0.0
+    for k in range(args.rounds + 1):
+        n = args.demo_episodes + k * args.episodes_per_round
+        recs, s = _run(args, out / f"bc_{n}", rounds=0, demo_episodes=n, steps=(k + 1) * args.steps)
+        bc.append({**recs[0], "round": k})
+        bc_s += s
+    total_s = time.perf_counter() - t0
+
+    from lerobot_policy_dagger.plots import plot_learning_curve
+
+    png = plot_learning_curve(
+        dagger, out / "dagger_vs_bc.png", title=f"DAgger vs BC on {args.task}", baseline=bc
+    )
+    summary = {"args": vars(args), "dagger": dagger, "bc": bc, "seconds": {"dagger": dagger_s, "bc": bc_s}}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    section = _section(args, dagger, bc, dagger_s, bc_s, total_s, png, argv)
+    print(section)
+    if args.write_results:
+        _write_results(section)
+    return 0
+
+
+def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, argv) -> str:
+    import os
+
+    cmd = "python bench/dagger.py " + " ".join(sys.argv[1:] if argv is None else argv)
+    load = os.getloadavg()[0]
+    lines = [
+        "## dagger",
+        "",
+        f"Command: `{cmd}` ({args.threads} torch thread, CPU: 2 shared cores, 1-min load average {load:.1f} at the "
+        f"end; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {total_s / 60:.1f} min in all). Task "
+        f"{args.task}, the suite's scripted expert, state observations; learner rh_diffusion (horizon 16, Ta 8, "
+        f"DDIM-10, warm-up 20 steps), batch {args.batch_size}, {args.steps} training steps per round "
+        f"(DAgger warm-starts each round; BC at budget k trains from scratch for (k+1) x {args.steps} steps). "
+        f"Evaluation: {args.eval_episodes} episodes on the same seeds for every row, learner alone; 95% Wilson "
+        f"intervals. DAgger: {args.demo_episodes} demos, then {args.rounds} rounds x {args.episodes_per_round} "
+        f"episodes, beta={args.beta}.",
+        "",
+        "| expert labels | DAgger round | DAgger success [95% CI] | BC episodes | BC success [95% CI] |",
+        "|---|---|---|---|---|",
+    ]
+    for d, b in zip(dagger, bc):
+        lines.append(
+            f"| {d['expert_labels_total']} | {d['round']} (beta {d['beta']:.2f}) | "
+            f"{d['success_rate']:.2f} [{d['ci_low']:.2f}, {d['ci_high']:.2f}] | {b['episodes']} | "
+            f"{b['success_rate']:.2f} [{b['ci_low']:.2f}, {b['ci_high']:.2f}] |"
+        )
+    per_round = [d["seconds"] for d in dagger]
+    lines += [
+        "",
+        "DAgger wall-clock per round (s): "
+        + ", ".join(
+            f"r{d['round']} collect {s['collect']:.0f} + train {s['train']:.0f} + eval {s['eval']:.0f}"
+            for d, s in zip(dagger, per_round)
+        )
+        + f"; DAgger total {dagger_s / 60:.1f} min, BC runs total {bc_s / 60:.1f} min.",
+    ]
+    best_d = max(d["success_rate"] for d in dagger)
+    for target in sorted({0.5, 0.9, best_d} - {0.0}):
+        ld, lb = _labels_to_reach(dagger, target), _labels_to_reach(bc, target)
+        lines.append(
+            f"- labels to reach success >= {target:.2f}: DAgger {ld if ld is not None else 'not reached'}, "
+            f"BC {lb if lb is not None else 'not reached'}."
+        )
+    lines += [
+        f"- Plot: `{png}` (not committed). The issue's target (>= 90% with a Wilson lower bound >= 80% at a third of "
+        "BC's labels) needs thousands of training steps per round; at this CPU budget the table is a smoke-scale "
+        "comparison, not that claim.",
+        "- imitation's DAgger: not run. `uv pip install --dry-run imitation` into this venv resolves imitation 1.0.1 "
+        "with stable-baselines3 2.2.1 and would downgrade gymnasium 1.4.0 -> 0.29.1 and huggingface-hub "
+        "1.33.0 -> 0.36.2, which lerobot 0.6.1 and the Fetch v4 envs need; it does not install beside lerobot.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _write_results(section: str) -> None:
+    path = REPO / "bench" / "RESULTS.md"
+    text = path.read_text() if path.exists() else "# Benchmark results\n"
+    pattern = re.compile(r"^## dagger\n.*?(?=^## |\Z)", re.S | re.M)
+    if pattern.search(text):
+        text = pattern.sub(lambda _m: section + "\n", text)
+    else:
+        text = text.rstrip("\n") + "\n\n" + section
+    path.write_text(text)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
