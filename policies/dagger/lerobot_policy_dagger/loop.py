@@ -45,7 +45,7 @@ class DaggerRunError(RuntimeError):
     """A DAgger run that cannot start or continue as configured; the message says what to change."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class DaggerRunConfig:
     """Options of ``lerobot dagger`` / :func:`run_dagger`."""
 
@@ -101,7 +101,7 @@ class DaggerRunConfig:
     train_args: list[str] = field(default_factory=list)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class RoundRecord:
     """One line of ``rounds.json``."""
 
@@ -163,7 +163,6 @@ def _paths(cfg: DaggerRunConfig) -> dict[str, Path]:
         "curve": out / "learning_curve.png",
         "ckpt": out / "checkpoints",
         "train": out / "train",
-        "config": out / "dagger_config.json",
     }
 
 
