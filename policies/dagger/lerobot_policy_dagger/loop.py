@@ -95,6 +95,9 @@ class DaggerRunConfig:
     device: str = "cpu"
     # Dataloader workers of lerobot-train.
     num_workers: int = 0
+    # Train through the suite's in-memory data path (lerobot_embodied.fast_data: LeRobot's own step, sampler and
+    # checkpoints, batches gathered from tensors) when the dataset is low-dimensional: auto, true or false.
+    fast_data: str = "auto"
     # Store camera frames as MP4 (pixels observations only).
     video: bool = False
     # Extra lerobot-train flags appended verbatim, e.g. ["--log_freq=50"].
@@ -147,6 +150,8 @@ def _validate(cfg: DaggerRunConfig) -> None:
             raise DaggerRunError(f"{name} must be >= 1, got {getattr(cfg, name)}.")
     if cfg.demo_episodes is not None and cfg.demo_episodes < 1:
         raise DaggerRunError(f"demo_episodes must be >= 1, got {cfg.demo_episodes}.")
+    if cfg.fast_data not in ("auto", "true", "false"):
+        raise DaggerRunError(f"fast_data must be auto, true or false, got {cfg.fast_data!r}.")
     if cfg.variant not in ("dagger", "hg_dagger"):
         raise DaggerRunError(f"variant must be dagger or hg_dagger, got {cfg.variant!r}.")
     if not cfg.hg_threshold > 0:
@@ -234,7 +239,9 @@ def train_round(
     """Train on the whole dataset with LeRobot's own loop; returns the new ``pretrained_model`` folder.
 
     Runs ``lerobot.scripts.lerobot_train.train`` in this process (exactly what ``lerobot-train`` runs, without a
-    new interpreter per round: no re-import of torch and the plugins).
+    new interpreter per round: no re-import of torch and the plugins), or, with ``fast_data`` (default auto) and a
+    low-dimensional dataset, ``lerobot_embodied.fast_data.fast_train`` (the same config, sampler, step and
+    checkpoint writer with in-memory batches: LeRobotDataset item access otherwise dominates a small learner's step).
     """
     from lerobot.configs.default import DatasetConfig, WandBConfig
     from lerobot.configs.train import TrainPipelineConfig
@@ -262,9 +269,21 @@ def train_round(
     lerobot_logger = logging.getLogger()
     level = lerobot_logger.level
     # validate() re-reads sys.argv for --policy.path; show it a bare lerobot-train command line.
+    trainer = train
+    if cfg.fast_data != "false":
+        from lerobot_embodied.fast_data import fast_path_blockers, fast_train, low_dimensional
+
+        from .aggregate import dagger_features
+
+        if not fast_path_blockers(tcfg) and low_dimensional(dagger_features(cfg.env)):
+            trainer = fast_train
+        elif cfg.fast_data == "true":
+            raise DaggerRunError(
+                "fast_data=true needs a low-dimensional dataset (no cameras) and no wandb/PEFT; use fast_data=auto."
+            )
     with _argv(["lerobot-train"]):
         try:
-            train(tcfg)
+            trainer(tcfg)
         finally:
             lerobot_logger.setLevel(level)
     last = train_dir / "checkpoints" / "last" / "pretrained_model"
