@@ -188,7 +188,8 @@ def obstacle_report() -> str:
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     cmd = [sys.executable, "-m", "pytest", "-q", "-s", "-m", "slow", "-p", "no:cacheprovider", str(test)]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
-    lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("rh_diffusion {")]
+    # pytest -q prints progress dots on the same line before the test's own print
+    lines = [ln[ln.index("rh_diffusion {") :] for ln in proc.stdout.splitlines() if "rh_diffusion {" in ln]
     status = "passed" if proc.returncode == 0 else f"FAILED (rc {proc.returncode})"
     return f"{lines[-1] if lines else 'no report line'} -> test {status}"
 
@@ -227,6 +228,9 @@ def main(argv=None) -> int:
         "--obstacle", action="store_true", help="also run the slow obstacle learning test (~5 min)"
     )
     ap.add_argument("--skip-default", action="store_true", help="skip LeRobot diffusion at its defaults")
+    ap.add_argument(
+        "--latency-only", action="store_true", help="only rh_diffusion batch-1 latency; print, never write"
+    )
     ap.add_argument("--write-results", action="store_true")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -234,6 +238,15 @@ def main(argv=None) -> int:
     import lerobot_policy_rh_diffusion  # noqa: F401  (registers the type)
 
     root = record_fetch_push(args.root, args.episodes, seed=0)
+    if args.latency_only:
+        policy, pre, ds = build("rh_diffusion", root)
+        for threads in (args.threads, 1):
+            torch.set_num_threads(threads)
+            r = latency(policy, pre, ds, args.latency_reps)
+            print(
+                f"[latency] rh_diffusion, {threads} thread(s), load {os.getloadavg()[0]:.1f}: {r}", flush=True
+            )
+        return 0
     runs = [
         ("rh_diffusion (defaults)", "rh_diffusion", {}, args.batch_size, args.rh_steps),
         ("diffusion down_dims=[64,128,256]", "diffusion", {"down_dims": (64, 128, 256)}, args.batch_size,
