@@ -232,9 +232,10 @@ class RVQTokenizer(ActionTokenizer):
         return torch.from_numpy(rearrange(x, "b h a -> b (h a)").astype(np.float32))
 
     def _denormalize(self, x: torch.Tensor) -> np.ndarray:
-        """``(B, H*A)`` normalized -> ``(B, H, A)`` float32 action units."""
+        """``(B, H*A)`` normalized -> ``(B, H, A)`` float32 action units, clipped to the fitted data's range."""
         arr = rearrange(x.detach().numpy().astype(np.float64), "b (h a) -> b h a", a=self.action_dim)
-        return (arr * self.std + self.mean).astype(np.float32)
+        # clip to the fitted data's range: saturated actions (e.g. +-1 limits) decode exactly
+        return np.clip(arr * self.std + self.mean, self.data_min, self.data_max).astype(np.float32)
 
     # ---- fitting ----
     def _fit(self, chunks: np.ndarray, **kwargs: Any) -> None:
