@@ -89,10 +89,17 @@ class AggregateWriter:
 
     def write_episode(self, frames: list[dict]) -> int:
         """Write one complete episode (a list of frame dicts with a ``task``) and finalize it; returns its index."""
+        return self.write_episodes([frames])[0]
+
+    def write_episodes(self, episodes: list[list[dict]]) -> list[int]:
+        """Write several complete episodes in one session (one finalize); returns their indices.
+
+        Used for the takeover segments of one HG-DAgger rollout: they become durable together.
+        """
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        if not frames:
-            raise ValueError("an episode needs at least one frame.")
+        if not episodes or any(not frames for frames in episodes):
+            raise ValueError("every episode needs at least one frame.")
         if not self.root.exists():
             self.root.parent.mkdir(parents=True, exist_ok=True)
             partial = self.root.parent / f".{self.root.name}.partial-{uuid.uuid4().hex[:8]}"
@@ -104,28 +111,29 @@ class AggregateWriter:
                 use_videos=self.video,
             )
             try:
-                self._add(ds, frames)
+                self._add(ds, episodes)
             except BaseException:
                 shutil.rmtree(partial, ignore_errors=True)
                 raise
             os.replace(partial, self.root)
-            return 0
+            return list(range(len(episodes)))
         ds = LeRobotDataset.resume(repo_id=self.repo_id, root=self.root)
-        index = int(ds.meta.total_episodes)
+        first = int(ds.meta.total_episodes)
         try:
-            self._add(ds, frames)
+            self._add(ds, episodes)
         except BaseException:
             if ds.has_pending_frames():
                 ds.clear_episode_buffer()
             ds.finalize()
             raise
-        return index
+        return list(range(first, first + len(episodes)))
 
     @staticmethod
-    def _add(ds, frames: list[dict]) -> None:
-        for frame in frames:
-            ds.add_frame(frame)
-        ds.save_episode()
+    def _add(ds, episodes: list[list[dict]]) -> None:
+        for frames in episodes:
+            for frame in frames:
+                ds.add_frame(frame)
+            ds.save_episode()
         ds.finalize()
 
 

@@ -354,9 +354,11 @@ def collect_round(
         timing["expert_query"] += t["expert_s"]
         timing["learner_inference"] += t["learner_s"]
         for res in results:
-            for segment in res.segments:
-                writer.write_episode(segment)
-                acc["frames"] += len(segment)
+            if (
+                res.segments
+            ):  # one episode (DAgger) or the takeovers of one rollout (HG-DAgger), durable together
+                writer.write_episodes(res.segments)
+                acc["frames"] += sum(len(seg) for seg in res.segments)
             acc["episodes"] += 1
             acc["expert_labels"] += res.expert_labels
             acc["expert_executed"] += res.expert_executed
