@@ -72,8 +72,14 @@ class InMemoryWindows:
             if features.get(name, {}).get("dtype") == "string":
                 continue
             col = table.column(name).combine_chunks()
-            if pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
-                values = col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1)  # (N, D), dtype kept
+            if (
+                pa.types.is_list(col.type)
+                or pa.types.is_fixed_size_list(col.type)
+                or pa.types.is_large_list(col.type)
+            ):
+                values = (
+                    col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1)
+                )  # (N, D), dtype kept
             else:
                 values = col.to_numpy(zero_copy_only=False)  # (N,)
             self.columns[name] = torch.from_numpy(np.ascontiguousarray(values))

@@ -43,13 +43,21 @@ def push_policy(
     return hub.push_folder(files, repo_id, repo_type="model", message=message, extra={"README.md": card})
 
 
-def pull(repo_id: str, *, revision: str | None = None, to: str | Path | None = None) -> Path:
+def pull(
+    repo_id: str, *, revision: str | None = None, to: str | Path | None = None, repo_type: str = "model"
+) -> Path:
     """Resolve ``repo_id`` at ``revision`` through ``huggingface_hub`` offline; copy it to ``to`` when given."""
     from huggingface_hub import snapshot_download
 
-    snap = hub.resolve_revision(repo_id, revision)
+    snap = hub.resolve_revision(repo_id, revision, repo_type)
     path = Path(
-        snapshot_download(repo_id, revision=snap.name, cache_dir=hub.hub_cache(), local_files_only=True)
+        snapshot_download(
+            repo_id,
+            repo_type=repo_type,
+            revision=snap.name,
+            cache_dir=hub.cache_for(repo_type),
+            local_files_only=True,
+        )
     )
     if to is None:
         return path

@@ -177,3 +177,23 @@ def test_two_concurrent_pushes_both_land_as_separate_revisions(cache, tmp_path):
         json.loads((_snapshot_download("org/model", c) / "config.json").read_text())["value"] for c in commits
     }
     assert values == {1.0, 2.0}
+
+
+def test_cli_pull_ls_rm(cache, tmp_path, capsys):
+    from lerobot_embodied.cli import main
+
+    c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model", message="one")
+    c2 = hub.push_folder(_make_files(tmp_path / "b", 2.0), "org/model", message="two")
+    assert main(["pull", "org/model", "--revision", c1[:8], "--to", str(tmp_path / "copy")]) == 0
+    assert json.loads((tmp_path / "copy" / "config.json").read_text())["value"] == 1.0
+    assert not (tmp_path / "copy" / "config.json").is_symlink()
+    capsys.readouterr()
+    assert main(["hub", "ls", "org/model"]) == 0
+    out = capsys.readouterr().out
+    assert c1 in out and c2 in out and "main" in out.splitlines()[1]
+    assert main(["hub", "ls"]) == 0
+    assert "org/model" in capsys.readouterr().out
+    assert main(["pull", "org/other"]) == 2
+    assert "not in the local cache" in capsys.readouterr().err
+    assert main(["hub", "rm", "org/model"]) == 0
+    assert hub.list_repos() == []
