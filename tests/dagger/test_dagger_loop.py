@@ -138,3 +138,22 @@ def _fetch_env_class():
     cls = type(env.unwrapped)
     env.close()
     return cls
+
+
+@pytest.mark.slow
+def test_round_checkpoint_evaluates_with_lerobot_eval(two_rounds, tmp_path):
+    from lerobot_embodied.cli import main
+
+    _cfg, _out, records, _ = two_rounds
+    args = [
+        "eval",
+        f"policy.path={records[-1]['checkpoint']}",
+        "env=fetch",
+        "env.task=FetchReach-v4",
+        "eval.n_episodes=2",
+        "eval.batch_size=2",
+        f"output_dir={tmp_path / 'eval'}",
+    ]
+    assert main(args) == 0
+    info = json.loads((tmp_path / "eval" / "eval_info.json").read_text())
+    assert len(info["per_task"][0]["metrics"]["successes"]) == 2
