@@ -11,7 +11,7 @@ Tokenizer options (``key=value``, also written ``tokenizer.key=value``):
 
 * ``uniform``:  n_bins=256 bounds=minmax|q01_q99
 * ``quantile``: n_bins=256
-* ``rvq``:      levels=4 codebook_size=256 latents=4 latent_dim=16 hidden=256 steps=2000 batch_size=256 lr=0.002
+* ``rvq``:      levels=8 codebook_size=1024 latents=2 latent_dim=16 hidden=256 steps=3000 batch_size=256 lr=0.002
                 ema_decay=0.9 kmeans_iters=10 dead_code_ratio=0.1 quantizer_dropout=true commitment_weight=0.25
                 pca_init=true seed=0 progress=true
 * ``fast``:     scale=10 vocab_size=1024 bounds=q01_q99|minmax min_frequency=2

@@ -126,6 +126,9 @@ class ChunkRVQ(nn.Module):
 class RVQTokenizer(ActionTokenizer):
     """Residual VQ over whole action chunks: ``K = levels * latents`` tokens per chunk, ``V = levels * codebook_size``.
 
+    The defaults (Q=8 levels x L=2 latents = 16 tokens, C=1024) are the best of the few configurations tried on
+    FetchPush chunks of H=16 (a quarter of 256-bin binning's 64 tokens); see bench/RESULTS.md.
+
     Args:
         levels: Q, residual quantizer levels.
         codebook_size: C, codes per level.
@@ -152,12 +155,12 @@ class RVQTokenizer(ActionTokenizer):
     def __init__(
         self,
         *,
-        levels: int = 4,
-        codebook_size: int = 256,
-        latents: int = 4,
+        levels: int = 8,
+        codebook_size: int = 1024,
+        latents: int = 2,
         latent_dim: int = 16,
         hidden: int = 256,
-        steps: int = 2000,
+        steps: int = 3000,
         batch_size: int = 256,
         lr: float = 2e-3,
         ema_decay: float = 0.9,
