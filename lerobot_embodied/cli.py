@@ -189,6 +189,36 @@ def cmd_eval(tokens: list[str]) -> int:
     return 0
 
 
+def cmd_compare(tokens: list[str]) -> int:
+    """``lerobot compare ...`` (the eval harness); ``rerun=DIR`` also logs one seeded rollout of each arm."""
+    rerun_dir = None
+    rest = []
+    for tok in tokens:
+        if tok.lstrip("-").startswith("rerun="):
+            rerun_dir = tok.split("=", 1)[1]
+        else:
+            rest.append(tok)
+    code = _lazy("lerobot_embodied_eval.compare:compare_main")(rest)
+    if rerun_dir is None or code not in (0, 1):
+        return code
+    from pathlib import Path
+
+    from lerobot.envs.configs import EnvConfig
+    from lerobot_embodied_eval.compare import parse_args
+
+    from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.viz import record_rollout
+
+    register_plugins()
+    args = parse_args(rest)
+    env_cfg = EnvConfig.get_choice_class(args.env)(**args.env_kwargs)
+    for arm in ("policy_a", "policy_b"):
+        path = Path(rerun_dir) / f"{arm}.rrd"
+        rec = record_rollout(getattr(args, arm), env_cfg, seed=args.seed, save=path)
+        print(f"Rerun: {arm} seed {args.seed}: {rec.steps} steps, success={rec.success} -> {path}")
+    return code
+
+
 def cmd_info(tokens: list[str]) -> int:
     """``lerobot info [--all]``: the registered plugin policy and env types."""
     from lerobot_embodied.plugins import registered_types
@@ -226,7 +256,7 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "record-demos": _lazy("lerobot_embodied.record:main"),
     "info": cmd_info,
     "stats": _lazy("lerobot_embodied_eval.cli:main"),
-    "compare": _lazy("lerobot_embodied_eval.compare:compare_main"),
+    "compare": cmd_compare,
     "push": _lazy("lerobot_embodied.hub_cli:push_main"),
     "pull": _lazy("lerobot_embodied.hub_cli:pull_main"),
     "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),

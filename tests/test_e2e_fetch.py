@@ -340,3 +340,20 @@ def test_pushed_dataset_loads_offline_by_id(push_demos, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "episodes 3" in proc.stdout and "main ok" in proc.stdout
     assert (hf_home / "lerobot" / "hub" / "datasets--local--fetch_push_demos" / "refs" / "v3.0").is_file()
+
+
+def test_front_door_compare_writes_report_and_rerun_recordings(act_checkpoint, tmp_path):
+    ckpt = act_checkpoint / "checkpoints" / "000002" / "pretrained_model"
+    out, rr_dir = tmp_path / "cmp", tmp_path / "rr"
+    proc = _run(
+        [str(BIN / "lerobot"), "compare", f"policy_a={ckpt}", f"policy_b={ckpt}", "env=fetch",
+         "env.task=FetchPush-v4", "env.episode_length=20", "trials=2", f"out={out}", "device=cpu",
+         f"rerun={rr_dir}"],
+        cwd=tmp_path,
+    )  # fmt: skip
+    for name in ("report.md", "report.json", "episodes.jsonl", "forest.png"):
+        assert (out / name).stat().st_size > 0, name
+    assert "Rerun: policy_a" in proc.stdout and "Rerun: policy_b" in proc.stdout
+    for arm in ("policy_a", "policy_b"):
+        rows = _rrd_rows(rr_dir / f"{arm}.rrd")
+        assert rows["/action/0"] == 20
