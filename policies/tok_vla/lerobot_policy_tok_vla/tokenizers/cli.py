@@ -206,7 +206,8 @@ def cmd_report(tokens: list[str]) -> int:
     episodes = None
     if "episodes" in opts:
         episodes = parse_episodes(opts["episodes"])
-    if _to_bool("heldout", opts.get("heldout", "false")):
+    heldout = _to_bool("heldout", opts.get("heldout", "false"))
+    if heldout:
         sets = {tuple(t.meta.get("heldout_episodes", [])) for t in toks}
         if len(sets) != 1 or not next(iter(sets)):
             raise UsageError(
@@ -240,7 +241,7 @@ def cmd_report(tokens: list[str]) -> int:
         for t, n, d in tqdm(list(zip(toks, names, dirs)), desc="report", leave=False)
     ]
     dataset = {"repo_id": repo_id, "root": root, "chunk": chunk, "stride": stride, "n_chunks": len(data.chunks),
-               "episodes": "held-out" if opts.get("heldout") else (opts.get("episodes") or "all")}  # fmt: skip
+               "episodes": "held-out" if heldout else (opts.get("episodes") or "all")}  # fmt: skip
     paths = write_report(results, out, dataset=dataset)
     for r in results:
         print(f"{r['name']:>16}  K={r['tokens_per_chunk']:6.1f}  mean abs err={r['mean_abs_error_all']:.3g}  "
