@@ -96,7 +96,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default="outputs/bench_dagger")
     ap.add_argument("--write-results", action="store_true")
+    ap.add_argument("--from-summary", help="re-render a finished run's summary.json (no training)")
     args = ap.parse_args(argv)
+    if args.from_summary:
+        summary = json.loads(Path(args.from_summary).read_text())
+        vars(args).update(
+            {k: v for k, v in summary["args"].items() if k not in ("from_summary", "write_results")}
+        )
+        cmd = summary.get("command") or _command(argv)
+        section = _section(args, summary["dagger"], summary["bc"], summary["seconds"]["dagger"],
+                           summary["seconds"]["bc"], summary["seconds"].get("total", 0.0),
+                           str(Path(args.from_summary).parent / "dagger_vs_bc.png"), cmd,
+                           summary.get("load", float("nan")), summary.get("when", ""))  # fmt: skip
+        print(section)
+        if args.write_results:
+            _write_results(section, args.task)
+        return 0
 
     import logging
 
@@ -127,25 +142,36 @@ def main(argv: list[str] | None = None) -> int:
     png = plot_learning_curve(
         dagger, out / "dagger_vs_bc.png", title=f"DAgger vs BC on {args.task}", baseline=bc
     )
-    summary = {"args": vars(args), "dagger": dagger, "bc": bc, "seconds": {"dagger": dagger_s, "bc": bc_s}}
+    import os
+
+    cmd, load, when = _command(argv), os.getloadavg()[0], time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    summary = {
+        "args": vars(args),
+        "dagger": dagger,
+        "bc": bc,
+        "seconds": {"dagger": dagger_s, "bc": bc_s, "total": total_s},
+        "command": cmd,
+        "load": load,
+        "when": when,
+    }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    section = _section(args, dagger, bc, dagger_s, bc_s, total_s, png, argv)
+    section = _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when)
     print(section)
     if args.write_results:
-        _write_results(section)
+        _write_results(section, args.task)
     return 0
 
 
-def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, argv) -> str:
-    import os
+def _command(argv) -> str:
+    return "python bench/dagger.py " + " ".join(sys.argv[1:] if argv is None else argv)
 
-    cmd = "python bench/dagger.py " + " ".join(sys.argv[1:] if argv is None else argv)
-    load = os.getloadavg()[0]
+
+def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) -> str:
     lines = [
-        "## dagger",
+        f"### {args.task}",
         "",
         f"Command: `{cmd}` ({args.threads} torch thread, CPU: 2 shared cores, 1-min load average {load:.1f} at the "
-        f"end; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; {total_s / 60:.1f} min in all). Task "
+        f"end; {when}; {total_s / 60:.1f} min in all). Task "
         f"{args.task}, the suite's scripted expert, state observations; learner rh_diffusion (horizon 16, Ta 8, "
         f"DDIM-10, warm-up 20 steps), batch {args.batch_size}, {args.steps} training steps per round "
         f"(DAgger warm-starts each round; BC at budget k trains from scratch for (k+1) x {args.steps} steps). "
@@ -191,15 +217,25 @@ def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, argv) -> str:
     return "\n".join(lines)
 
 
-def _write_results(section: str) -> None:
+def merge_results(text: str, section: str, task: str) -> str:
+    """``text`` (RESULTS.md) with ``section`` as the ``### task`` subsection of ``## dagger``; other sections kept."""
+    top = re.compile(r"^## dagger\n.*?(?=^## |\Z)", re.S | re.M)
+    m = top.search(text)
+    if m is None:
+        return text.rstrip("\n") + "\n\n## dagger\n\n" + section.rstrip("\n") + "\n"
+    block = m.group(0)
+    sub = re.compile(rf"^### {re.escape(task)}\n.*?(?=^### |\Z)", re.S | re.M)
+    if sub.search(block):
+        block = sub.sub(lambda _m: section.rstrip("\n") + "\n\n", block)
+    else:
+        block = block.rstrip("\n") + "\n\n" + section.rstrip("\n") + "\n\n"
+    return text[: m.start()] + block + text[m.end() :]
+
+
+def _write_results(section: str, task: str) -> None:
     path = REPO / "bench" / "RESULTS.md"
     text = path.read_text() if path.exists() else "# Benchmark results\n"
-    pattern = re.compile(r"^## dagger\n.*?(?=^## |\Z)", re.S | re.M)
-    if pattern.search(text):
-        text = pattern.sub(lambda _m: section + "\n", text)
-    else:
-        text = text.rstrip("\n") + "\n\n" + section
-    path.write_text(text)
+    path.write_text(merge_results(text, section, task).rstrip("\n") + "\n")
 
 
 if __name__ == "__main__":
