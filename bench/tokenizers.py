@@ -104,9 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     ]
     results, fit_s = [], {}
     for name, kind, opts in specs:
+        torch.set_num_threads(1)  # training: 1 thread (2 threads crawl when other processes share the cores)
         t0 = time.perf_counter()
         tok = make_tokenizer(kind, **opts).fit(train)
         fit_s[name] = time.perf_counter() - t0
+        torch.set_num_threads(args.threads)  # throughput is measured on --threads threads
         tok.save_pretrained(out / "tokenizers" / name)
         results.append(evaluate_tokenizer(tok, test, name=name, repeats=5))
         r = results[-1]
@@ -132,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         SECTION,
         "",
-        f"Command: `{cmd.strip()}` ({args.threads} torch threads, CPU: {os.cpu_count()} visible cores, shared; {now}). "
+        f"Command: `{cmd.strip()}` ({args.threads} torch threads for throughput, 1 for fitting; CPU: {os.cpu_count()} visible cores, shared; {now}). "
         f"Dataset: {args.episodes} scripted FetchPush-v4 episodes (`record_demos`, seed 0), chunks of H={args.chunk} "
         f"(stride 1, never crossing episodes), A={train.shape[2]}; fitted on episodes 0..{fit_eps[-1]} "
         f"({len(train)} chunks), evaluated on held-out episodes {held[0]}..{held[-1]} ({len(test)} chunks). Errors in "
