@@ -89,6 +89,7 @@ class DaggerConfig(PreTrainedConfig):
             self.learner.output_features = dict(self.output_features)
         elif self.learner.output_features:
             self.output_features = dict(self.learner.output_features)
+        self.n_obs_steps = getattr(self.learner, "n_obs_steps", self.n_obs_steps)  # mirrored, for readers
         if self.device is not None:
             self.learner.device = self.device
         self.learner.use_amp = self.use_amp
