@@ -198,17 +198,27 @@ def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) ->
         )
         + f"; DAgger total {dagger_s / 60:.1f} min, BC runs total {bc_s / 60:.1f} min.",
     ]
-    best_d = max(d["success_rate"] for d in dagger)
-    for target in sorted({0.5, 0.9, best_d} - {0.0}):
+    for target in (0.5, 0.9):
         ld, lb = _labels_to_reach(dagger, target), _labels_to_reach(bc, target)
         lines.append(
             f"- labels to reach success >= {target:.2f}: DAgger {ld if ld is not None else 'not reached'}, "
             f"BC {lb if lb is not None else 'not reached'}."
         )
+    overlap = all(d["ci_low"] <= b["ci_high"] and b["ci_low"] <= d["ci_high"] for d, b in zip(dagger, bc))
     lines += [
+        "- DAgger round 0 and the first BC row are the same configuration (same demos, steps and seeds); their "
+        f"difference ({dagger[0]['success_rate']:.2f} vs {bc[0]['success_rate']:.2f}) is run-to-run noise "
+        "(these runs are not bit-reproducible). "
+        + (
+            "The DAgger and BC intervals overlap in every row: no difference is shown at this budget."
+            if overlap
+            else "Rows whose intervals do not overlap differ at the 95% level (unadjusted)."
+        ),
+        "- Mixture rollout success by round (collection, not evaluation): "
+        + ", ".join(f"r{d['round']} {d['rollout_success_rate']:.2f}" for d in dagger)
+        + ".",
         f"- Plot: `{png}` (not committed). The issue's target (>= 90% with a Wilson lower bound >= 80% at a third of "
-        "BC's labels) needs thousands of training steps per round; at this CPU budget the table is a smoke-scale "
-        "comparison, not that claim.",
+        "BC's labels) is not demonstrated here: at this CPU training budget the learner itself is the bottleneck.",
         "- imitation's DAgger: not run. `uv pip install --dry-run imitation` into this venv resolves imitation 1.0.1 "
         "with stable-baselines3 2.2.1 and would downgrade gymnasium 1.4.0 -> 0.29.1 and huggingface-hub "
         "1.33.0 -> 0.36.2, which lerobot 0.6.1 and the Fetch v4 envs need; it does not install beside lerobot.",
