@@ -14,6 +14,7 @@ Every tokenizer maps action chunks ``(B, H, A)`` float to tokens ``(B, K)`` int6
 from __future__ import annotations
 
 import json
+import shutil
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any, ClassVar
@@ -195,8 +196,11 @@ class ActionTokenizer(ABC):
             "meta": self.meta,
             "state": extras,
         }
-        save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(path / WEIGHTS_NAME))
         (path / CONFIG_NAME).write_text(json.dumps(cfg, indent=2, sort_keys=True) + "\n")
+        save_file({k: np.ascontiguousarray(v) for k, v in arrays.items()}, str(path / WEIGHTS_NAME))
+        shutil.copymode(
+            path / CONFIG_NAME, path / WEIGHTS_NAME
+        )  # safetensors writes 0600; share like the JSON
         return path
 
     @classmethod

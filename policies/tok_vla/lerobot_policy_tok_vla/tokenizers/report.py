@@ -179,8 +179,12 @@ def write_report(
             (_line,) = ax.plot(xs, ys, "o-", label=f"{r['name']} (by level)")
         else:
             ax.plot([r["tokens_per_chunk"]], [r["mean_abs_error_all"]], "s", label=r["name"], markersize=8)
-    ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.set_xscale("log", base=2)
     ax.set_yscale("log")
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("tokens per chunk (K)")
     ax.set_ylabel("mean absolute error (action units)")
     ax.set_title("reconstruction error vs tokens per chunk")
