@@ -212,7 +212,14 @@ def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) ->
         + (
             "The DAgger and BC intervals overlap in every row: no difference is shown at this budget."
             if overlap
-            else "Rows whose intervals do not overlap differ at the 95% level (unadjusted)."
+            else "Rows with disjoint intervals: "
+            + "; ".join(
+                f"{d['expert_labels_total']} labels, {'DAgger' if d['success_rate'] > b['success_rate'] else 'BC'} "
+                f"higher (DAgger {d['success_rate']:.2f} vs BC {b['success_rate']:.2f})"
+                for d, b in zip(dagger, bc)
+                if d["ci_low"] > b["ci_high"] or b["ci_low"] > d["ci_high"]
+            )
+            + "."
         ),
         "- Mixture rollout success by round (collection, not evaluation): "
         + ", ".join(f"r{d['round']} {d['rollout_success_rate']:.2f}" for d in dagger)
