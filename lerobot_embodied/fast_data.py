@@ -82,7 +82,7 @@ class InMemoryWindows:
                 )  # (N, D), dtype kept
             else:
                 values = col.to_numpy(zero_copy_only=False)  # (N,)
-            self.columns[name] = torch.from_numpy(np.ascontiguousarray(values))
+            self.columns[name] = torch.from_numpy(np.array(values, copy=True))  # own, writable memory
         self.tasks: list[str] = [str(t) for t in dataset.meta.tasks.index]
         self.task_order = dataset.meta.tasks["task_index"].to_numpy()
         index = self.columns["index"].long()

@@ -96,8 +96,14 @@ def dataset_features(env_cfg) -> dict[str, dict]:
     return feats
 
 
-def _frame(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
-    """Map one raw env observation to dataset keys (numpy arrays, images HWC uint8)."""
+def frame_from_obs(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
+    """Map one raw env observation to dataset keys (numpy arrays; images (Hi, Wi, 3) uint8).
+
+    Args:
+        obs: the env's raw observation dict (``agent_pos`` (Ds,), ``environment_state`` (De,), ``pixels``).
+        env_cfg: its EnvConfig (for ``features_map``).
+        feats: the dataset features (from :func:`dataset_features`); keys not in it are dropped.
+    """
     frame = {}
     for raw_key, value in obs.items():
         key = env_cfg.features_map.get(raw_key)
@@ -107,7 +113,8 @@ def _frame(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
     return frame
 
 
-def _task_string(env) -> str:
+def task_string(env) -> str:
+    """The env's language instruction (``task_description`` or ``task`` through its wrappers), or ""."""
     for name in ("task_description", "task"):
         try:
             value = env.get_wrapper_attr(name)
@@ -159,7 +166,7 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
             f"env {env_cfg.type!r} task {env_cfg.task!r} has no expert_action(); cannot record."
         ) from e
     low, high = env.action_space.low, env.action_space.high
-    task = _task_string(env)
+    task = task_string(env)
 
     ds = LeRobotDataset.create(
         repo_id=cfg.repo_id, fps=env_cfg.fps, features=feats, root=partial, use_videos=cfg.video
@@ -177,7 +184,7 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
                 if cfg.action_noise > 0:
                     executed = label + cfg.action_noise * noise_rng.standard_normal(label.shape)
                     executed = np.clip(executed, low, high).astype(np.float32)
-                frame = _frame(obs, env_cfg, feats)
+                frame = frame_from_obs(obs, env_cfg, feats)
                 obs, reward, terminated, truncated, info = env.step(executed)
                 step_success = bool(info.get("is_success", False))
                 success = success or step_success

@@ -124,7 +124,7 @@ def run_batch(
     """
     from lerobot.utils.constants import ACTION
 
-    from lerobot_embodied.record import _frame, _task_string
+    from lerobot_embodied.record import frame_from_obs, task_string
 
     gate = gate or Gate()
     if learner is None and not (gate.kind == "beta" and beta == 1.0):
@@ -133,7 +133,7 @@ def run_batch(
     envs = envs[:n]
     action_dim = int(env_cfg.features[ACTION].shape[0])
     experts = [e.get_wrapper_attr("expert_action") for e in envs]
-    task = _task_string(envs[0])
+    task = task_string(envs[0])
     obs = [e.reset(seed=int(s))[0] for e, s in zip(envs, seeds)]
     if learner is not None:
         learner["policy"].reset()
@@ -172,7 +172,7 @@ def run_batch(
             res = results[i]
             frame = None
             if record is not None and keep[i]:
-                frame = _frame(obs[i], env_cfg, features)
+                frame = frame_from_obs(obs[i], env_cfg, features)
             if gate.kind == "hg" and from_expert[i] and not in_takeover[i]:
                 res.takeovers += 1
             if frame is not None and (not res.segments or (gate.kind == "hg" and not in_takeover[i])):
