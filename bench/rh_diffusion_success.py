@@ -1,0 +1,118 @@
+"""Task success after the same wall-clock training budget: rh_diffusion against LeRobot's `diffusion`.
+
+Both policies train on the same recorded FetchPush expert demos through `lerobot train` (the fast data path for
+both, so the comparison is the policy, not the data loader), each for as many steps as fit in `--budget` seconds
+(calibrated on a short run), then are evaluated by `lerobot eval` on the same 50 seeds. Success rates are reported
+with Wilson intervals and compared with the harness (paired by seed: McNemar exact).
+
+    python bench/rh_diffusion_success.py [--budget 150] [--episodes 100] [--eval-episodes 50] [--write-results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+BIN = Path(sys.executable).parent
+POLICIES = {
+    "rh_diffusion": ["policy=rh_diffusion"],
+    "diffusion down_dims=[64,128,256]": [
+        "policy=diffusion", "policy.down_dims=[64,128,256]", "policy.n_obs_steps=2", "policy.horizon=16",
+        "policy.n_action_steps=8", "policy.num_inference_steps=10", "policy.noise_scheduler_type=DDIM",
+    ],
+}  # fmt: skip
+
+
+def _train(flags: list[str], root: Path, out: Path, steps: int, threads: int) -> float:
+    cmd = [str(BIN / "lerobot"), "train", *flags, "policy.device=cpu", "dataset.repo_id=local/bench_push",
+           f"dataset.root={root}", f"steps={steps}", "batch_size=64", "num_workers=0", "seed=0",
+           f"save_freq={steps}", "log_freq=100", f"output_dir={out}"]  # fmt: skip
+    t0 = time.perf_counter()
+    proc = subprocess.run(
+        cmd, env={**os.environ, "OMP_NUM_THREADS": str(threads)}, capture_output=True, text=True
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
+    return time.perf_counter() - t0
+
+
+def _eval(ckpt: Path, out: Path, n: int) -> list[bool]:
+    cmd = [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
+           f"eval.n_episodes={n}", "eval.batch_size=10", "seed=1000", f"output_dir={out}"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
+    info = json.loads((out / "eval_info.json").read_text())
+    return [bool(s) for s in info["per_task"][0]["metrics"]["successes"]]
+
+
+def main() -> None:
+    """Calibrate, train both policies for the same wall-clock budget, evaluate, compare."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument(
+        "--budget", type=float, default=150.0, help="training seconds per policy (after start-up)"
+    )
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument("--eval-episodes", type=int, default=50)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--write-results", action="store_true")
+    args = ap.parse_args()
+
+    from lerobot_embodied_eval.intervals import proportion_ci
+    from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact
+    from lerobot_env_embodied import FetchEnv
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    work = Path(tempfile.mkdtemp(prefix="bench_rh_success_"))
+    root, _ = record_demos(RecordDemosConfig(env=FetchEnv(task="FetchPush-v4"), episodes=args.episodes,
+                                             repo_id="local/bench_push", root=str(work / "push"), seed=0))  # fmt: skip
+    rows = {}
+    for name, flags in POLICIES.items():
+        t_short = _train(flags, root, work / f"{name}_c1", 20, args.threads)
+        t_long = _train(flags, root, work / f"{name}_c2", 80, args.threads)
+        step_s = max((t_long - t_short) / 60, 1e-3)
+        steps = max(int(args.budget / step_s), 1)
+        out = work / f"{name}_train"
+        _train(flags, root, out, steps, args.threads)
+        successes = _eval(
+            out / "checkpoints" / "last" / "pretrained_model", work / f"{name}_eval", args.eval_episodes
+        )
+        rows[name] = (steps, step_s, successes)
+        ci = proportion_ci(sum(successes), len(successes))
+        print(f"{name}: {steps} steps ({step_s * 1000:.0f} ms/step), success {sum(successes)}/{len(successes)} "
+              f"[{ci.low:.2f}, {ci.high:.2f}]", flush=True)  # fmt: skip
+    a, b = rows.values()
+    pc = PairedCounts.from_outcomes(a[2], b[2])
+    p = f"{mcnemar_exact(pc).pvalue:.3g}"
+    print(f"paired by seed: McNemar exact p = {p}")
+    if args.write_results:
+        lines = [
+            "\n## rh_diffusion vs diffusion: FetchPush success at the same wall-clock budget\n",
+            f"Command: `python bench/rh_diffusion_success.py --budget {args.budget:.0f} --episodes {args.episodes} "
+            f"--eval-episodes {args.eval_episodes} --threads {args.threads} --write-results` "
+            f"({os.cpu_count()} visible cores, {args.threads} torch threads, 1-min load {os.getloadavg()[0]:.1f} at "
+            f"the end, {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC). Both trained with `lerobot train` "
+            f"(fast data path), batch 64, {args.budget:.0f} s of training each (steps from a calibration run), "
+            f"evaluated with `lerobot eval` on seeds 1000..{999 + args.eval_episodes}.\n",
+            "| policy | steps | ms/step | success | 95% Wilson |",
+            "|---|---|---|---|---|",
+        ]
+        for name, (steps, step_s, succ) in rows.items():
+            ci = proportion_ci(sum(succ), len(succ))
+            lines.append(f"| {name} | {steps} | {step_s * 1000:.0f} | {sum(succ)}/{len(succ)} | "
+                         f"[{ci.low:.2f}, {ci.high:.2f}] |")  # fmt: skip
+        lines.append(f"\nPaired by seed, McNemar exact p = {p}.\n")
+        with open(Path(__file__).with_name("RESULTS.md"), "a", encoding="utf-8") as f:
+            f.write("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
