@@ -4,7 +4,12 @@ import importlib.metadata
 import subprocess
 import sys
 
-PLUGIN_DISTRIBUTIONS = {"lerobot_env_embodied": "env", "lerobot_policy_rh_diffusion": "policy"}
+PLUGIN_DISTRIBUTIONS = {
+    "lerobot_env_embodied": "env",
+    "lerobot_policy_rh_diffusion": "policy",
+    "lerobot_policy_dagger": "policy",
+    "lerobot_policy_tok_vla": "policy",
+}
 
 
 def test_distribution_names_use_underscores_and_match_the_import_package():
@@ -27,5 +32,5 @@ register_third_party_plugins()
 print(sorted(set(PreTrainedConfig.get_known_choices()) | set(EnvConfig.get_known_choices())))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    for name in ("fetch", "obstacle", "rh_diffusion"):
+    for name in ("fetch", "obstacle", "rh_diffusion", "dagger"):
         assert f"'{name}'" in out
