@@ -48,24 +48,17 @@ TASK_DESCRIPTIONS: dict[str, str] = {**FETCH_TASK_DESCRIPTIONS, **OBSTACLE_TASK_
 def _register_gym_ids() -> None:
     from lerobot_env_embodied import fetch, obstacle
 
-    for task in TASKS["fetch"]:
-        gym_id = f"{PACKAGE_NAME}/{task}"
-        if gym_id not in gym.registry:
-            gym.register(
-                id=gym_id,
-                entry_point="lerobot_env_embodied.fetch:FetchTaskEnv",
-                max_episode_steps=fetch.DEFAULT_EPISODE_LENGTH,
-                kwargs={"task": task},
-            )
-    for task in TASKS["obstacle"]:
-        gym_id = f"{PACKAGE_NAME}/{task}"
-        if gym_id not in gym.registry:
-            gym.register(
-                id=gym_id,
-                entry_point="lerobot_env_embodied.obstacle:ObstacleTaskEnv",
-                max_episode_steps=obstacle.DEFAULT_EPISODE_LENGTH,
-                kwargs={"task": task},
-            )
+    entry_points = {
+        "fetch": ("lerobot_env_embodied.fetch:FetchTaskEnv", fetch.DEFAULT_EPISODE_LENGTH),
+        "obstacle": ("lerobot_env_embodied.obstacle:ObstacleTaskEnv", obstacle.DEFAULT_EPISODE_LENGTH),
+    }
+    for env_type, (entry_point, max_steps) in entry_points.items():
+        for task in TASKS[env_type]:
+            gym_id = f"{PACKAGE_NAME}/{task}"
+            if gym_id not in gym.registry:
+                gym.register(
+                    id=gym_id, entry_point=entry_point, max_episode_steps=max_steps, kwargs={"task": task}
+                )
 
 
 _register_gym_ids()

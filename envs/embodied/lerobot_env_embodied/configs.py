@@ -138,9 +138,28 @@ def _features_map() -> dict[str, str]:
     }
 
 
+@dataclass
+class _EmbodiedEnvConfig(_EmbodiedEnvMixin, EnvConfig):
+    """The fields every env config of the suite shares (not a registered type itself)."""
+
+    # "state" (agent_pos + environment_state) or "pixels_agent_pos" (adds a rendered camera image).
+    obs_type: str = "state"
+    # Rendered image size (pixels observation and render()).
+    observation_height: int = 96
+    observation_width: int = 96
+    render_mode: str = "rgb_array"
+    # Domain randomization, off by default: e.g. --env.randomize.friction=[0.5,1.5].
+    randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
+    features: dict[str, PolicyFeature] = field(default_factory=dict)
+    features_map: dict[str, str] = field(default_factory=_features_map)
+
+    def __post_init__(self):
+        self._validate_and_build_features()
+
+
 @EnvConfig.register_subclass("fetch")
 @dataclass
-class FetchEnv(_EmbodiedEnvMixin, EnvConfig):
+class FetchEnv(_EmbodiedEnvConfig):
     """gymnasium-robotics Fetch v4 tasks with scripted experts (``--env.type=fetch``)."""
 
     # One of FetchReach-v4, FetchPush-v4, FetchPickAndPlace-v4.
@@ -149,24 +168,11 @@ class FetchEnv(_EmbodiedEnvMixin, EnvConfig):
     fps: int = _fetch.FPS
     # Steps per episode (gymnasium-robotics' own limit is 50).
     episode_length: int = _fetch.DEFAULT_EPISODE_LENGTH
-    # "state" (agent_pos + environment_state) or "pixels_agent_pos" (adds a rendered image).
-    obs_type: str = "state"
-    # Rendered image size (pixels observation and render()).
-    observation_height: int = 96
-    observation_width: int = 96
-    render_mode: str = "rgb_array"
-    # Domain randomization, off by default: e.g. --env.randomize.friction=[0.5,1.5].
-    randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
-    features: dict[str, PolicyFeature] = field(default_factory=dict)
-    features_map: dict[str, str] = field(default_factory=_features_map)
-
-    def __post_init__(self):
-        self._validate_and_build_features()
 
 
 @EnvConfig.register_subclass("obstacle")
 @dataclass
-class ObstacleEnv(_EmbodiedEnvMixin, EnvConfig):
+class ObstacleEnv(_EmbodiedEnvConfig):
     """The two-mode planar obstacle task with a bimodal scripted expert (``--env.type=obstacle``)."""
 
     # Only Obstacle-v0.
@@ -175,16 +181,3 @@ class ObstacleEnv(_EmbodiedEnvMixin, EnvConfig):
     fps: int = _obstacle.FPS
     # Steps per episode (the expert needs about 50; success or a collision ends an episode early).
     episode_length: int = _obstacle.DEFAULT_EPISODE_LENGTH
-    # "state" (agent_pos + environment_state) or "pixels_agent_pos" (adds a top-down image).
-    obs_type: str = "state"
-    # Rendered image size (pixels observation and render()).
-    observation_height: int = 96
-    observation_width: int = 96
-    render_mode: str = "rgb_array"
-    # Domain randomization, off by default: e.g. --env.randomize.friction=[0.5,1.5].
-    randomize: RandomizationConfig = field(default_factory=RandomizationConfig)
-    features: dict[str, PolicyFeature] = field(default_factory=dict)
-    features_map: dict[str, str] = field(default_factory=_features_map)
-
-    def __post_init__(self):
-        self._validate_and_build_features()
