@@ -43,6 +43,27 @@ def push_policy(
     return hub.push_folder(files, repo_id, repo_type="model", message=message, extra={"README.md": card})
 
 
+def push_tokenizer(src: str | Path, repo_id: str, *, message: str = "") -> str:
+    """Push an action tokenizer folder (``tokenizer_config.json`` + safetensors, from ``lerobot tokenizer fit``).
+
+    Load it back with ``load_tokenizer(pull(repo_id))`` (``lerobot_policy_tok_vla.tokenizers``). Returns the commit.
+    """
+    hub.validate_repo_id(repo_id)
+    src = Path(src)
+    cfg = json.loads((src / "tokenizer_config.json").read_text())
+    files = hub._collect(src, hub.MODEL_SUFFIXES)
+    files.pop("README.md", None)
+    card = (
+        "---\nlibrary_name: lerobot\ntags:\n- lerobot\n- lerobot-embodied\n- action-tokenizer\n"
+        f"- {cfg.get('kind', 'tokenizer')}\n---\n\n# {repo_id}\n\nAn action tokenizer of kind `{cfg.get('kind')}` "
+        "(lerobot-embodied). Load it offline with\n\n```python\nfrom lerobot_embodied.hub_cli import pull\n"
+        "from lerobot_policy_tok_vla.tokenizers import load_tokenizer\n"
+        f"tok = load_tokenizer(pull({repo_id!r}))\n```\n\nConfiguration:\n\n```json\n"
+        f"{json.dumps(cfg.get('config', {}), indent=1)}\n```\n"
+    )
+    return hub.push_folder(files, repo_id, repo_type="model", message=message, extra={"README.md": card})
+
+
 def pull(
     repo_id: str, *, revision: str | None = None, to: str | Path | None = None, repo_type: str = "model"
 ) -> Path:
@@ -109,6 +130,9 @@ def run(argv: list[str]) -> int:
         if (Path(args.src) / "meta" / "info.json").is_file():
             commit = hub.push_dataset(args.src, args.repo_id, message=args.message)
             where = hub.repo_folder(args.repo_id, "dataset")
+        elif (Path(args.src) / "tokenizer_config.json").is_file():
+            commit = push_tokenizer(args.src, args.repo_id, message=args.message)
+            where = hub.repo_folder(args.repo_id)
         else:
             commit = push_policy(args.src, args.repo_id, message=args.message, eval_info=args.eval_info)
             where = hub.repo_folder(args.repo_id)

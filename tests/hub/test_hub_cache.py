@@ -197,3 +197,20 @@ def test_cli_pull_ls_rm(cache, tmp_path, capsys):
     assert "not in the local cache" in capsys.readouterr().err
     assert main(["hub", "rm", "org/model"]) == 0
     assert hub.list_repos() == []
+
+
+def test_tokenizer_push_and_load_by_id(cache, tmp_path, capsys):
+    import numpy as np
+    from lerobot_policy_tok_vla.tokenizers import load_tokenizer, make_tokenizer
+
+    from lerobot_embodied.cli import main
+    from lerobot_embodied.hub_cli import pull
+
+    chunks = np.random.default_rng(0).uniform(-1, 1, size=(32, 8, 4)).astype(np.float32)  # (B, H, A)
+    tok = make_tokenizer("uniform", n_bins=256).fit(chunks)
+    tok.save_pretrained(tmp_path / "tok")
+    assert main(["push", str(tmp_path / "tok"), "org/tok_uniform", "-m", "v1"]) == 0
+    assert "Pushed org/tok_uniform" in capsys.readouterr().out
+    loaded = load_tokenizer(pull("org/tok_uniform"))
+    np.testing.assert_array_equal(loaded.encode(chunks), tok.encode(chunks))
+    assert "action-tokenizer" in (pull("org/tok_uniform") / "README.md").read_text()
