@@ -30,17 +30,30 @@ POLICIES = {
 }  # fmt: skip
 
 
-def _train(flags: list[str], root: Path, out: Path, steps: int, threads: int) -> float:
+def _train(
+    flags: list[str], root: Path, out: Path, steps: int, threads: int, log_freq: int = 100
+) -> tuple[float, str]:
     cmd = [str(BIN / "lerobot"), "train", *flags, "policy.device=cpu", "dataset.repo_id=local/bench_push",
            f"dataset.root={root}", f"steps={steps}", "batch_size=64", "num_workers=0", "seed=0",
-           f"save_freq={steps}", "log_freq=100", f"output_dir={out}"]  # fmt: skip
+           f"save_freq={steps}", f"log_freq={log_freq}", f"output_dir={out}"]  # fmt: skip
     t0 = time.perf_counter()
     proc = subprocess.run(
         cmd, env={**os.environ, "OMP_NUM_THREADS": str(threads)}, capture_output=True, text=True
     )
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, proc.stdout + proc.stderr
+
+
+def _step_seconds(log: str) -> float:
+    """Seconds per training step from the last logged `updt_s` + `data_s` (LeRobot's MetricsTracker)."""
+    import re
+
+    upd = re.findall(r"updt_s:([0-9.]+)", log)
+    data = re.findall(r"data_s:([0-9.]+)", log)
+    if not upd:
+        raise RuntimeError("no training log line with updt_s found")
+    return float(upd[-1]) + float(data[-1])
 
 
 def _eval(ckpt: Path, out: Path, n: int) -> list[bool]:
@@ -76,9 +89,9 @@ def main() -> None:
                                              repo_id="local/bench_push", root=str(work / "push"), seed=0))  # fmt: skip
     rows = {}
     for name, flags in POLICIES.items():
-        t_short = _train(flags, root, work / f"{name}_c1", 20, args.threads)
-        t_long = _train(flags, root, work / f"{name}_c2", 80, args.threads)
-        step_s = max((t_long - t_short) / 60, 1e-3)
+        # Calibrate: LeRobot's own per-step timing (update + data) averaged over steps 41..80 of a short run.
+        _, log = _train(flags, root, work / f"{name}_c", 80, args.threads, log_freq=40)
+        step_s = _step_seconds(log)
         steps = max(int(args.budget / step_s), 1)
         out = work / f"{name}_train"
         _train(flags, root, out, steps, args.threads)
@@ -100,7 +113,7 @@ def main() -> None:
             f"--eval-episodes {args.eval_episodes} --threads {args.threads} --write-results` "
             f"({os.cpu_count()} visible cores, {args.threads} torch threads, 1-min load {os.getloadavg()[0]:.1f} at "
             f"the end, {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC). Both trained with `lerobot train` "
-            f"(fast data path), batch 64, {args.budget:.0f} s of training each (steps from a calibration run), "
+            f"(fast data path), batch 64, {args.budget:.0f} s of training each (steps = budget / the per-step update + data time that LeRobot's tracker logs in an 80-step calibration run), "
             f"evaluated with `lerobot eval` on seeds 1000..{999 + args.eval_episodes}.\n",
             "| policy | steps | ms/step | success | 95% Wilson |",
             "|---|---|---|---|---|",
