@@ -20,5 +20,8 @@ def test_hg_dagger_labels_only_takeovers(tmp_path):
     assert r1["expert_labels"] == r1["expert_executed"] == int(m.sum())
     assert r1["expert_labels"] < 2 * 50  # the learner drove some of the 100 steps unlabelled
     n_segments = len(np.unique(prov["episode_index"][m]))
-    assert r1["takeovers"] == n_segments >= 1  # one dataset episode per takeover
+    # One dataset episode per takeover of >= 2 frames (single-frame takeovers are counted but not aggregated).
+    assert 1 <= n_segments <= r1["takeovers"]
+    ep_lengths = np.unique(prov["episode_index"][m], return_counts=True)[1]
+    assert (ep_lengths >= 2).all()
     assert r1["expert_labels_total"] == 100 + r1["expert_labels"]

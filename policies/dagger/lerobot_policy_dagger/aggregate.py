@@ -98,8 +98,11 @@ class AggregateWriter:
         """
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-        if not episodes or any(not frames for frames in episodes):
-            raise ValueError("every episode needs at least one frame.")
+        if not episodes or any(len(frames) < 2 for frames in episodes):
+            raise ValueError(
+                f"every episode needs at least 2 frames (got lengths {[len(f) for f in episodes]}): LeRobot 0.6.1 "
+                "stores 1-frame episode stats with other dtypes, which breaks its metadata writer; drop or merge them."
+            )
         if not self.root.exists():
             self.root.parent.mkdir(parents=True, exist_ok=True)
             partial = self.root.parent / f".{self.root.name}.partial-{uuid.uuid4().hex[:8]}"

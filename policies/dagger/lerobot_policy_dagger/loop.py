@@ -354,11 +354,14 @@ def collect_round(
         timing["expert_query"] += t["expert_s"]
         timing["learner_inference"] += t["learner_s"]
         for res in results:
-            if (
-                res.segments
-            ):  # one episode (DAgger) or the takeovers of one rollout (HG-DAgger), durable together
-                writer.write_episodes(res.segments)
-                acc["frames"] += sum(len(seg) for seg in res.segments)
+            # One episode (DAgger) or the takeovers of one rollout (HG-DAgger), durable together. Single-frame
+            # takeovers are not aggregated: LeRobot 0.6.1's per-episode stats are bool/int for a 1-frame episode but
+            # float for longer ones, and mixing both in one metadata write session fails its parquet schema check.
+            # Their expert queries still count as spent labels.
+            segments = [seg for seg in res.segments if len(seg) >= 2]
+            if segments:
+                writer.write_episodes(segments)
+                acc["frames"] += sum(len(seg) for seg in segments)
             acc["episodes"] += 1
             acc["expert_labels"] += res.expert_labels
             acc["expert_executed"] += res.expert_executed
