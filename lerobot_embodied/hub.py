@@ -26,6 +26,7 @@ import json
 import os
 import re
 import shutil
+import sys
 import tempfile
 import time
 import uuid
@@ -138,10 +139,11 @@ def _atomic_write_text(path: Path, text: str) -> None:
 
 
 def _pause(stage: str) -> None:
-    """Test hook: ``LEROBOT_EMBODIED_HUB_PAUSE=<stage>:<seconds>`` sleeps at that stage of a push (kill tests)."""
-    spec = os.environ.get("LEROBOT_EMBODIED_HUB_PAUSE", "")
-    if spec.startswith(f"{stage}:"):
-        time.sleep(float(spec.split(":", 1)[1]))
+    """Test hook: with ``LEROBOT_EMBODIED_HUB_PAUSE=<stage>`` a push prints ``paused:<stage>`` at that stage and
+    waits for a line on stdin, so kill and concurrency tests act on a known state instead of sleeping."""
+    if os.environ.get("LEROBOT_EMBODIED_HUB_PAUSE") == stage:
+        print(f"paused:{stage}", flush=True)
+        sys.stdin.readline()
 
 
 def resolve_model_dir(src: str | Path) -> Path:

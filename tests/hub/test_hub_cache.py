@@ -5,7 +5,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -134,6 +133,7 @@ def _push_proc(src: Path, repo_id: str, message: str, pause: str | None = None) 
     return subprocess.Popen(
         [sys.executable, "-c", PUSH_SCRIPT, str(src), repo_id, message],
         env=env,
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -144,13 +144,11 @@ def _push_proc(src: Path, repo_id: str, message: str, pause: str | None = None) 
 def test_a_push_killed_midway_leaves_the_previous_revision_loadable(cache, tmp_path, stage):
     c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model", message="good")
     _make_files(tmp_path / "b", 2.0)
-    proc = _push_proc(tmp_path / "b", "org/model", "killed", pause=f"{stage}:30")
+    proc = _push_proc(tmp_path / "b", "org/model", "killed", pause=stage)
     folder = cache / "models--org--model"
-    deadline = time.time() + 60
-    # Wait until the push has reached the pause point (its new blobs are written), then kill it.
-    while len(list((folder / "blobs").iterdir())) < 4 and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.3)
+    # Wait until the push announces the pause point (its new blobs, or its snapshot, are written), then kill it.
+    assert proc.stdout.readline().strip() == f"paused:{stage}"
+    assert len(list((folder / "blobs").iterdir())) == 4
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert (folder / "refs" / "main").read_text() == c1
@@ -164,10 +162,13 @@ def test_a_push_killed_midway_leaves_the_previous_revision_loadable(cache, tmp_p
 def test_two_concurrent_pushes_both_land_as_separate_revisions(cache, tmp_path):
     _make_files(tmp_path / "a", 1.0)
     _make_files(tmp_path / "b", 2.0)
-    procs = [_push_proc(tmp_path / n, "org/model", n, pause="blobs:1") for n in ("a", "b")]
+    procs = [_push_proc(tmp_path / n, "org/model", n, pause="blobs") for n in ("a", "b")]
+    # Both pushes are mid-way (blobs written, no snapshot or ref yet) before either is let go.
+    for p in procs:
+        assert p.stdout.readline().strip() == "paused:blobs"
     commits = []
     for p in procs:
-        out, err = p.communicate(timeout=120)
+        out, err = p.communicate(input="\n", timeout=120)
         assert p.returncode == 0, err
         commits.append(out.strip())
     revs = {r.commit: r for r in hub.revisions("org/model")}
