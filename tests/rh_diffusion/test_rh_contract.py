@@ -121,13 +121,19 @@ def test_processors_normalize_and_unnormalize():
     torch.testing.assert_close(post(torch.ones(1, 2)), torch.full((1, 2), 0.5))
 
 
-def test_resnet18_encoder_loads_local_weights(tmp_path):
+@pytest.mark.parametrize("suffix", [".pth", ".safetensors"])
+def test_resnet18_encoder_loads_local_weights(tmp_path, suffix):
     import torchvision
     from lerobot.configs.types import FeatureType, PolicyFeature
+    from safetensors.torch import save_file
 
     reference = torchvision.models.resnet18(weights=None)
-    torch.save(reference.state_dict(), tmp_path / "resnet18.pth")
-    cfg = tiny_config(image_encoder="resnet18", image_encoder_weights_path=str(tmp_path / "resnet18.pth"))
+    path = tmp_path / f"resnet18{suffix}"
+    if suffix == ".pth":
+        torch.save(reference.state_dict(), path)
+    else:
+        save_file(reference.state_dict(), str(path))
+    cfg = tiny_config(image_encoder="resnet18", image_encoder_weights_path=str(path))
     cfg.input_features["observation.images.front"] = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
     policy = RhDiffusionPolicy(cfg).eval()
     backbone = policy.model.encoder.image_encoder.backbone

@@ -155,7 +155,12 @@ class ResNet18ImageEncoder(nn.Module):
         import torchvision  # lazy: only this encoder needs it
 
         net = torchvision.models.resnet18(weights=None)
-        state = torch.load(weights_path, map_location="cpu", weights_only=True)
+        if str(weights_path).endswith(".safetensors"):
+            from safetensors.torch import load_file
+
+            state = load_file(weights_path)
+        else:  # torchvision ships .pth state dicts: tensors only, never arbitrary objects
+            state = torch.load(weights_path, map_location="cpu", weights_only=True)
         net.load_state_dict(state)
         net.fc = nn.Identity()
         self.backbone = net

@@ -11,6 +11,7 @@ first / last bin and counted (``n_clipped``, ``out_of_range``).
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -63,9 +64,9 @@ class _BinningTokenizer(ActionTokenizer):
         arr = check_chunks(chunks, action_dim=self.action_dim)
         return (arr < self.low) | (arr > self.high)
 
+    @abstractmethod
     def _codes(self, arr: np.ndarray) -> np.ndarray:
         """Bin index per value: ``(B, H, A)`` float64 (already clipped) -> ``(B, H, A)`` int64."""
-        raise NotImplementedError
 
     def encode(self, chunks: Any) -> np.ndarray:
         """Action chunks ``(B, H, A)`` (any H) -> tokens ``(B, H * A)`` int64 in ``[0, n_bins)``; counts clipping."""
