@@ -100,11 +100,11 @@ def view_dataset(
     Raises:
         CliError: when the episode index is out of range (the message gives the valid range).
     """
+    from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
 
-    meta_ds = LeRobotDataset(repo_id, root=root, episodes=[0])
-    n_eps = meta_ds.meta.total_episodes
+    n_eps = LeRobotDatasetMetadata(repo_id, root=root).total_episodes
     if not 0 <= episode < n_eps:
         raise CliError(f"episode={episode} is out of range: {repo_id} has episodes 0..{n_eps - 1}.")
     ds = LeRobotDataset(repo_id, root=root, episodes=[episode])
