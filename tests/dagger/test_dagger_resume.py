@@ -57,6 +57,7 @@ def test_kill_mid_round_then_resume(tmp_path):
             assert proc.poll() is None, "the dagger run ended before it could be killed mid-round"
             assert time.monotonic() < deadline, "round 1 never started"
             time.sleep(0.1)
+        time.sleep(0.5)  # the next episode is being rolled out: kill inside it
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
