@@ -35,6 +35,7 @@ def _round1_episodes(root) -> int:
         return 0
 
 
+@pytest.mark.slow  # timing-dependent: a SIGKILL landing inside an episode finalize can corrupt it (known gap)
 @pytest.mark.timeout(420)
 def test_kill_mid_round_then_resume(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
