@@ -1,11 +1,11 @@
-"""bench/tokenizers.py rewrites only its own ``## tokenizers`` section of bench/RESULTS.md."""
+"""bench/action_tokenizers.py rewrites only its own ``## tokenizers`` section of bench/RESULTS.md."""
 
 from __future__ import annotations
 
 import importlib.util
 from pathlib import Path
 
-BENCH = Path(__file__).resolve().parents[2] / "bench" / "tokenizers.py"
+BENCH = Path(__file__).resolve().parents[2] / "bench" / "action_tokenizers.py"
 
 
 def _bench():

@@ -7,7 +7,7 @@ Targets:
 
 Usage::
 
-    python bench/tokenizers.py [--episodes 200] [--holdout 40] [--chunk 16] [--root DIR] [--out DIR] \\
+    python bench/action_tokenizers.py [--episodes 200] [--holdout 40] [--chunk 16] [--root DIR] [--out DIR] \\
         [--rvq levels=8,latents=2,latent_dim=16,codebook_size=1024,steps=3000] [--write-results]
 
 Records the demos with ``lerobot_embodied.record.record_demos`` (seed 0) unless ``--root`` already holds them,
@@ -24,10 +24,6 @@ import os
 import sys
 import time
 from pathlib import Path
-
-# Run as `python bench/tokenizers.py`, this file's folder is sys.path[0] and its name would shadow Hugging Face's
-# `tokenizers` library (which the FAST tokenizer imports): drop the folder from the path.
-sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != Path(__file__).resolve().parent]
 
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "bench" / "RESULTS.md"
@@ -129,7 +125,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     t2_rvq = rvq["encode_decode_values_per_s"]
 
-    cmd = "python bench/tokenizers.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    cmd = "python bench/action_tokenizers.py " + " ".join(argv if argv is not None else sys.argv[1:])
     now = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         SECTION,
