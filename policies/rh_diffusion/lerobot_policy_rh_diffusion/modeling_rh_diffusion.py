@@ -482,7 +482,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
 
     # -- Sampling --------------------------------------------------------------------------------------------
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def sample(
         self,
         obs: dict[str, Tensor],
@@ -610,7 +610,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             return self._stack_observations(batch, with_time=True)
         return self._push_observation(batch)
 
-    @torch.no_grad()
+    @torch.inference_mode()  # sampling never needs autograd; cheaper per op than no_grad
     def predict_action_chunk(
         self,
         batch: dict[str, Tensor],
@@ -651,7 +651,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         c = self.config
         return known, inpaint_weights(H, min(delay, length), length, c.inpaint_weight, c.inpaint_decay)
 
-    @torch.no_grad()
+    @torch.inference_mode()  # sampling never needs autograd; cheaper per op than no_grad
     def select_action(
         self, batch: dict[str, Tensor], generator: torch.Generator | None = None, **kwargs
     ) -> Tensor:
