@@ -35,7 +35,9 @@ commands:
   hub            ls [org/name] | rm org/name [--revision R]
   tokenizer      action tokenizers: fit | report (uniform, quantile, rvq, fast)
   dagger         DAgger rounds around any LeRobot policy with a scripted expert
+  experiment     compounding | multimodality | ensembling | randomization: a report with a plot each
   view           a dataset episode in Rerun: dataset.repo_id=R dataset.root=DIR episode=N save=out.rrd
+  demo           the main job end to end: demos, BC vs DAgger, compare, push, reload, Rerun, report.md
 
 `lerobot <command> --help` shows the options of one command."""
 
@@ -261,8 +263,10 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "pull": _lazy("lerobot_embodied.hub_cli:pull_main"),
     "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),
     "view": _lazy("lerobot_embodied.viz:view_main"),
+    "demo": _lazy("lerobot_embodied.demo:main"),
     "tokenizer": _lazy("lerobot_policy_tok_vla.tokenizers.cli:main"),
     "dagger": _lazy("lerobot_policy_dagger.cli:main"),
+    "experiment": _lazy("lerobot_embodied.experiments:main"),
 }
 
 
