@@ -4,13 +4,14 @@ Same policy (rh_diffusion defaults), same dataset (recorded state-only FetchPush
 count, in one run. Each path is run twice (S1 and S2 steps) as a fresh `lerobot train` process and the
 samples/s is (S2 - S1) * batch / (t2 - t1), so process start-up, dataset loading and checkpoint writing cancel out.
 
-    python bench/data.py [--episodes 50] [--batch 64] [--steps 20 120] [--threads 2] [--write-results]
+    python bench/data.py [--episodes 50] [--batch 64] [--steps 20 120] [--threads 2] [--write-results] [--json PATH]
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import os
 import platform
 import subprocess
@@ -45,6 +46,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, nargs=2, default=[20, 120])
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--write-results", action="store_true")
+    ap.add_argument("--json", help="also write the measurements to this JSON file (for bench/run_all.py)")
     args = ap.parse_args()
 
     from lerobot_env_embodied import FetchEnv
@@ -66,6 +68,17 @@ def main() -> None:
               f"({s1} steps {t1:.1f} s, {s2} steps {t2:.1f} s)")  # fmt: skip
     ratio = rows[True][0] / rows[False][0]
     print(f"ratio fast / lerobot-train: {ratio:.1f}x")
+    if args.json:
+        paths = {False: "lerobot_train", True: "fast_data"}
+        doc = {
+            "episodes": args.episodes,
+            "batch": args.batch,
+            "steps": [s1, s2],
+            "threads": args.threads,
+            "ratio": ratio,
+            **{paths[k]: {"samples_per_s": v[0], "t1": v[1], "t2": v[2]} for k, v in rows.items()},
+        }
+        Path(args.json).write_text(json.dumps(doc, indent=2))
     if args.write_results:
         load = os.getloadavg()[0]
         text = (

@@ -1,6 +1,6 @@
 """Step throughput of the suite's state-only tasks against the raw simulators, in the same run.
 
-    python bench/env_throughput.py [--steps 3000] [--rounds 5]
+    python bench/env_throughput.py [--steps 3000] [--rounds 5] [--json PATH]
 
 For each Fetch task: ``gym.make("lerobot_env_embodied/<task>", **FetchEnv(task).gym_kwargs)`` against
 gymnasium-robotics' own ``gym.make("<task>")``. For ``Obstacle-v0`` (no gymnasium-robotics counterpart): the env
@@ -12,6 +12,7 @@ and the ratio reported is raw steps/s over suite steps/s (median over rounds; ta
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import statistics
 import time
@@ -67,6 +68,7 @@ def main() -> None:
     )
     parser.add_argument("--steps", type=int, default=3000, help="steps per measurement")
     parser.add_argument("--rounds", type=int, default=5, help="alternating measurements per side")
+    parser.add_argument("--json", help="also write the rows to this JSON file (for bench/run_all.py)")
     args = parser.parse_args()
 
     rows = []
@@ -102,6 +104,11 @@ def main() -> None:
     for task, ours_sps, raw_sps, ratio, baseline in rows:
         flag = "" if ratio <= 1.5 else "  (> 1.5x!)"
         print(f"{task:<22} {ours_sps:>14.0f} {raw_sps:>12.0f} {ratio:>9.2f}x  {baseline}{flag}")
+    if args.json:
+        keys = ("task", "suite_steps_per_s", "raw_steps_per_s", "raw_over_suite", "baseline")
+        doc = {"steps": args.steps, "rounds": args.rounds, "rows": [dict(zip(keys, row)) for row in rows]}
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(doc, f, indent=2)
 
 
 if __name__ == "__main__":

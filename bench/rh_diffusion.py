@@ -12,9 +12,11 @@ Measures, in one run and on the same data:
 Usage (default run is short, ~2-3 min on 2 cores):
     python bench/rh_diffusion.py                      # print
     python bench/rh_diffusion.py --write-results      # also rewrite the `## rh_diffusion` section of RESULTS.md
+    python bench/rh_diffusion.py --act --json r.json  # also LeRobot's act at its defaults; numbers as JSON
 """
 
 import argparse
+import json
 import os
 import statistics
 import sys
@@ -230,6 +232,10 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--latency-only", action="store_true", help="only rh_diffusion batch-1 latency; print, never write"
     )
+    ap.add_argument(
+        "--act", action="store_true", help="also LeRobot's act at its defaults (train and latency)"
+    )
+    ap.add_argument("--json", help="also write the measurements to this JSON file (for bench/run_all.py)")
     ap.add_argument("--write-results", action="store_true")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -253,6 +259,8 @@ def main(argv=None) -> int:
     ]  # fmt: skip
     if not args.skip_default:
         runs.append(("diffusion (defaults)", "diffusion", {}, args.default_batch_size, args.default_steps))
+    if args.act:
+        runs.append(("act (defaults)", "act", {}, args.batch_size, args.small_steps))
     train, lat, seams = {}, {}, {}
     for label, ptype, kw, bs, steps in runs:
         policy, pre, ds = build(ptype, root, **kw)
@@ -270,6 +278,8 @@ def main(argv=None) -> int:
         elif kw:
             policy, pre, ds = build(ptype, root, noise_scheduler_type="DDIM", num_inference_steps=10, **kw)
             lat[label + ", DDIM-10"] = latency(policy, pre, ds, max(5, args.latency_reps // 5))
+        elif ptype == "act":
+            lat[label] = latency(policy, pre, ds, args.latency_reps)
         for k in lat:
             if k.startswith(label):
                 print(f"[latency] {k}: {lat[k]}", flush=True)
@@ -328,6 +338,10 @@ def main(argv=None) -> int:
         ]
     text = "\n".join(rows) + "\n"
     print("\n" + text)
+    if args.json:
+        doc = {"threads": args.threads, "episodes": args.episodes, "train": train, "latency": lat,
+               "seams": {k: {"seam": v[0], "inner": v[1]} for k, v in seams.items()}}  # fmt: skip
+        Path(args.json).write_text(json.dumps(doc, indent=2))
     if args.write_results:
         write_results(text)
         print(f"wrote {RESULTS}")

@@ -6,6 +6,7 @@ both, so the comparison is the policy, not the data loader), each for as many st
 with Wilson intervals and compared with the harness (paired by seed: McNemar exact).
 
     python bench/rh_diffusion_success.py [--budget 150] [--episodes 100] [--eval-episodes 50] [--write-results]
+        [--json PATH]
 """
 
 from __future__ import annotations
@@ -76,6 +77,7 @@ def main() -> None:
     ap.add_argument("--eval-episodes", type=int, default=50)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--write-results", action="store_true")
+    ap.add_argument("--json", help="also write the results to this JSON file (for bench/run_all.py)")
     args = ap.parse_args()
 
     from lerobot_embodied_eval.intervals import proportion_ci
@@ -106,6 +108,12 @@ def main() -> None:
     pc = PairedCounts.from_outcomes(a[2], b[2])
     p = f"{mcnemar_exact(pc).pvalue:.3g}"
     print(f"paired by seed: McNemar exact p = {p}")
+    if args.json:
+        doc = {"budget_s": args.budget, "episodes": args.episodes, "eval_episodes": args.eval_episodes,
+               "threads": args.threads, "mcnemar_p": mcnemar_exact(pc).pvalue,
+               "policies": {name: {"steps": st, "step_s": ss, "successes": sum(sc), "trials": len(sc)}
+                            for name, (st, ss, sc) in rows.items()}}  # fmt: skip
+        Path(args.json).write_text(json.dumps(doc, indent=2))
     if args.write_results:
         lines = [
             "\n## rh_diffusion vs diffusion: FetchPush success at the same wall-clock budget\n",
