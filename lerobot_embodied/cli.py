@@ -38,7 +38,6 @@ commands:
   experiment     compounding | multimodality | ensembling | randomization: a report with a plot each
   view           a dataset episode in Rerun: dataset.repo_id=R dataset.root=DIR episode=N save=out.rrd
   demo           the main job end to end: demos, BC vs DAgger, compare, push, reload, Rerun, report.md
-  demo           the main job end to end: demos, BC vs DAgger, compare, push, reload, Rerun, report.md
 
 `lerobot <command> --help` shows the options of one command."""
 
@@ -264,7 +263,6 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "pull": _lazy("lerobot_embodied.hub_cli:pull_main"),
     "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),
     "view": _lazy("lerobot_embodied.viz:view_main"),
-    "demo": _lazy("lerobot_embodied.demo:main"),
     "demo": _lazy("lerobot_embodied.demo:main"),
     "tokenizer": _lazy("lerobot_policy_tok_vla.tokenizers.cli:main"),
     "dagger": _lazy("lerobot_policy_dagger.cli:main"),
