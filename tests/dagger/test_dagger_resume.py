@@ -1,4 +1,4 @@
-"""Kill-and-resume: SIGKILL ``lerobot dagger`` mid-round; the dataset loads with every completed episode and
+"""Kill-and-resume: SIGKILL ``lerobot dagger`` mid-round (at a known point, through the writer's pause hook); the dataset loads with every completed episode and
 ``resume=true`` finishes the run without duplicating or losing an episode."""
 
 import json
@@ -6,7 +6,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 from dagger_helpers import TINY_LEARNER_TOKENS
@@ -28,16 +27,10 @@ TOKENS = [
 ]
 
 
-def _round1_episodes(root) -> int:
-    try:
-        return len(episodes_per_round(root).get(1, []))
-    except Exception:  # a parquet file still being written
-        return 0
-
-
-@pytest.mark.slow  # timing-dependent: a SIGKILL landing inside an episode finalize can corrupt it (known gap)
+@pytest.mark.slow  # ~100 s: a full tiny run twice; the writer-level kill tests run in the default tier
 @pytest.mark.timeout(420)
 def test_kill_mid_round_then_resume(tmp_path):
+    """Killed inside LeRobot's writer (parquet files open) while round 1's 2nd episode is being written."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot_policy_dagger.cli import main
 
@@ -45,20 +38,25 @@ def test_kill_mid_round_then_resume(tmp_path):
     code = (
         f"import sys; from lerobot_policy_dagger.cli import main; sys.exit(main({[*TOKENS, f'out={out}']!r}))"
     )
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": "1",
+        "LEROBOT_DAGGER_PAUSE": "saved@4",
+    }  # sessions: 2 demos, then r1
     proc = subprocess.Popen(
         [sys.executable, "-c", code],
-        stdout=subprocess.DEVNULL,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
-        env={**os.environ, "OMP_NUM_THREADS": "1"},
+        env=env,
+        text=True,
         start_new_session=True,
     )
     try:
-        deadline = time.monotonic() + 300
-        while _round1_episodes(root) < 1:  # round 0 done, round 1 has written its first episode
-            assert proc.poll() is None, "the dagger run ended before it could be killed mid-round"
-            assert time.monotonic() < deadline, "round 1 never started"
-            time.sleep(0.1)
-        time.sleep(0.5)  # the next episode is being rolled out: kill inside it
+        for line in proc.stdout:
+            if line.startswith("paused:"):
+                break
+        assert line.strip() == "paused:saved", "the dagger run ended before reaching round 1's 2nd episode"
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait(timeout=30)
     finally:
@@ -67,7 +65,7 @@ def test_kill_mid_round_then_resume(tmp_path):
             proc.wait()
 
     done = episodes_per_round(root)
-    assert done[0] == [0, 1] and 1 <= len(done[1]) < 4
+    assert done[0] == [0, 1] and len(done[1]) == 1  # exactly the completed episodes
     ds = LeRobotDataset("local/dagger_resume", root=root)  # loads after the kill
     assert ds.num_episodes == 2 + len(done[1]) and len(ds) == 50 * ds.num_episodes
     assert [r["round"] for r in json.loads((out / "rounds.json").read_text())["rounds"]] == [0]

@@ -13,17 +13,31 @@ clean expert label as ``action``, ``executed_action``, ``next.reward``, ``next.s
 
 (None of them starts with ``action`` or ``observation``, so LeRobot does not treat them as policy features.)
 
-Crash safety: every episode is finalized on disk (parquet footers and metadata written) as soon as it is saved,
-and the next one reopens the dataset with ``LeRobotDataset.resume``. The first episode is written into a hidden
-sibling folder and renamed into place, so ``root`` never holds a dataset without a complete episode. A kill loses
-at most the episodes still in flight.
+Crash safety: no write ever touches ``root`` in place. Each write session (one episode, or the takeover segments
+of one rollout) copies the dataset's metadata into a hidden sibling (``.<name>.staging-<id>``; the data parquet
+files, which LeRobot's ``resume`` never rewrites, are hard-linked), appends with LeRobot's own writer there
+(``LeRobotDataset.resume`` / ``save_episode`` / ``finalize``), renames the finished copy to ``.<name>.ready-<id>``
+and swaps it with ``root`` in one atomic ``renameat2(RENAME_EXCHANGE)`` (two renames where the filesystem lacks it).
+So ``root`` is always a complete dataset: a kill at any point (inside LeRobot's finalize included) loses only the
+episodes of the session in flight, and :func:`recover` (run by every :class:`AggregateWriter`) promotes a finished
+copy that a kill left beside ``root`` and removes the rest.
+
+Test hook: ``LEROBOT_DAGGER_PAUSE=<stage>[@<n>]`` prints ``paused:<stage>`` at the n-th (default first) time this
+process reaches ``<stage>`` and waits for a line on stdin, so kill tests act on a known state instead of sleeping.
+Stages of a write session, in order: ``staged`` (copy made), ``saved`` (episodes saved, LeRobot's finalize not yet
+run: its parquet writers are open), ``finalized``, ``ready`` (renamed, not yet swapped), ``swapped`` (``root`` is the
+new dataset, the old copy not yet removed).
 """
 
 from __future__ import annotations
 
+import ctypes
+import json
 import os
 import shutil
+import sys
 import uuid
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -64,6 +78,7 @@ class AggregateWriter:
         self.fps = int(fps)
         self.features = features
         self.video = video
+        recover(self.root)
         if self.root.exists():
             self._check_features()
 
@@ -92,9 +107,10 @@ class AggregateWriter:
         return self.write_episodes([frames])[0]
 
     def write_episodes(self, episodes: list[list[dict]]) -> list[int]:
-        """Write several complete episodes in one session (one finalize); returns their indices.
+        """Write several complete episodes in one session (one finalize, one atomic swap); returns their indices.
 
-        Used for the takeover segments of one HG-DAgger rollout: they become durable together.
+        Used for the takeover segments of one HG-DAgger rollout: they become durable together. ``root`` is not
+        touched until the session's copy is complete (see the module docstring).
         """
         from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
@@ -103,41 +119,152 @@ class AggregateWriter:
                 f"every episode needs at least 2 frames (got lengths {[len(f) for f in episodes]}): LeRobot 0.6.1 "
                 "stores 1-frame episode stats with other dtypes, which breaks its metadata writer; drop or merge them."
             )
-        if not self.root.exists():
-            self.root.parent.mkdir(parents=True, exist_ok=True)
-            partial = self.root.parent / f".{self.root.name}.partial-{uuid.uuid4().hex[:8]}"
-            ds = LeRobotDataset.create(
-                repo_id=self.repo_id,
-                fps=self.fps,
-                features=self.features,
-                root=partial,
-                use_videos=self.video,
-            )
-            try:
-                self._add(ds, episodes)
-            except BaseException:
-                shutil.rmtree(partial, ignore_errors=True)
-                raise
-            os.replace(partial, self.root)
-            return list(range(len(episodes)))
-        ds = LeRobotDataset.resume(repo_id=self.repo_id, root=self.root)
-        first = int(ds.meta.total_episodes)
+        recover(self.root)
+        self.root.parent.mkdir(parents=True, exist_ok=True)
+        tag = uuid.uuid4().hex[:8]
+        staging = _sibling(self.root, "staging", tag)
         try:
-            self._add(ds, episodes)
-        except BaseException:
-            if ds.has_pending_frames():
-                ds.clear_episode_buffer()
+            if self.root.exists():
+                _stage_copy(self.root, staging)
+                ds = LeRobotDataset.resume(repo_id=self.repo_id, root=staging)
+            else:
+                ds = LeRobotDataset.create(
+                    repo_id=self.repo_id,
+                    fps=self.fps,
+                    features=self.features,
+                    root=staging,
+                    use_videos=self.video,
+                )
+            first = int(ds.meta.total_episodes)
+            pause_point("staged")
+            for frames in episodes:
+                for frame in frames:
+                    ds.add_frame(frame)
+                ds.save_episode()
+            pause_point("saved")
             ds.finalize()
+            pause_point("finalized")
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
             raise
+        ready = _sibling(self.root, "ready", tag)
+        os.replace(staging, ready)
+        pause_point("ready")
+        _promote(ready, self.root)
         return list(range(first, first + len(episodes)))
 
-    @staticmethod
-    def _add(ds, episodes: list[list[dict]]) -> None:
-        for frames in episodes:
-            for frame in frames:
-                ds.add_frame(frame)
-            ds.save_episode()
-        ds.finalize()
+
+_PAUSE_ENV = "LEROBOT_DAGGER_PAUSE"
+_pause_counts: Counter = Counter()
+
+
+def pause_point(stage: str) -> None:
+    """Test hook: with ``LEROBOT_DAGGER_PAUSE=<stage>[@<n>]``, print ``paused:<stage>`` the n-th time this process
+    reaches ``stage`` and wait for a line on stdin (kill tests act on a known state instead of sleeping)."""
+    spec = os.environ.get(_PAUSE_ENV)
+    if not spec:
+        return
+    name, _, nth = spec.partition("@")
+    if name != stage:
+        return
+    _pause_counts[stage] += 1
+    if _pause_counts[stage] == int(nth or 1):
+        print(f"paused:{stage}", flush=True)
+        sys.stdin.readline()
+
+
+def _sibling(root: Path, kind: str, tag: str) -> Path:
+    return root.parent / f".{root.name}.{kind}-{tag}"
+
+
+def _stage_copy(root: Path, staging: Path) -> None:
+    """Copy ``root`` to ``staging``: data parquet files hard-linked (LeRobot's resume only adds new ones), the rest
+    (metadata, videos, which LeRobot may rewrite or extend) copied."""
+
+    def copy(src: str, dst: str) -> None:
+        rel = Path(src).relative_to(root)
+        if rel.parts[0] == "data" and rel.suffix == ".parquet":
+            try:
+                os.link(src, dst)
+                return
+            except OSError:  # a filesystem without hard links
+                pass
+        shutil.copy2(src, dst)
+
+    shutil.copytree(root, staging, copy_function=copy)
+
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Atomically swap two directories (Linux ``renameat2(RENAME_EXCHANGE)``); False where unsupported."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return False
+    ret = fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    return ret == 0
+
+
+def _promote(ready: Path, root: Path) -> None:
+    """Make the finished copy ``ready`` the dataset at ``root``; the previous dataset is removed."""
+    if not root.exists():
+        os.replace(ready, root)
+    elif _exchange(ready, root):  # ready now holds the previous dataset
+        pause_point("swapped")
+        shutil.rmtree(ready)
+    else:
+        old = _sibling(root, "old", ready.name.rsplit("-", 1)[-1])
+        os.replace(root, old)
+        os.replace(ready, root)
+        pause_point("swapped")
+        shutil.rmtree(old)
+
+
+def _total_episodes(path: Path) -> int:
+    """``total_episodes`` in ``path/meta/info.json`` (-1 when unreadable)."""
+    try:
+        return int(json.loads((path / "meta" / "info.json").read_text())["total_episodes"])
+    except (OSError, ValueError, KeyError):
+        return -1
+
+
+def recover(root: str | Path) -> Path | None:
+    """Finish or undo what a killed write session left beside the dataset at ``root``; returns ``root`` or None.
+
+    Unfinished copies (``.<name>.staging-*``) are removed. Of ``root`` and the finished copies (``.<name>.ready-*``,
+    ``.<name>.old-*``), the one with the most episodes becomes ``root`` (a finished copy is ``root`` plus the
+    session's episodes, or the previous dataset after a swap) and the others are removed. Safe to call any time
+    no writer is running on ``root``.
+    """
+    root = Path(root)
+    if not root.parent.exists():
+        return None
+    for p in root.parent.glob(f".{root.name}.staging-*"):
+        shutil.rmtree(p, ignore_errors=True)
+    for p in root.parent.glob(f".{root.name}.partial-*"):  # the first-episode folders of earlier versions
+        shutil.rmtree(p, ignore_errors=True)
+    copies = sorted(root.parent.glob(f".{root.name}.ready-*")) + sorted(
+        root.parent.glob(f".{root.name}.old-*")
+    )
+    if not copies:
+        return root if root.exists() else None
+    best = max(copies, key=_total_episodes)
+    if _total_episodes(best) > (_total_episodes(root) if root.exists() else -1):
+        if root.exists() and not _exchange(best, root):
+            shutil.rmtree(root)
+            os.replace(best, root)
+        elif not root.exists():
+            os.replace(best, root)
+    for p in copies:
+        if p.exists():
+            shutil.rmtree(p, ignore_errors=True)
+    return root if root.exists() else None
 
 
 def read_provenance(root: str | Path) -> dict[str, np.ndarray]:
