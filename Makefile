@@ -5,7 +5,7 @@ VENV := .venv
 # Offline, reproducible, CPU-friendly settings for every test and demo process.
 RUN_ENV := HF_HUB_OFFLINE=1 MUJOCO_GL=egl OMP_NUM_THREADS=1 WANDB_MODE=disabled TOKENIZERS_PARALLELISM=false
 
-.PHONY: setup test test-all lint demo clean
+.PHONY: setup test test-all lint demo bench bench-quick clean
 
 setup:
 	@$(PYTHON) -m uv --version >/dev/null 2>&1 || $(PYTHON) -m pip install -q uv
@@ -21,8 +21,19 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
+# `lerobot demo` (lerobot_embodied/demo.py): demos, BC vs DAgger, lerobot compare, push, reload by id, Rerun,
+# demo_out/report.md. DEMO_ARGS passes key=value options, e.g. make demo DEMO_ARGS="seed=1 out=/tmp/demo".
+DEMO_ARGS ?=
 demo: setup
-	$(RUN_ENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH bash examples/demo.sh
+	$(RUN_ENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH bash examples/demo.sh $(DEMO_ARGS)
+
+# Every bench/*.py, ratios against references measured in the same run, into bench/RESULTS.md (~30 min on 2 cores).
+BENCH_THREADS ?= 2
+bench: setup
+	$(RUN_ENV) $(VENV)/bin/python bench/run_all.py --threads $(BENCH_THREADS) --write-results
+
+bench-quick: setup
+	$(RUN_ENV) $(VENV)/bin/python bench/run_all.py --quick --threads $(BENCH_THREADS)
 
 clean:
 	rm -rf demo_out .pytest_cache

@@ -1,38 +1,15 @@
 #!/usr/bin/env bash
-# `make demo`: the main job on the embedded default task, start to finish on a CPU.
-#   1. record FetchPush expert demonstrations (scripted privileged expert) into a LeRobotDataset,
-#   2. train a policy on them with `lerobot train` (LeRobot's own training loop),
-#   3. evaluate it with `lerobot eval` (LeRobot's own evaluation) and print the success rate with its interval.
-# Knobs (environment variables): DEMO_OUT, DEMO_EPISODES, DEMO_POLICY, DEMO_STEPS, DEMO_EVAL_EPISODES.
+# `make demo`: the main job on the embedded default task (FetchPush-v4), start to finish on a CPU, in <= 10 minutes
+# on 2 cores. It is `lerobot demo` (lerobot_embodied/demo.py), which runs each step as the command a user would type:
+#   1. lerobot record-demos env=fetch env.task=FetchPush-v4 episodes=30 ...         expert demos for BC
+#   2. lerobot train policy=rh_diffusion ... steps=1800                              behaviour cloning
+#   3. lerobot dagger env=fetch policy.learner.type=rh_diffusion rounds=2 ...         DAgger, same labels and steps
+#   4. lerobot compare policy_a=DAGGER policy_b=BC ... trials=100 sequential=true   Wilson, McNemar, sequential
+#   5. lerobot push BETTER demo/fetch_push_rh_diffusion                             local Hub cache ($HF_HOME/hub)
+#   6. lerobot eval policy.path=demo/fetch_push_rh_diffusion ... rerun=demo_out/rollout.rrd   fresh process, by id
+# and writes demo_out/report.md (plots, every command with its wall time) and a three-line verdict.
+# Options are key=value and pass through: bash examples/demo.sh out=DIR seed=1 tiny=true (see `lerobot demo --help`).
 set -euo pipefail
-OUT=${DEMO_OUT:-demo_out}
-EPISODES=${DEMO_EPISODES:-100}
-POLICY=${DEMO_POLICY:-rh_diffusion}
-STEPS=${DEMO_STEPS:-1500}
-EVAL_EPISODES=${DEMO_EVAL_EPISODES:-50}
-TASK=FetchPush-v4
-
-rm -rf "$OUT"
-mkdir -p "$OUT"
-echo "== 1/3 record $EPISODES expert demos of $TASK"
-lerobot record-demos env=fetch env.task=$TASK episodes="$EPISODES" repo_id=local/fetch_push \
-    root="$OUT/data/fetch_push" seed=0
-
-echo "== 2/3 train $POLICY for $STEPS steps (lerobot train -> lerobot-train)"
-lerobot train policy="$POLICY" dataset.repo_id=local/fetch_push dataset.root="$OUT/data/fetch_push" \
-    steps="$STEPS" batch_size=64 num_workers=0 log_freq=100 save_freq="$STEPS" seed=0 \
-    policy.device=cpu output_dir="$OUT/train"
-
-echo "== 3/3 evaluate on $EVAL_EPISODES seeded episodes (lerobot eval -> lerobot-eval)"
-lerobot eval policy.path="$OUT/train/checkpoints/last/pretrained_model" env=fetch env.task=$TASK \
-    eval.n_episodes="$EVAL_EPISODES" eval.batch_size=10 seed=1000 output_dir="$OUT/eval"
-
-python - "$OUT/eval/eval_info.json" <<'PY'
-import json, sys
-info = json.load(open(sys.argv[1]))
-successes = [bool(s) for s in info["per_task"][0]["metrics"]["successes"]]
-k, n = sum(successes), len(successes)
-from lerobot_embodied_eval.intervals import proportion_ci
-ci = proportion_ci(k, n, method="wilson")
-print(f"FetchPush success rate: {k}/{n} = {k / n:.2f} (95% Wilson interval [{ci.low:.2f}, {ci.high:.2f}])")
-PY
+export HF_HUB_OFFLINE=${HF_HUB_OFFLINE:-1} MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
+export WANDB_MODE=${WANDB_MODE:-disabled} TOKENIZERS_PARALLELISM=${TOKENIZERS_PARALLELISM:-false}
+exec lerobot demo overwrite=true "$@"

@@ -1,0 +1,181 @@
+"""``lerobot demo``: option errors and the verdict's honesty (fast), the whole demo at tiny settings (slow).
+
+The end-to-end run spawns eight ``lerobot`` processes (record-demos, train, dagger, compare, push, eval from the
+Hub cache with a Rerun recording); at ``tiny=true`` that is 2.5-5 minutes on 2 shared cores, so it is ``slow``.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lerobot_embodied.args import CliError
+from lerobot_embodied.demo import (
+    TINY,
+    DemoConfig,
+    better_arm,
+    compare_summary,
+    parse_demo_args,
+    run_demo,
+    verdict_lines,
+)
+
+BIN = Path(sys.executable).parent
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Options.
+
+
+@pytest.mark.parametrize(
+    "tokens, match",
+    [
+        (["bogus=1"], "Unknown option 'bogus'"),
+        (["steps"], "expected key=value"),
+        (["demos=ten"], "demos must be an integer"),
+        (["tiny=maybe"], "tiny must be true or false"),
+        (["demos=0"], "demos must be >= 1"),
+        (["trials=-3"], "trials must be >= 1"),
+        (["hub_id=no_slash"], "Invalid repo id"),
+        (["hub_id=a/../b"], "Invalid repo id"),
+        (["task=FetchSlide-v4"], "FetchSlide-v4"),
+    ],
+)
+def test_bad_options_name_the_value_and_the_fix(tokens, match):
+    with pytest.raises(CliError, match=match):
+        parse_demo_args(tokens)
+
+
+def test_tiny_sets_small_values_and_explicit_options_win():
+    cfg = parse_demo_args(["tiny=true", "trials=7", "out=/tmp/x", "seed=3"])
+    assert cfg.trials == 7 and cfg.out == "/tmp/x" and cfg.seed == 3
+    assert cfg.demos == TINY["demos"] and cfg.steps_per_round == TINY["steps_per_round"]
+    default = parse_demo_args([])
+    assert default == DemoConfig()
+    # BC gets DAgger's final label budget and its total steps.
+    assert default.bc_episodes == default.demos + default.rounds * default.episodes_per_round
+    assert default.bc_steps == (default.rounds + 1) * default.steps_per_round
+
+
+def test_non_empty_out_is_refused_without_overwrite(tmp_path):
+    (tmp_path / "keep.txt").write_text("mine")
+    with pytest.raises(CliError, match="overwrite=true"):
+        run_demo(DemoConfig(out=str(tmp_path)))
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
+def test_front_door_exit_status_2_on_a_bad_option(capsys):
+    from lerobot_embodied.cli import main
+
+    assert main(["demo", "rounds=two"]) == 2
+    assert "rounds must be an integer" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# The verdict says what the statistics say.
+
+
+def _report(tmp_path: Path, a: tuple[int, int], b: tuple[int, int], p: float, decision: str) -> Path:
+    from lerobot_embodied_eval.intervals import proportion_ci
+
+    arms = []
+    for name, (k, n) in (("policy_a", a), ("policy_b", b)):
+        ci = proportion_ci(k, n)
+        arms.append(
+            {"policy": name, "successes": k, "trials": n, "estimate": k / n, "low": ci.low, "high": ci.high}
+        )
+    d = a[0] / a[1] - b[0] / b[1]
+    cmp = {
+        "policy_a": "policy_a",
+        "policy_b": "policy_b",
+        "difference": d,
+        "difference_low": d - 0.1,
+        "difference_high": d + 0.1,
+        "primary_test": "mcnemar",
+        "p_primary": p,
+        "p_holm": p,
+    }
+    seq = {"test": {"n_pairs": a[1], "discordant": 9, "s": 3, "decision": decision}, "design": {}}
+    path = tmp_path / "report.json"
+    path.write_text(json.dumps({"level": 0.95, "arms": arms, "comparisons": [cmp], "sequential": seq}))
+    return path
+
+
+def test_verdict_reports_no_significant_difference_when_p_is_large(tmp_path):
+    summary = compare_summary(
+        _report(tmp_path, (12, 50), (9, 50), 0.45, "futility"), {"policy_a": "dagger", "policy_b": "bc"}
+    )
+    assert not summary["significant"]
+    assert better_arm(summary) == "dagger"
+    lines = verdict_lines(DemoConfig(), summary, "dagger", (10, 50), {"bc": 1500, "dagger": 1500})
+    assert len(lines) == 3
+    assert "1500 expert labels each" in lines[0] and "DAgger 12/50" in lines[0] and "BC 9/50" in lines[0]
+    assert lines[1].startswith("No significant difference") and "p = 0.45" in lines[1]
+    assert "stopped for futility" in lines[1]
+    assert "not significant" in lines[2] and "10/50" in lines[2]
+
+
+def test_verdict_names_the_winner_only_when_significant(tmp_path):
+    summary = compare_summary(
+        _report(tmp_path, (10, 50), (30, 50), 0.001, "b_better"), {"policy_a": "dagger", "policy_b": "bc"}
+    )
+    assert summary["significant"] and better_arm(summary) == "bc"
+    lines = verdict_lines(DemoConfig(), summary, "bc", (28, 50), {"bc": 1500, "dagger": 1500})
+    assert lines[1].startswith("BC is significantly better")
+    assert "sequential test: BC better" in lines[1]
+    assert "(significantly better)" in lines[2]
+
+
+def test_tie_keeps_dagger_and_says_so(tmp_path):
+    summary = compare_summary(
+        _report(tmp_path, (5, 20), (5, 20), 1.0, "no_difference"), {"policy_a": "dagger", "policy_b": "bc"}
+    )
+    assert better_arm(summary) == "dagger"
+    lines = verdict_lines(DemoConfig(), summary, "dagger", (3, 20), {"bc": 1000, "dagger": 1000})
+    assert "equal point estimates" in lines[2]
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# End to end.
+
+
+@pytest.mark.slow
+def test_tiny_demo_end_to_end(tmp_path):
+    out, hf_home = tmp_path / "demo_out", tmp_path / "hf_home"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HOME": str(hf_home), "HF_HUB_OFFLINE": "1"}
+    cmd = [str(BIN / "lerobot"), "demo", "tiny=true", f"out={out}", "seed=0", "hub_id=test/demo_tiny"]
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, f"STDOUT\n{proc.stdout[-4000:]}\nSTDERR\n{proc.stderr[-4000:]}"
+
+    res = json.loads((out / "demo.json").read_text())
+    assert [s["name"] for s in res["steps"]] == [
+        "record demos",
+        "train BC",
+        "DAgger",
+        "compare",
+        "push",
+        "eval from hub",
+    ]
+    assert all(s["command"].startswith("lerobot ") for s in res["steps"])
+    assert len(res["verdict"]) == 3 and "\n".join(res["verdict"]) in proc.stdout
+    # Both arms spent the same expert labels: BC's demos and DAgger's aggregate.
+    assert res["expert_labels"]["bc"] == res["expert_labels"]["dagger"] > 0
+    # The pushed policy is in the Hub cache and was evaluated by id.
+    assert (hf_home / "hub" / "models--test--demo_tiny" / "refs" / "main").is_file()
+    assert res["hub_eval"]["episodes"] == TINY["eval_episodes"]
+    info = json.loads((out / "hub_eval" / "eval_info.json").read_text())
+    assert len(info["per_task"][0]["metrics"]["successes"]) == TINY["eval_episodes"]
+    assert (out / "rollout.rrd").stat().st_size > 0
+    for png in ("learning_curve.png", "compare/forest.png"):
+        assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    report = (out / "report.md").read_text()
+    for s in res["steps"]:
+        assert f"`{s['command']}`" in report
+    assert (
+        "![learning curve](learning_curve.png)" in report and "![forest plot](compare/forest.png)" in report
+    )
+    for line in res["verdict"]:
+        assert line in report
