@@ -1,0 +1,216 @@
+"""Configuration of the tokenized vision-language-action policy (`--policy.type=tok_vla`)."""
+
+from dataclasses import dataclass, field
+
+from lerobot.configs import NormalizationMode, PreTrainedConfig
+from lerobot.optim import AdamWConfig
+from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
+
+TOKENIZER_KINDS = ("uniform", "quantile", "rvq", "fast")
+DECODING_MODES = ("autoregressive", "parallel")
+STATE_MODES = ("none", "text")
+DTYPES = ("float32", "bfloat16")
+PROMPT_PLACEHOLDER = "{task}"
+
+
+@PreTrainedConfig.register_subclass("tok_vla")
+@dataclass
+class TokVLAConfig(PreTrainedConfig):
+    """Tokenized VLA: camera image(s) + instruction (+ state) -> K action tokens -> action chunk (B, H, A).
+
+    The backbone is a Hugging Face vision-language model (`AutoModelForImageTextToText` + `AutoProcessor`)
+    loaded from `vlm_path`, or, with `vlm_config="tiny"`, a small PaliGemma (SigLIP vision tower + Gemma
+    decoder) built from scratch with a word-level vocabulary of the dataset's task strings. An action tokenizer
+    (`lerobot_policy_tok_vla.tokenizers`) maps a chunk (H, A) to K codes; code c is the vocabulary id
+    `action_token_offset + c` (the tail of the base vocabulary, as in OpenVLA). One more reserved id
+    (`offset + V`) is the placeholder of parallel decoding.
+
+    Sequence (autoregressive)::
+
+        [<image> x n_img] <bos> What action should the robot take to {task}? [State: s_1 ... s_D] | a_1 ... a_K
+        '--------------------------------- prompt (loss-free) -------------------------------'   '- CE -'
+
+    Decoding is constrained to each position's action-id range (so a malformed chunk cannot be emitted) and to
+    exactly K tokens; `decoding="parallel"` predicts all K in one forward pass from K placeholder tokens
+    (OpenVLA-OFT), attending bidirectionally when the backbone has a prefix-LM mask (PaliGemma).
+    Receding horizon: H actions predicted, `n_action_steps` (Ta) executed, then re-plan.
+
+    Inputs: `observation.image` / `observation.images.*` (required), `observation.state` (optional, as text),
+    the `task` string. Output: `action` in the dataset's own units (the tokenizer is fitted on raw actions).
+    """
+
+    # Inputs / output structure.
+    # Prediction horizon H: actions per predicted chunk (the tokenizer's chunk length).
+    chunk_size: int = 16
+    # Executed steps Ta per chunk before re-planning.
+    n_action_steps: int = 8
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "VISUAL": NormalizationMode.IDENTITY,  # the VLM's image processor normalizes
+            "STATE": NormalizationMode.MIN_MAX,  # [-1, 1], then binned into text
+            "ENV": NormalizationMode.MIN_MAX,
+            "ACTION": NormalizationMode.IDENTITY,  # the action tokenizer works in the action's own units
+        }
+    )
+
+    # Backbone.
+    # Local folder or Hub id of a Hugging Face image-text-to-text model (weights are never downloaded here).
+    vlm_path: str | None = None
+    # "tiny": build a small PaliGemma with random initialisation (used when vlm_path is None).
+    vlm_config: str = "tiny"
+    # Prompt template; {task} is replaced by the instruction.
+    prompt_template: str = "What action should the robot take to {task}?"
+    # Instruction used when a batch carries no `task` strings.
+    default_task: str = "complete the task"
+    # "none" or "text": the normalized state binned into `state_bins` integers written after the prompt.
+    state_mode: str = "text"
+    state_bins: int = 256
+    # Weights dtype: "float32" or "bfloat16".
+    dtype: str = "float32"
+
+    # Tiny backbone (vlm_config="tiny"): widths, depths, image size and context length.
+    tiny_image_size: int = 32
+    tiny_patch_size: int = 8
+    tiny_vision_hidden_size: int = 32
+    tiny_vision_layers: int = 1
+    tiny_hidden_size: int = 64
+    tiny_intermediate_size: int = 128
+    tiny_layers: int = 2
+    tiny_heads: int = 2
+    tiny_max_length: int = 256
+    # Extra words for the tiny vocabulary (the dataset's task strings are always included).
+    tiny_extra_words: list[str] = field(default_factory=list)
+    # Seed of the tiny backbone's random initialisation.
+    tiny_seed: int = 0
+
+    # Action tokenizer.
+    # Folder of a fitted tokenizer (`lerobot tokenizer fit ... out=DIR`); else one of `action_tokenizer` is
+    # fitted when the policy is created: uniform from the dataset's action min/max, the others on its chunks.
+    action_tokenizer_path: str | None = None
+    # "uniform" (default, 256 bins), "quantile", "rvq" or "fast".
+    action_tokenizer: str = "uniform"
+    # Bins per dimension (uniform / quantile).
+    n_bins: int = 256
+    # Action bounds of the uniform tokenizer when no dataset statistics are given (Fetch actions lie in [-1, 1]).
+    default_action_bounds: tuple[float, float] = (-1.0, 1.0)
+    # RVQ options (fitted at policy creation when no path is given).
+    rvq_levels: int = 4
+    rvq_codebook_size: int = 256
+    rvq_latents: int = 2
+    rvq_steps: int = 1000
+    # FAST options: BPE vocabulary size and DCT scale.
+    fast_vocab_size: int = 512
+    fast_scale: float = 10.0
+    # Fixed token length K of a chunk for FAST (shorter chunks padded with its pad id); None: set at fit time.
+    max_action_tokens: int | None = None
+    # First vocabulary id of the action tokens; None: the tail of the base vocabulary (offset = base - V - 1).
+    action_token_offset: int | None = None
+
+    # Decoding.
+    # "autoregressive" (K forward steps with a KV cache) or "parallel" (one pass, trained that way too).
+    decoding: str = "autoregressive"
+    # 0 = greedy; > 0 samples from softmax(logits / temperature) with the policy's seeded generator.
+    temperature: float = 0.0
+    # Seed of the sampling generator created at `reset()` when no seed is passed; None draws a fresh seed.
+    inference_seed: int | None = 0
+
+    # Fine-tuning.
+    # Freeze the vision tower (full fine-tuning of the rest).
+    freeze_vision_tower: bool = False
+    # LoRA rank through peft (0 = full fine-tuning); targets every linear layer of the backbone.
+    lora_rank: int = 0
+    lora_alpha: int = 16
+    gradient_checkpointing: bool = False
+
+    # Training.
+    optimizer_lr: float = 1e-4
+    optimizer_betas: tuple[float, float] = (0.9, 0.95)
+    optimizer_eps: float = 1e-8
+    optimizer_weight_decay: float = 1e-4
+    optimizer_grad_clip_norm: float = 1.0
+    scheduler_warmup_steps: int = 100
+
+    def __post_init__(self):
+        super().__post_init__()
+        self.optimizer_betas = tuple(self.optimizer_betas)
+        self.default_action_bounds = tuple(self.default_action_bounds)
+        if self.chunk_size < 1:
+            raise ValueError(f"`chunk_size` (H) must be >= 1. Got {self.chunk_size}.")
+        if not 1 <= self.n_action_steps <= self.chunk_size:
+            raise ValueError(
+                f"`n_action_steps` (Ta) must be in [1, chunk_size={self.chunk_size}]. Got {self.n_action_steps}. "
+                "Lower --policy.n_action_steps or raise --policy.chunk_size."
+            )
+        for name, value, allowed in (
+            ("action_tokenizer", self.action_tokenizer, TOKENIZER_KINDS),
+            ("decoding", self.decoding, DECODING_MODES),
+            ("state_mode", self.state_mode, STATE_MODES),
+            ("dtype", self.dtype, DTYPES),
+        ):
+            if value not in allowed:
+                raise ValueError(f"`{name}` must be one of {list(allowed)}. Got {value!r}.")
+        if self.vlm_path is None and self.vlm_config != "tiny":
+            raise ValueError(
+                f"`vlm_config`={self.vlm_config!r} is not a known configuration: use --policy.vlm_config=tiny, or "
+                "give a local model folder / Hub id with --policy.vlm_path=..."
+            )
+        if PROMPT_PLACEHOLDER not in self.prompt_template:
+            raise ValueError(
+                f"`prompt_template` must contain {PROMPT_PLACEHOLDER!r}. Got {self.prompt_template!r}."
+            )
+        if self.temperature < 0:
+            raise ValueError(f"`temperature` must be >= 0 (0 = greedy). Got {self.temperature}.")
+        if self.lora_rank < 0:
+            raise ValueError(f"`lora_rank` must be >= 0 (0 = full fine-tuning). Got {self.lora_rank}.")
+        if self.state_bins < 2:
+            raise ValueError(f"`state_bins` must be >= 2. Got {self.state_bins}.")
+        if self.max_action_tokens is not None and self.max_action_tokens < 1:
+            raise ValueError(f"`max_action_tokens` must be >= 1 or None. Got {self.max_action_tokens}.")
+        if self.tiny_image_size % self.tiny_patch_size:
+            raise ValueError(
+                f"`tiny_image_size`={self.tiny_image_size} must be a multiple of "
+                f"`tiny_patch_size`={self.tiny_patch_size}."
+            )
+        if self.tiny_hidden_size % self.tiny_heads:
+            raise ValueError(
+                f"`tiny_heads`={self.tiny_heads} must divide tiny_hidden_size={self.tiny_hidden_size}."
+            )
+        lo, hi = self.default_action_bounds
+        if not lo < hi:
+            raise ValueError(f"`default_action_bounds` must be (low, high) with low < high. Got {(lo, hi)}.")
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            betas=self.optimizer_betas,
+            eps=self.optimizer_eps,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> CosineAnnealingWithWarmupSchedulerConfig:
+        return CosineAnnealingWithWarmupSchedulerConfig(num_warmup_steps=self.scheduler_warmup_steps)
+
+    def validate_features(self) -> None:
+        """Check the input/output features; called by `TokVLAPolicy.__init__`."""
+        if not self.image_features:
+            raise ValueError(
+                "tok_vla's vision-language backbone needs a camera image (`observation.image` or "
+                f"`observation.images.*`) among the input features; got {list(self.input_features)}. Record the "
+                "dataset with obs_type=pixels_agent_pos (`lerobot record-demos ... obs_type=pixels_agent_pos`)."
+            )
+        if self.action_feature is None:
+            raise ValueError(f"tok_vla needs an `action` output feature. Got {list(self.output_features)}.")
+
+    @property
+    def observation_delta_indices(self) -> None:
+        return None
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return list(range(self.chunk_size))
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
