@@ -255,7 +255,8 @@ def obstacle_rollouts(
         policy: anything with ``reset`` and ``select_action(batch) -> (1, A)`` on normalized observations.
         pre, post: the policy's processors (normalize observations, unnormalize actions).
         friction: fixed floor/puck friction for every episode (None = nominal).
-        on_step: ``on_step(env, t, action) -> None`` hook after each step (disturbances, logging).
+        on_step: ``on_step(env, t, action) -> obs | None`` hook after each step (disturbances, logging); a hook
+            that changes the simulator state returns the new observation (see :func:`obstacle_obs`).
 
     Returns:
         one dict per episode: ``success``, ``collision``, ``detour_side`` (``left``/``right``/None), ``steps``,
@@ -284,7 +285,9 @@ def obstacle_rollouts(
                 obs, _, terminated, _, info = env.step(action)
                 actions.append(action.tolist())
                 if on_step is not None:
-                    on_step(env, t, action)
+                    changed = on_step(env, t, action)
+                    if changed is not None:  # the hook moved the state: observe the new one
+                        obs = changed
                 if terminated:
                     break
             out.append(
@@ -299,6 +302,13 @@ def obstacle_rollouts(
     finally:
         env.close()
     return out
+
+
+def obstacle_obs(env) -> dict:
+    """The observation of an ``ObstacleTaskEnv`` in its current simulator state (after a hook moved it)."""
+    d = env.data
+    agent = np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1]], dtype=np.float32)
+    return {"agent_pos": agent, "environment_state": np.asarray(env.goal, dtype=np.float32)}
 
 
 def summarize_obstacle(episodes: list[dict]) -> dict:

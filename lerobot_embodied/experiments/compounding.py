@@ -286,7 +286,7 @@ def run(cfg: CompoundingConfig) -> dict:
         methods[name] = {
             "slope": slope,
             "slope_ci95": ci,
-            "bootstrap_valid": int(len(finite)),
+            "bootstrap_valid": len(finite),
             "intercept": intercept,
             "excess_cost": [mean_ci(e) for e in excess],
             "eps_on_expert_states": [r[name]["eps_on_expert_states"] for r in per_h],
