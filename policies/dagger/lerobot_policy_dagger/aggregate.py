@@ -52,11 +52,19 @@ PROVENANCE_FEATURES: dict[str, dict] = {
 EXPERT_LABELER = "scripted_expert"
 
 
-def dagger_features(env_cfg) -> dict[str, dict]:
-    """LeRobotDataset features of a DAgger dataset for ``env_cfg``: recording columns + :data:`PROVENANCE_FEATURES`."""
+def dagger_features(env_cfg, *, student: str = "full") -> dict[str, dict]:
+    """LeRobotDataset features of a DAgger dataset for ``env_cfg``: recording columns + :data:`PROVENANCE_FEATURES`.
+
+    ``student="proprio"`` leaves out ``observation.environment_state``: the student never sees it (teacher-student).
+    """
+    from lerobot.utils.constants import OBS_ENV_STATE
+
     from lerobot_embodied.record import dataset_features
 
-    return {**dataset_features(env_cfg), **PROVENANCE_FEATURES}
+    feats = {**dataset_features(env_cfg), **PROVENANCE_FEATURES}
+    if student == "proprio":
+        feats.pop(OBS_ENV_STATE, None)
+    return feats
 
 
 class AggregateWriter:

@@ -28,14 +28,14 @@ import shutil
 import sys
 import time
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, is_dataclass
 from pathlib import Path
 
 import numpy as np
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 
-from .rollout import Gate, load_learner, run_batch
+from .rollout import Gate, StudentView, load_learner, run_batch
 from .schedules import parse_schedule
 
 log = logging.getLogger("lerobot_policy_dagger")
@@ -66,6 +66,12 @@ class DaggerRunConfig:
     variant: str = "dagger"
     # HG-DAgger: the expert takes over while ||a_expert - a_learner||_2 exceeds this (action units).
     hg_threshold: float = 0.5
+    # Teacher-student: what the learner sees. `full` (every observation the env gives) or `proprio` (no
+    # environment_state: only the robot's own state and the camera, so needs env.obs_type=pixels_agent_pos). The
+    # expert always labels from the simulator's true state. Combine with env.randomize.* for sim-to-real training.
+    student: str = "full"
+    # Teacher-student: std of Gaussian noise on the student's agent_pos (state units; seeded per episode), 0 = none.
+    state_noise: float = 0.0
     # Training steps per round (lerobot-train --steps).
     steps_per_round: int = 1000
     # Training batch size.
@@ -156,6 +162,15 @@ def _validate(cfg: DaggerRunConfig) -> None:
         raise DaggerRunError(f"variant must be dagger or hg_dagger, got {cfg.variant!r}.")
     if not cfg.hg_threshold > 0:
         raise DaggerRunError(f"hg_threshold must be > 0, got {cfg.hg_threshold}.")
+    if cfg.student not in ("full", "proprio"):
+        raise DaggerRunError(f"student must be full or proprio, got {cfg.student!r}.")
+    if cfg.student == "proprio" and getattr(cfg.env, "obs_type", None) != "pixels_agent_pos":
+        raise DaggerRunError(
+            f"student=proprio hides the task state (object and goal), so the student needs a camera; got "
+            f"env.obs_type={getattr(cfg.env, 'obs_type', None)!r}: add env.obs_type=pixels_agent_pos."
+        )
+    if not (cfg.state_noise >= 0 and np.isfinite(cfg.state_noise)):
+        raise DaggerRunError(f"state_noise must be a finite std >= 0, got {cfg.state_noise}.")
     parse_schedule(cfg.beta, rounds=cfg.rounds).betas(cfg.rounds)  # raises ScheduleError early
 
 
@@ -275,7 +290,7 @@ def train_round(
 
         from .aggregate import dagger_features
 
-        if not fast_path_blockers(tcfg) and low_dimensional(dagger_features(cfg.env)):
+        if not fast_path_blockers(tcfg) and low_dimensional(dagger_features(cfg.env, student=cfg.student)):
             trainer = fast_train
         elif cfg.fast_data == "true":
             raise DaggerRunError(
@@ -304,6 +319,13 @@ def _install_checkpoint(src: Path, dst: Path) -> None:
     os.replace(tmp, dst.parent)
 
 
+def student_view(cfg: DaggerRunConfig, rngs: list[np.random.Generator]) -> StudentView | None:
+    """The learner's view of the env for ``cfg`` (None: the raw observation); ``rngs`` seed the state noise."""
+    if cfg.student == "full" and cfg.state_noise == 0:
+        return None
+    return StudentView(drop_env_state=cfg.student == "proprio", state_noise=cfg.state_noise, rngs=rngs)
+
+
 def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
     """Success of the learner at ``ckpt`` alone (beta = 0) on seeds ``eval_seed + j``, j < eval_episodes."""
     from lerobot.utils.random_utils import set_seed
@@ -315,7 +337,8 @@ def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
     for start in range(0, cfg.eval_episodes, cfg.n_envs):
         seeds = [first + j for j in range(start, min(cfg.eval_episodes, start + cfg.n_envs))]
         rngs = [np.random.default_rng([cfg.seed, 7, s]) for s in seeds]
-        results, _ = run_batch(envs, seeds, env_cfg=cfg.env, learner=bundle, beta=0.0, rngs=rngs)
+        view = student_view(cfg, [np.random.default_rng([cfg.seed, 7, s, 1]) for s in seeds])
+        results, _ = run_batch(envs, seeds, env_cfg=cfg.env, learner=bundle, beta=0.0, rngs=rngs, view=view)
         successes.extend(r.success for r in results)
     return successes
 
@@ -350,6 +373,7 @@ def collect_round(
             gate=gate,
             record={"round": round_index, "beta": beta},
             features=writer.features,
+            view=student_view(cfg, [np.random.default_rng([cfg.seed, round_index, s, 1]) for s in seeds]),
         )
         timing["expert_query"] += t["expert_s"]
         timing["learner_inference"] += t["learner_s"]
@@ -418,7 +442,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
         root=p["root"],
         repo_id=cfg.repo_id,
         fps=cfg.env.fps,
-        features=dagger_features(cfg.env),
+        features=dagger_features(cfg.env, student=cfg.student),
         video=cfg.video,
     )
     envs = _make_envs(cfg.env, cfg.n_envs)
@@ -503,6 +527,9 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "demo_episodes": cfg.demo_episodes or cfg.episodes_per_round,
         "beta": cfg.beta,
         "variant": cfg.variant,
+        "student": cfg.student,
+        "state_noise": cfg.state_noise,
+        "randomize": asdict(cfg.env.randomize) if is_dataclass(getattr(cfg.env, "randomize", None)) else None,
         "steps_per_round": cfg.steps_per_round,
         "warm_start": cfg.warm_start,
         "eval_episodes": cfg.eval_episodes,

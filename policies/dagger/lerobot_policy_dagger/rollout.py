@@ -50,6 +50,33 @@ class Gate:
     threshold: float = 0.5
 
 
+@dataclass
+class StudentView:
+    """What the learner (the student) sees of a raw env observation; the expert (the teacher) always acts on the
+    simulator's true state through ``expert_action()``.
+
+    Attributes:
+        drop_env_state: hide ``environment_state`` (object and goal poses): the student sees only the robot's own
+            state and, with ``obs_type=pixels_agent_pos``, the camera.
+        state_noise: standard deviation of Gaussian noise added to ``agent_pos`` (state units), as a real robot's
+            sensing would; 0 = exact.
+        rngs: one generator per env slot for the noise (``rngs[n]`` for env ``n``); needed when ``state_noise > 0``.
+    """
+
+    drop_env_state: bool = False
+    state_noise: float = 0.0
+    rngs: list[np.random.Generator] | None = None
+
+    def __call__(self, n: int, obs: dict) -> dict:
+        """The student's view of env ``n``'s observation ``obs`` (a new dict; ``obs`` is not modified)."""
+        seen = {k: v for k, v in obs.items() if not (self.drop_env_state and k == "environment_state")}
+        if self.state_noise > 0:
+            pos = np.asarray(obs["agent_pos"], dtype=np.float32)  # (Ds,)
+            noise = self.rngs[n].normal(0.0, self.state_noise, size=pos.shape)
+            seen["agent_pos"] = (pos + noise).astype(np.float32)
+        return seen
+
+
 def load_learner(path: str, env_cfg, *, device: str = "cpu") -> dict[str, Any]:
     """Load a saved policy (any type; ``dagger`` too) and its processors for rollouts from ``path``.
 
@@ -101,6 +128,7 @@ def run_batch(
     gate: Gate | None = None,
     record: dict | None = None,
     features: dict[str, dict] | None = None,
+    view: StudentView | None = None,
 ) -> tuple[list[EpisodeResult], dict[str, float]]:
     """Roll out ``len(seeds)`` episodes at once (env n reset with ``seeds[n]``).
 
@@ -115,6 +143,8 @@ def run_batch(
         record: when not None, the provenance to stamp on every kept frame: ``{"round": int, "beta": float}``;
             the frames are returned in :attr:`EpisodeResult.frames`.
         features: dataset features (needed with ``record``).
+        view: what the learner sees and the dataset stores (:class:`StudentView`; default the raw observation).
+            The expert's labels come from the true simulator state either way (teacher-student).
 
     Returns:
         (episode results in seed order, timing ``{"expert_s", "learner_s", "env_s"}``).
@@ -156,8 +186,9 @@ def run_batch(
         t1 = time.perf_counter()
         timing["expert_s"] += t1 - t0
         need_learner = learner is not None and not (gate.kind == "beta" and beta == 1.0)
+        seen = [view(k, o) for k, o in enumerate(obs)] if view is not None else obs  # the student's view
         # The learner sees every env (finished ones repeat their last observation) so its batch stays (N, ...).
-        acts = _learner_actions(learner, obs, task) if need_learner else labels.copy()
+        acts = _learner_actions(learner, seen, task) if need_learner else labels.copy()
         t2 = time.perf_counter()
         timing["learner_s"] += t2 - t1
         if gate.kind == "hg":
@@ -172,7 +203,7 @@ def run_batch(
             res = results[i]
             frame = None
             if record is not None and keep[i]:
-                frame = frame_from_obs(obs[i], env_cfg, features)
+                frame = frame_from_obs(seen[i], env_cfg, features)
             if gate.kind == "hg" and from_expert[i] and not in_takeover[i]:
                 res.takeovers += 1
             if frame is not None and (not res.segments or (gate.kind == "hg" and not in_takeover[i])):
