@@ -109,7 +109,8 @@ def latency(policy, pre, ds, reps: int) -> dict:
     """Batch-1 chunk latency (reset + select_action, ms, median) and amortized control rate (Hz)."""
     policy.eval()
     frame = ds[0]
-    obs = pre({k: frame[k][-1] for k in policy.config.input_features})  # one step, (1, D) after batching
+    # one step, (1, D) after batching; frames of a policy without an observation window (act) are already (D,)
+    obs = pre({k: frame[k] if frame[k].ndim == 1 else frame[k][-1] for k in policy.config.input_features})
     obs = {k: v for k, v in obs.items() if k in policy.config.input_features}
     n_exec = policy.config.n_action_steps
     times = []

@@ -342,8 +342,8 @@ def _dagger_rows(js: Path) -> list[Row]:
     ]
 
 
-def _tok_vla_args(a, w):
-    return ["--quick"] if a.quick else []
+def _no_args(a, w):
+    return []
 
 
 def _generic_rows(name: str) -> Callable[[Path], list[Row]]:
@@ -367,8 +367,10 @@ BENCHES = [
     Bench("action_tokenizers", "action_tokenizers.py", _tok_args, _tok_rows, 900),
     Bench("dagger", "dagger.py", _dagger_args, _dagger_rows, 1200),
 ]
-#: Scripts another change may add; run when present (their JSON must have the generic ``rows`` shape).
-OPTIONAL = [Bench("tok_vla", "tok_vla.py", _tok_vla_args, _generic_rows("tok_vla"), 900)]
+#: Scripts with no entry above (e.g. a new bench/tok_vla.py) run with their own defaults; when a script accepts
+#: ``--json PATH`` its ``{"rows": [{measure, ours, reference, ratio, note}]}`` goes into the table, otherwise only its
+#: status does (give it an entry above for sized settings).
+GENERIC_TIMEOUT_S = 900
 
 
 def json_path(bench: Bench, work: Path) -> Path:
@@ -381,13 +383,12 @@ def json_path(bench: Bench, work: Path) -> Path:
 
 
 def benches() -> list[Bench]:
-    """Every bench to run: the known scripts plus the optional ones present, and any other ``bench/*.py`` is an
-    error (it needs an entry here)."""
-    known = {b.script for b in BENCHES + OPTIONAL} | {Path(__file__).name}
-    extra = sorted(p.name for p in BENCH.glob("*.py") if p.name not in known and not p.name.startswith("_"))
-    if extra:
-        raise SystemExit(f"bench/run_all.py has no settings for {extra}; add a Bench entry for each.")
-    return BENCHES + [b for b in OPTIONAL if (BENCH / b.script).exists()]
+    """Every ``bench/*.py`` but this one: the known scripts, then any other one with generic settings."""
+    known = {b.script for b in BENCHES} | {Path(__file__).name}
+    extra = sorted(p for p in BENCH.glob("*.py") if p.name not in known and not p.name.startswith("_"))
+    return BENCHES + [
+        Bench(p.stem, p.name, _no_args, _generic_rows(p.stem), GENERIC_TIMEOUT_S) for p in extra
+    ]
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -398,7 +399,10 @@ def run_bench(bench: Bench, args: argparse.Namespace, work: Path) -> Bench:
     """Run one script as its own process; fill ``bench.results`` and ``bench.summary``."""
     js = json_path(bench, work)
     argv = bench.args(args, work)
-    if bench.name not in ("action_tokenizers", "dagger"):
+    js.unlink(missing_ok=True)  # never read a previous run's numbers
+    # action_tokenizers and dagger write report.json / summary.json themselves.
+    own_json = bench.name in ("action_tokenizers", "dagger")
+    if not own_json and '"--json"' in (BENCH / bench.script).read_text():
         argv = [*argv, "--json", str(js)]
     cmd = [sys.executable, str(BENCH / bench.script), *argv]
     log = work / "logs" / f"{bench.name}.log"
@@ -412,7 +416,7 @@ def run_bench(bench: Bench, args: argparse.Namespace, work: Path) -> Bench:
         "TOKENIZERS_PARALLELISM": "false",
     }
     shown = "python bench/" + " ".join([bench.script, *argv]).replace(str(work), "$WORK")
-    timeout = bench.timeout_s // (4 if args.quick else 1)
+    timeout = bench.timeout_s
     print(f"== {bench.name}: {shown}", flush=True)
     t0 = time.perf_counter()
     try:
@@ -423,7 +427,9 @@ def run_bench(bench: Bench, args: argparse.Namespace, work: Path) -> Bench:
     seconds = time.perf_counter() - t0
     status = "ok" if rc == 0 else (f"timed out after {timeout} s" if rc is None else f"failed (exit {rc})")
     bench.summary = f"`{shown}`: {status}, {seconds:.0f} s"
-    if rc == 0:
+    if rc == 0 and not js.exists():
+        status += " (it writes no JSON: no ratios)"
+    elif rc == 0:
         try:
             bench.results = bench.rows(js)
         except (OSError, KeyError, ValueError, StopIteration) as e:

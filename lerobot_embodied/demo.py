@@ -168,10 +168,14 @@ def _validate(cfg: DemoConfig) -> None:
         if getattr(cfg, name) < low:
             raise CliError(f"{name} must be >= {low}, got {getattr(cfg, name)}.")
     validate_repo_id(cfg.hub_id)  # HubError (a CliError) names the bad id and an example
-    from lerobot_embodied.plugins import register_plugins, validate_env_task
+    # The fetch config's own check names the valid tasks; importing just the env package keeps this process light
+    # (register_plugins would import every policy plugin, transformers included).
+    from lerobot_env_embodied import FetchEnv
 
-    register_plugins()
-    validate_env_task("fetch", cfg.task)
+    try:
+        FetchEnv(task=cfg.task)
+    except ValueError as e:
+        raise CliError(f"task={cfg.task!r}: {e}") from None
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -538,7 +542,7 @@ def write_report(
 # The demo.
 
 
-def run_demo(cfg: DemoConfig) -> dict:
+def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     """Run every step of the demo (see the module docstring); returns the ``out/demo.json`` summary."""
     out = Path(cfg.out)
     if out.exists() and any(out.iterdir()):
@@ -548,7 +552,9 @@ def run_demo(cfg: DemoConfig) -> dict:
             )
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    t0 = (
+        time.perf_counter() if t0 is None else t0
+    )  # wall time counts from here (main: from the command's start)
     task, seed = cfg.task, cfg.seed
     bc_data, bc_dir, dagger_dir = out / "data" / "bc_demos", out / "bc", out / "dagger"
     bc_model = bc_dir / "checkpoints" / "last" / "pretrained_model"
@@ -707,9 +713,10 @@ def main(tokens: list[str]) -> int:
     if any(t in ("-h", "--help") for t in tokens):
         print(__doc__)
         return 0
+    t0 = time.perf_counter()
     cfg = parse_demo_args(list(tokens))  # CliError -> exit 2 through the front door
     try:
-        res = run_demo(cfg)
+        res = run_demo(cfg, t0=t0)
     except StepFailedError as e:
         print(f"lerobot demo: {e}", file=sys.stderr)
         return 1
