@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import tempfile
 from pathlib import Path
 
 import torch
@@ -62,3 +64,40 @@ def record_fetch(
         env=env_cfg, episodes=episodes, repo_id="local/fetch_px", root=str(root), seed=seed
     )
     return Path(record.record_demos(cfg)[0])
+
+
+@functools.cache
+def recorded_fetch(task: str = "FetchReach-v4", episodes: int = 4, seed: int = 0) -> Path:
+    """`record_fetch` once per process (shared by the learning and end-to-end tests) into a fresh temp folder."""
+    return record_fetch(Path(tempfile.mkdtemp(prefix="tok_vla_fetch_")) / "ds", task, episodes, seed)
+
+
+def make_pixel_dataset(root: Path, n_episodes: int = 2, length: int = 20, seed: int = 0) -> Path:
+    """A LeRobotDataset `local/tok_px` (10 fps): 32 px image, state (4,), action (2,), one of `TASKS` per episode."""
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    features = {
+        OBS_IMAGE: {
+            "dtype": "image",
+            "shape": (IMAGE_SIZE, IMAGE_SIZE, 3),
+            "names": ["height", "width", "channel"],
+        },
+        OBS_STATE: {"dtype": "float32", "shape": (STATE_DIM,), "names": None},
+        ACTION: {"dtype": "float32", "shape": (ACTION_DIM,), "names": None},
+    }
+    ds = LeRobotDataset.create(repo_id="local/tok_px", fps=10, root=root, features=features, use_videos=False)
+    rng = np.random.default_rng(seed)
+    for e in range(n_episodes):
+        for _ in range(length):
+            ds.add_frame(
+                {
+                    OBS_IMAGE: rng.integers(0, 256, (IMAGE_SIZE, IMAGE_SIZE, 3), dtype=np.uint8),
+                    OBS_STATE: rng.uniform(-1, 1, STATE_DIM).astype(np.float32),
+                    ACTION: rng.uniform(-1, 1, ACTION_DIM).astype(np.float32),
+                    "task": TASKS[e % len(TASKS)],
+                }
+            )
+        ds.save_episode()
+    ds.finalize()
+    return root
