@@ -2,6 +2,7 @@
 what a real robot would (no object/goal state, a camera, noisy proprioception), with domain randomization on."""
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -24,11 +25,11 @@ def test_student_view_drops_env_state_and_adds_seeded_noise():
 
 
 def test_bad_student_options_name_the_fix(tmp_path):
-    with pytest.raises(DaggerRunError, match="env.obs_type=pixels_agent_pos"):
+    with pytest.raises(DaggerRunError, match=re.escape("env.obs_type=pixels_agent_pos")):
         run_dagger(tiny_run(tmp_path / "a", student="proprio"))
-    with pytest.raises(DaggerRunError, match="student must be full or proprio, got 'pixels'"):
+    with pytest.raises(DaggerRunError, match=re.escape("student must be full or proprio, got 'pixels'")):
         run_dagger(tiny_run(tmp_path / "b", student="pixels"))
-    with pytest.raises(DaggerRunError, match="state_noise must be a finite std >= 0, got -0.1"):
+    with pytest.raises(DaggerRunError, match=re.escape("state_noise must be a finite std >= 0, got -0.1")):
         run_dagger(tiny_run(tmp_path / "c", state_noise=-0.1))
 
 
@@ -53,7 +54,10 @@ def test_pixel_student_with_noise_and_randomization_end_to_end(tmp_path):
     ds = LeRobotDataset("local/dagger_test", root=out / "dataset")
     assert "observation.environment_state" not in ds.features and "observation.image" in ds.features
     learner = PreTrainedConfig.from_pretrained(records[-1]["checkpoint"]).learner
-    assert set(learner.input_features) == {"observation.state", "observation.image"}  # the student's inputs only
+    assert set(learner.input_features) == {
+        "observation.state",
+        "observation.image",
+    }  # the student's inputs only
     # FetchReach resets the gripper to the same pose every episode: the stored (student) state at t = 0 differs
     # between episodes only through the sensing noise, with about the noise's spread.
     hf = ds.hf_dataset.with_format(None)

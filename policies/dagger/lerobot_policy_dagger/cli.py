@@ -18,6 +18,18 @@ from __future__ import annotations
 import logging
 import sys
 
+TELEOPERATOR_MODULES = ("keyboard", "gamepad", "so_leader", "koch_leader")
+
+
+def _register_teleoperators() -> None:
+    """Import LeRobot's teleoperator modules so their configs are ``teleop.type=`` choices (as lerobot-record does)."""
+    import contextlib
+    import importlib
+
+    for name in TELEOPERATOR_MODULES:
+        with contextlib.suppress(ImportError):  # an optional device library is missing: not offered
+            importlib.import_module(f"lerobot.teleoperators.{name}")
+
 
 def parse_config(tokens: list[str]):
     """Parse ``dagger`` tokens into a :class:`DaggerRunConfig` (raises CliError on a malformed token)."""
@@ -54,6 +66,8 @@ def parse_config(tokens: list[str]):
                 raise CliError("policy.learner.type cannot be dagger; name the policy DAgger should train.")
         elif policy_type == "dagger":
             raise CliError("policy=dagger needs policy.learner.type=<type> (the policy DAgger should train).")
+    if wants_help or any(f.startswith("--teleop.") for f in flags):
+        _register_teleoperators()
     cfg = draccus.parse(DaggerRunConfig, args=flags)
     cfg.policy.device = cfg.device
     if hasattr(cfg.policy, "sync_learner"):

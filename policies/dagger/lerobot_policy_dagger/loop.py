@@ -34,9 +34,12 @@ from pathlib import Path
 import numpy as np
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
+from lerobot.teleoperators.config import TeleoperatorConfig
 
+from .aggregate import EXPERT_LABELER
 from .rollout import Gate, StudentView, load_learner, run_batch
 from .schedules import parse_schedule
+from .teleop import DEFAULT_KEYS, HUMAN_LABELER, TeleopExpert
 
 log = logging.getLogger("lerobot_policy_dagger")
 
@@ -66,6 +69,25 @@ class DaggerRunConfig:
     variant: str = "dagger"
     # HG-DAgger: the expert takes over while ||a_expert - a_learner||_2 exceeds this (action units).
     hg_threshold: float = 0.5
+    # Risk-gated (variant=risk_gated): the learner asks for the expert where the std across risk_samples sampled
+    # chunks (normalized action units, mean over the chunk) exceeds risk_threshold; the expert then acts and labels
+    # for risk_hold steps (default: the learner's n_action_steps), at most query_budget labels per round (None:
+    # unlimited). Needs a stochastic learner whose predict_action_chunk takes histories (rh_diffusion).
+    risk_threshold: float = 0.2
+    risk_samples: int = 8
+    risk_hold: int | None = None
+    query_budget: int | None = None
+    # Human-gated (variant=human_gated): a person is the expert through a LeRobot teleoperator, e.g.
+    # teleop.type=keyboard_ee or teleop.type=gamepad (needs n_envs=1): round 0 is their demonstrations, later rounds
+    # let the learner drive and record only the frames where they take over (the teleoperator's intervention event).
+    teleop: TeleoperatorConfig | None = None
+    # The teleoperator's action keys in the env's action order, and the scale/offset mapping them to env actions
+    # (defaults fit keyboard_ee/gamepad on Fetch: deltas in 5 cm units, gripper {0,1,2} -> {-1,0,1}).
+    teleop_keys: list[str] = field(default_factory=lambda: list(DEFAULT_KEYS))
+    teleop_scale: list[float] | None = None
+    teleop_offset: list[float] | None = None
+    # Human-gated: pace the steps at the env's fps (false: as fast as the person's device answers).
+    realtime: bool = True
     # Teacher-student: what the learner sees. `full` (every observation the env gives) or `proprio` (no
     # environment_state: only the robot's own state and the camera, so needs env.obs_type=pixels_agent_pos). The
     # expert always labels from the simulator's true state. Combine with env.randomize.* for sim-to-real training.
@@ -122,7 +144,7 @@ class RoundRecord:
     expert_labels: int  # expert labels aggregated this round
     expert_labels_total: int  # expert labels in the dataset after this round (the budget spent so far)
     expert_executed: int  # frames this round where the expert's action was executed
-    takeovers: int  # HG-DAgger takeovers this round (0 for dagger)
+    takeovers: int  # HG-DAgger takeovers / risk-gated expert requests this round (0 for dagger)
     rollout_success_rate: float  # success of the collection rollouts (mixture) this round
     success_rate: float  # evaluation success of the learner trained after this round
     ci_low: float
@@ -139,6 +161,9 @@ class RoundRecord:
 def episode_seed(cfg: DaggerRunConfig, round_index: int, j: int) -> int:
     """Reset seed of episode ``j`` of round ``round_index``."""
     return int(cfg.seed + 100_000 * round_index + j)
+
+
+VARIANTS = ("dagger", "hg_dagger", "risk_gated", "human_gated")
 
 
 def _validate(cfg: DaggerRunConfig) -> None:
@@ -158,8 +183,32 @@ def _validate(cfg: DaggerRunConfig) -> None:
         raise DaggerRunError(f"demo_episodes must be >= 1, got {cfg.demo_episodes}.")
     if cfg.fast_data not in ("auto", "true", "false"):
         raise DaggerRunError(f"fast_data must be auto, true or false, got {cfg.fast_data!r}.")
-    if cfg.variant not in ("dagger", "hg_dagger"):
-        raise DaggerRunError(f"variant must be dagger or hg_dagger, got {cfg.variant!r}.")
+    if cfg.variant not in VARIANTS:
+        raise DaggerRunError(f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}.")
+    if cfg.variant == "human_gated" and cfg.n_envs != 1:
+        raise DaggerRunError(
+            f"variant=human_gated: a person drives one env at a time; set n_envs=1 (got {cfg.n_envs})."
+        )
+    if cfg.variant == "risk_gated":
+        learner_type = getattr(getattr(cfg.policy, "learner", None), "type", None) or cfg.policy.type
+        if learner_type != "rh_diffusion":
+            raise DaggerRunError(
+                f"variant=risk_gated measures the disagreement of sampled action chunks, which needs a stochastic "
+                f"learner whose predict_action_chunk takes observation histories: policy.learner.type=rh_diffusion "
+                f"(got {learner_type!r}); or use variant=hg_dagger."
+            )
+        if not (cfg.risk_threshold >= 0 and np.isfinite(cfg.risk_threshold)):
+            raise DaggerRunError(f"risk_threshold must be a finite value >= 0, got {cfg.risk_threshold}.")
+        if cfg.risk_samples < 2:
+            raise DaggerRunError(
+                f"risk_samples must be >= 2 (a std needs two samples), got {cfg.risk_samples}."
+            )
+        if cfg.risk_hold is not None and cfg.risk_hold < 2:
+            raise DaggerRunError(
+                f"risk_hold must be >= 2 (episodes of one frame cannot be stored), got {cfg.risk_hold}."
+            )
+        if cfg.query_budget is not None and cfg.query_budget < 0:
+            raise DaggerRunError(f"query_budget must be >= 0 or None, got {cfg.query_budget}.")
     if not cfg.hg_threshold > 0:
         raise DaggerRunError(f"hg_threshold must be > 0, got {cfg.hg_threshold}.")
     if cfg.student not in ("full", "proprio"):
@@ -198,10 +247,12 @@ def read_rounds(out: str | Path) -> list[dict]:
     return json.loads(path.read_text())["rounds"] if path.exists() else []
 
 
-def _make_envs(env_cfg, n: int) -> list:
+def _make_envs(env_cfg, n: int, need_expert: bool = True) -> list:
     import gymnasium as gym
 
     envs = [gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs) for _ in range(n)]
+    if not need_expert:
+        return envs
     try:
         envs[0].get_wrapper_attr("expert_action")
     except AttributeError:
@@ -319,6 +370,20 @@ def _install_checkpoint(src: Path, dst: Path) -> None:
     os.replace(tmp, dst.parent)
 
 
+def _gate(cfg: DaggerRunConfig, round_index: int, human: TeleopExpert | None = None) -> Gate:
+    """The expert gate of a round (round 0 is always pure expert demonstrations: the person's, when human-gated)."""
+    if cfg.variant == "human_gated":
+        fps = float(cfg.env.fps) if cfg.realtime else None
+        return Gate("human", teleop=human, always=round_index == 0, fps=fps)
+    if round_index == 0 or cfg.variant == "dagger":
+        return Gate("beta")
+    if cfg.variant == "hg_dagger":
+        return Gate("hg", cfg.hg_threshold)
+    learner = getattr(cfg.policy, "learner", None) or cfg.policy
+    hold = cfg.risk_hold if cfg.risk_hold is not None else max(2, int(learner.n_action_steps))
+    return Gate("risk", cfg.risk_threshold, samples=cfg.risk_samples, hold=hold, budget=cfg.query_budget)
+
+
 def student_view(cfg: DaggerRunConfig, rngs: list[np.random.Generator]) -> StudentView | None:
     """The learner's view of the env for ``cfg`` (None: the raw observation); ``rngs`` seed the state noise."""
     if cfg.student == "full" and cfg.state_noise == 0:
@@ -344,13 +409,21 @@ def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
 
 
 def collect_round(
-    cfg: DaggerRunConfig, round_index: int, beta: float, *, envs: list, writer, done_seeds: set[int], learner
+    cfg: DaggerRunConfig,
+    round_index: int,
+    beta: float,
+    *,
+    envs: list,
+    writer,
+    done_seeds: set[int],
+    learner,
+    human: TeleopExpert | None = None,
 ) -> dict:
     """Collect the episodes of one round not yet in the dataset; each is written as soon as it ends."""
     n_episodes = (cfg.demo_episodes or cfg.episodes_per_round) if round_index == 0 else cfg.episodes_per_round
     todo = [episode_seed(cfg, round_index, j) for j in range(n_episodes)]
     todo = [s for s in todo if s not in done_seeds]
-    gate = Gate("hg", cfg.hg_threshold) if (cfg.variant == "hg_dagger" and round_index > 0) else Gate("beta")
+    gate = _gate(cfg, round_index, human)
     acc = {
         "episodes": 0,
         "frames": 0,
@@ -359,7 +432,7 @@ def collect_round(
         "takeovers": 0,
         "successes": [],
     }
-    timing = {"expert_query": 0.0, "learner_inference": 0.0}
+    timing = {"expert_query": 0.0, "learner_inference": 0.0, "human": 0.0}
     for start in range(0, len(todo), cfg.n_envs):
         seeds = todo[start : start + cfg.n_envs]
         rngs = [np.random.default_rng([cfg.seed, round_index, s]) for s in seeds]
@@ -371,12 +444,17 @@ def collect_round(
             beta=beta,
             rngs=rngs,
             gate=gate,
-            record={"round": round_index, "beta": beta},
+            record={
+                "round": round_index,
+                "beta": beta,
+                "labeler": HUMAN_LABELER if human else EXPERT_LABELER,
+            },
             features=writer.features,
             view=student_view(cfg, [np.random.default_rng([cfg.seed, round_index, s, 1]) for s in seeds]),
         )
         timing["expert_query"] += t["expert_s"]
         timing["learner_inference"] += t["learner_s"]
+        timing["human"] += t["human_s"]
         for res in results:
             # One episode (DAgger) or the takeovers of one rollout (HG-DAgger), durable together. Single-frame
             # takeovers are not aggregated: LeRobot 0.6.1's per-episode stats are bool/int for a 1-frame episode but
@@ -409,12 +487,14 @@ def _round_counts_from_dataset(root: Path, round_index: int) -> dict:
     }
 
 
-def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
+def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict]:
     """Run (or, with ``cfg.resume``, continue) DAgger; returns the ``rounds.json`` records.
 
     Args:
         cfg: the run's options (:class:`DaggerRunConfig`).
         on_round: optional callback ``on_round(record_dict)`` after each completed round.
+        teleop: ``variant=human_gated``: a LeRobot ``Teleoperator`` instance to use instead of building one from
+            ``cfg.teleop``.
 
     Raises:
         DaggerRunError: bad options; ``out`` already holds a run and ``resume`` is false.
@@ -445,7 +525,20 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
         features=dagger_features(cfg.env, student=cfg.student),
         video=cfg.video,
     )
-    envs = _make_envs(cfg.env, cfg.n_envs)
+    human = None
+    if cfg.variant == "human_gated":
+        if teleop is None:
+            if cfg.teleop is None:
+                raise DaggerRunError(
+                    "variant=human_gated needs a teleoperator: teleop.type=keyboard_ee (or gamepad, a leader arm...)."
+                )
+            from lerobot.teleoperators.utils import make_teleoperator_from_config
+
+            teleop = make_teleoperator_from_config(cfg.teleop)
+        human = TeleopExpert(
+            teleop, keys=cfg.teleop_keys, scale=cfg.teleop_scale or 1.0, offset=cfg.teleop_offset
+        )
+    envs = _make_envs(cfg.env, cfg.n_envs, need_expert=human is None)
     try:
         for r in range(len(records), cfg.rounds + 1):
             beta = schedule(r)
@@ -456,7 +549,9 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
             if done:
                 log.info("round %d: %d episodes already in the dataset, collecting the rest", r, len(done))
             before = _round_counts_from_dataset(p["root"], r) if done else None
-            acc = collect_round(cfg, r, beta, envs=envs, writer=writer, done_seeds=set(done), learner=learner)
+            acc = collect_round(
+                cfg, r, beta, envs=envs, writer=writer, done_seeds=set(done), learner=learner, human=human
+            )
             t_collect = time.perf_counter() - t_round
             ckpt = p["ckpt"] / f"round_{r}" / "pretrained_model"
             t0 = time.perf_counter()
@@ -498,6 +593,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
                     "eval": round(t_eval, 3),
                     "expert_query": round(acc["timing"]["expert_query"], 3),
                     "learner_inference": round(acc["timing"]["learner_inference"], 3),
+                    "human": round(acc["timing"]["human"], 3),
                 },
             )
             records.append(asdict(rec))
@@ -512,6 +608,8 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None) -> list[dict]:
     finally:
         for e in envs:
             e.close()
+        if human is not None and teleop is not None and cfg.teleop is not None:
+            human.close()  # a teleoperator this run built; one passed in stays the caller's
     return records
 
 
@@ -527,6 +625,17 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "demo_episodes": cfg.demo_episodes or cfg.episodes_per_round,
         "beta": cfg.beta,
         "variant": cfg.variant,
+        "risk": (
+            {
+                "threshold": cfg.risk_threshold,
+                "samples": cfg.risk_samples,
+                "hold": cfg.risk_hold,
+                "query_budget": cfg.query_budget,
+            }
+            if cfg.variant == "risk_gated"
+            else None
+        ),
+        "teleop": cfg.teleop.type if cfg.teleop is not None else None,
         "student": cfg.student,
         "state_noise": cfg.state_noise,
         "randomize": asdict(cfg.env.randomize) if is_dataclass(getattr(cfg.env, "randomize", None)) else None,

@@ -24,7 +24,7 @@ class EpisodeResult:
     length: int
     expert_labels: int  # frames whose `action` label came from the expert (and were kept)
     expert_executed: int  # frames where the executed action was the expert's
-    takeovers: int = 0  # HG-DAgger: learner -> expert switches
+    takeovers: int = 0  # HG-DAgger: learner -> expert switches; risk-gated: expert requests granted
     # Recorded frames as contiguous segments: one per episode for DAgger; one per takeover for HG-DAgger
     # (only takeover frames are labelled, and each segment is written as its own dataset episode).
     segments: list[list[dict]] = field(default_factory=list)
@@ -40,14 +40,40 @@ class Gate:
     """Who decides when the expert acts.
 
     Attributes:
-        kind: ``beta`` (DAgger: a coin with probability beta each step, every visited state labelled) or
+        kind: ``beta`` (DAgger: a coin with probability beta each step, every visited state labelled),
             ``hg`` (HG-DAgger: the expert takes over while ``||a_expert - a_learner||_2 > threshold`` and only
-            takeover frames are kept as labels).
-        threshold: HG-DAgger's deviation threshold in action units.
+            takeover frames are kept as labels) or ``risk`` (risk-gated: the learner asks for the expert when the
+            disagreement of its sampled chunks, :func:`learner_disagreement`, exceeds ``threshold``; the expert then
+            acts and labels for ``hold`` steps; at most ``budget`` labels per round).
+        threshold: HG-DAgger's deviation threshold (action units) or the risk threshold (normalized action std).
+        samples: risk: chunks sampled per step to measure disagreement.
+        hold: risk: steps the expert keeps control once asked (one learner chunk is natural).
+        budget: risk: most expert labels in the round (None: unlimited); shared by every batch of the round.
+        spent: risk: labels granted so far this round (updated in place).
+        teleop: human: a :class:`~lerobot_policy_dagger.teleop.TeleopExpert`; ``kind="human"`` is HG-DAgger with a
+            person: they take over while their teleoperator reports an intervention, only those frames are kept.
+        always: human: the person drives every step (their demonstrations; no learner needed).
+        fps: human: pace the steps at this rate so a person can react (None: as fast as possible).
     """
 
     kind: str = "beta"
     threshold: float = 0.5
+    samples: int = 8
+    hold: int = 8
+    budget: int | None = None
+    spent: int = 0
+    teleop: Any = None
+    always: bool = False
+    fps: float | None = None
+
+    def grant(self, want: bool) -> int:
+        """Risk gate: how many steps the expert takes over for a request (0 when not wanted or out of budget)."""
+        if not want:
+            return 0
+        left = self.hold if self.budget is None else min(self.hold, self.budget - self.spent)
+        left = max(0, left)
+        self.spent += left
+        return left
 
 
 @dataclass
@@ -99,8 +125,12 @@ def load_learner(path: str, env_cfg, *, device: str = "cpu") -> dict[str, Any]:
     return {"policy": policy, "pre": pre, "post": post, "env_pre": env_pre, "env_post": env_post}
 
 
-def _learner_actions(bundle: dict, raw_obs: list[dict], task: str) -> np.ndarray:
-    """(N, A) learner actions for N raw env observations, through LeRobot's eval pipeline order."""
+def _learner_actions(bundle: dict, raw_obs: list[dict], task: str, history: list | None = None) -> np.ndarray:
+    """(N, A) learner actions for N raw env observations, through LeRobot's eval pipeline order.
+
+    ``history``, when given, receives the preprocessed (normalized) observation of this step (for
+    :func:`learner_disagreement`).
+    """
     import torch
     from lerobot.envs.utils import preprocess_observation
     from lerobot.utils.constants import ACTION
@@ -110,11 +140,40 @@ def _learner_actions(bundle: dict, raw_obs: list[dict], task: str) -> np.ndarray
     obs["task"] = [task] * len(raw_obs)
     obs = bundle["env_pre"](obs)
     obs = bundle["pre"](obs)
+    if history is not None:
+        history.append({k: v for k, v in obs.items() if k.startswith("observation.") and torch.is_tensor(v)})
     with torch.inference_mode():
         action = bundle["policy"].select_action(obs)  # (N, A)
     action = bundle["post"](action)
     action = bundle["env_post"]({ACTION: action})[ACTION]
     return action.to("cpu").numpy().astype(np.float32)
+
+
+def learner_disagreement(bundle: dict, history: list[dict], samples: int, generator) -> np.ndarray:
+    """(N,) disagreement of the learner at the current step: the std across ``samples`` sampled chunks, averaged
+    over the chunk's steps and action dims, in normalized action units (std units of the dataset's actions).
+
+    Args:
+        bundle: a :func:`load_learner` bundle whose policy's ``predict_action_chunk`` takes (N, To, ...) histories
+            and a ``generator`` (``rh_diffusion``, bare or inside ``dagger``).
+        history: the preprocessed observations of the episode so far (dicts of (N, ...) tensors), latest last;
+            the last To are used, the first repeated at the episode start.
+        samples: K chunks per env.
+        generator: CPU ``torch.Generator`` for the sampling noise.
+    """
+    import torch
+
+    policy = bundle["policy"]
+    cfg = getattr(policy.config, "learner", None) or policy.config
+    to = int(cfg.n_obs_steps)
+    steps = ([history[0]] * max(0, to - len(history)) + history)[-to:]
+    hist = {k: torch.stack([h[k] for h in steps], dim=1) for k in steps[-1]}  # (N, To, ...)
+    n = next(iter(hist.values())).shape[0]
+    rep = {k: v.repeat_interleave(samples, dim=0) for k, v in hist.items()}  # (N*K, To, ...)
+    with torch.inference_mode():
+        chunks = policy.predict_action_chunk(rep, generator=generator)  # (N*K, H, A)
+    chunks = chunks.reshape(n, samples, *chunks.shape[1:]).float()  # (N, K, H, A)
+    return chunks.std(dim=1).mean(dim=(1, 2)).cpu().numpy()  # (N,)
 
 
 def run_batch(
@@ -157,12 +216,19 @@ def run_batch(
     from lerobot_embodied.record import frame_from_obs, task_string
 
     gate = gate or Gate()
-    if learner is None and not (gate.kind == "beta" and beta == 1.0):
+    pure_expert = (gate.kind == "beta" and beta == 1.0) or (gate.kind == "human" and gate.always)
+    if learner is None and not pure_expert:
         raise ValueError("a rollout without a learner needs beta=1 (pure expert demonstrations).")
     n = len(seeds)
     envs = envs[:n]
     action_dim = int(env_cfg.features[ACTION].shape[0])
-    experts = [e.get_wrapper_attr("expert_action") for e in envs]
+    if gate.kind == "human":
+        if n != 1:
+            raise ValueError(f"a person drives one env at a time: use n_envs=1 (got {n} envs in a batch).")
+        experts = [gate.teleop.action]
+    else:
+        experts = [e.get_wrapper_attr("expert_action") for e in envs]
+    labeler = (record or {}).get("labeler", EXPERT_LABELER)
     task = task_string(envs[0])
     obs = [e.reset(seed=int(s))[0] for e, s in zip(envs, seeds)]
     if learner is not None:
@@ -172,7 +238,14 @@ def run_batch(
         EpisodeResult(seed=int(s), success=False, length=0, expert_labels=0, expert_executed=0) for s in seeds
     ]
     in_takeover = np.zeros(n, dtype=bool)
-    timing = {"expert_s": 0.0, "learner_s": 0.0, "env_s": 0.0}
+    timing = {"expert_s": 0.0, "learner_s": 0.0, "env_s": 0.0, "human_s": 0.0}
+    history: list[dict] | None = [] if gate.kind == "risk" else None
+    hold = np.zeros(n, dtype=int)  # risk: expert steps left of a granted request
+    generator = None
+    if gate.kind == "risk":
+        import torch
+
+        generator = torch.Generator().manual_seed(int(seeds[0]) * 7919 + 17)
     step = 0
     while active.any():
         t0 = time.perf_counter()
@@ -185,13 +258,28 @@ def run_batch(
         )
         t1 = time.perf_counter()
         timing["expert_s"] += t1 - t0
-        need_learner = learner is not None and not (gate.kind == "beta" and beta == 1.0)
+        need_learner = learner is not None and not pure_expert
         seen = [view(k, o) for k, o in enumerate(obs)] if view is not None else obs  # the student's view
         # The learner sees every env (finished ones repeat their last observation) so its batch stays (N, ...).
-        acts = _learner_actions(learner, seen, task) if need_learner else labels.copy()
+        acts = _learner_actions(learner, seen, task, history) if need_learner else labels.copy()
+        if gate.kind == "risk":
+            risk = learner_disagreement(learner, history, gate.samples, generator)  # (N,)
+            for i in idx:
+                if hold[i] == 0:
+                    hold[i] = gate.grant(bool(risk[i] > gate.threshold))
+                    results[i].takeovers += int(hold[i] > 0)  # requests granted
         t2 = time.perf_counter()
         timing["learner_s"] += t2 - t1
-        if gate.kind == "hg":
+        if gate.kind == "human":
+            from_expert = np.array([gate.always or gate.teleop.intervening()])  # (1,)
+            executed = np.where(from_expert[:, None], labels, acts).astype(np.float32)
+            keep = from_expert
+        elif gate.kind == "risk":
+            from_expert = hold > 0
+            hold = np.maximum(hold - 1, 0)
+            executed = np.where(from_expert[:, None], labels, acts).astype(np.float32)
+            keep = from_expert
+        elif gate.kind == "hg":
             deviation = np.linalg.norm(labels - acts, axis=1)  # (N,)
             from_expert = deviation > gate.threshold
             executed = np.where(from_expert[:, None], labels, acts).astype(np.float32)
@@ -204,9 +292,10 @@ def run_batch(
             frame = None
             if record is not None and keep[i]:
                 frame = frame_from_obs(seen[i], env_cfg, features)
-            if gate.kind == "hg" and from_expert[i] and not in_takeover[i]:
+            gated = gate.kind in ("hg", "risk", "human")
+            if gate.kind in ("hg", "human") and from_expert[i] and not in_takeover[i]:
                 res.takeovers += 1
-            if frame is not None and (not res.segments or (gate.kind == "hg" and not in_takeover[i])):
+            if frame is not None and (not res.segments or (gated and not in_takeover[i])):
                 res.segments.append([])  # a new episode, or a new takeover
             in_takeover[i] = from_expert[i]
             obs_i, reward, terminated, truncated, info = envs[i].step(executed[i])
@@ -229,7 +318,7 @@ def run_batch(
                         "task": task,
                         "round": np.array([record["round"]], dtype=np.int64),
                         "beta": np.array([record["beta"]], dtype=np.float32),
-                        "labeler": EXPERT_LABELER,
+                        "labeler": labeler,
                         "intervention": np.array([bool(from_expert[i])]),
                     }
                 )
@@ -238,5 +327,10 @@ def run_batch(
             if done:
                 active[i] = False
         timing["env_s"] += time.perf_counter() - t2
+        if gate.kind == "human":
+            if gate.fps:  # real time, so the person sees and reacts at the env's rate
+                time.sleep(max(0.0, 1.0 / gate.fps - (time.perf_counter() - t0)))
+            if from_expert[0]:
+                timing["human_s"] += time.perf_counter() - t0
         step += 1
     return results, timing
