@@ -291,6 +291,10 @@ def run(cfg: CompoundingConfig) -> dict:
             "excess_cost": [mean_ci(e) for e in excess],
             "eps_on_expert_states": [r[name]["eps_on_expert_states"] for r in per_h],
         }
+    # What BC would pay if it never came back: an error at step t costs the T - t remaining steps.
+    methods["bc"]["no_recovery_prediction"] = [
+        e * h * (h - 1) / 2 for e, h in zip(methods["bc"]["eps_on_expert_states"], cfg.horizons, strict=True)
+    ]
     data = {
         "config": dataclasses.asdict(cfg),
         "horizons": list(cfg.horizons),
@@ -353,6 +357,7 @@ def _markdown(cfg: CompoundingConfig, d: dict) -> str:
             f"| {h} | {d['labels'][j]:,} | {d['expert_cost'][j]:.3f} | "
             f"{b['excess_cost'][j]['mean']:.4f} [{b['excess_cost'][j]['low']:.4f}, {b['excess_cost'][j]['high']:.4f}] | "
             f"{g['excess_cost'][j]['mean']:.4f} [{g['excess_cost'][j]['low']:.4f}, {g['excess_cost'][j]['high']:.4f}] | "
+            f"{b['no_recovery_prediction'][j]:.4f} | "
             f"{b['eps_on_expert_states'][j]:.4f} / {g['eps_on_expert_states'][j]:.4f} | "
             f"{d['dagger_off_lane_labels'][j]:,} |"
         )
@@ -371,9 +376,9 @@ def _markdown(cfg: CompoundingConfig, d: dict) -> str:
             f"seed {cfg.seed}. Excess cost = steps off the lane minus the expert's on the same seeds (the expert's "
             "is 0).",
             "",
-            "| T | labels | expert cost | BC excess (95% CI) | DAgger excess (95% CI) | eps on expert states "
-            "BC / DAgger | DAgger off-lane labels |",
-            "|---|---|---|---|---|---|---|",
+            "| T | labels | expert cost | BC excess (95% CI) | DAgger excess (95% CI) | BC, no recovery: "
+            "eps T(T-1)/2 | eps on expert states BC / DAgger | DAgger off-lane labels |",
+            "|---|---|---|---|---|---|---|---|",
             *rows,
             "",
             "Log-log least-squares fit of mean excess cost against T (interval: "

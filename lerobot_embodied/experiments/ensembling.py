@@ -76,7 +76,7 @@ class Push:
             self.records.append({"push_step": None})
         rec = self.records[-1]
         d = env.data
-        if rec["push_step"] is not None or d.qpos[1] < self.push_y or env._collided:
+        if rec["push_step"] is not None or d.qpos[1] < self.push_y or getattr(env, "_collided", False):
             return None
         before = env.expert_action()  # (2,) heading the expert wanted just before the push
         d.qpos[0] -= math.copysign(self.push_dx, d.qpos[0])
