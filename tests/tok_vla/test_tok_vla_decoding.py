@@ -119,3 +119,20 @@ def test_cached_decoding_matches_teacher_forcing_and_batching():
     assert torch.equal(logits.argmax(-1), codes)
     singles = torch.cat([policy.generate_codes({k: v[i : i + 1] for k, v in b.items()}) for i in range(3)])
     assert torch.equal(singles, codes)  # left padding and position ids: a sample decodes alike in any batch
+
+
+@pytest.mark.parametrize("tail_type", [0, 1], ids=["parallel_prefix", "autoregressive_suffix"])
+def test_direct_prefix_lm_mask_matches_paligemmas_own(tail_type):
+    policy = TokVLAPolicy(tiny_config()).eval()
+    b = batch(3, with_action=False)
+    b["task"][1] = "reach the goal now please"  # different prompt lengths: left padding
+    enc = policy.encode_prompt(b)
+    tail = policy.vocab.offset + torch.randint(0, 256, (3, 7), generator=torch.Generator().manual_seed(0))
+    inputs = policy._sequence(enc, tail, tail_type)
+    assert inputs["attention_mask"].ndim == 4  # the direct mask is in use
+    own = dict(inputs, attention_mask=torch.cat([enc["attention_mask"], torch.ones_like(tail)], dim=1))
+    with torch.no_grad():
+        ours = policy.vlm(**inputs, use_cache=False).logits
+        theirs = policy.vlm(**own, use_cache=False).logits
+    real = own["attention_mask"].bool()
+    torch.testing.assert_close(ours[real], theirs[real], rtol=0, atol=1e-5)

@@ -443,7 +443,35 @@ class TokVLAPolicy(PreTrainedPolicy):
         pos = self._position_ids(inputs["attention_mask"])
         if pos is not None:
             inputs["position_ids"] = pos
-        return inputs
+        return self._with_prefix_mask(inputs)
+
+    def _with_prefix_mask(self, inputs: dict[str, Tensor]) -> dict[str, Tensor]:
+        """PaliGemma (sdpa / eager attention): replace the (B, T) padding mask by the 4D prefix-LM mask.
+
+        Prefix tokens (token type 0) attend to each other both ways, suffix tokens (type 1) causally; padded keys
+        are hidden. Numerically the mask PaliGemma builds itself (tested), but built directly: transformers
+        builds it through torch.func.vmap, which costs ~2/3 of a tiny model's forward pass on the CPU.
+        """
+        impl = getattr(self.vlm.config.get_text_config(), "_attn_implementation", None)
+        if (
+            self.vlm.config.model_type != "paligemma"
+            or "token_type_ids" not in inputs
+            or impl not in ("sdpa", "eager")
+        ):
+            return inputs
+        am, tt = inputs["attention_mask"].bool(), inputs["token_type_ids"]
+        T = am.shape[1]  # noqa: N806
+        eye = torch.eye(T, dtype=torch.bool, device=am.device)
+        prefix = tt == 0  # (B, T)
+        mask = torch.ones(T, T, dtype=torch.bool, device=am.device).tril()[None]  # (1, T, T) causal
+        mask = (mask | (prefix[:, :, None] & prefix[:, None, :])) & am[:, None, :]  # (B, T, T)
+        mask = (mask | eye[None])[:, None]  # (B, 1, T, T); a padded query sees itself (no empty rows)
+        if impl == "eager":
+            dtype = next(self.vlm.parameters()).dtype
+            mask = torch.zeros(mask.shape, dtype=dtype, device=am.device).masked_fill(
+                ~mask, torch.finfo(dtype).min
+            )
+        return {**inputs, "attention_mask": mask}
 
     # -- Training --------------------------------------------------------------------------------------------
 
@@ -514,7 +542,7 @@ class TokVLAPolicy(PreTrainedPolicy):
         pos = self._position_ids(enc["attention_mask"])
         if pos is not None:
             inputs["position_ids"] = pos
-        out = self.vlm(**inputs, use_cache=True, logits_to_keep=1)
+        out = self.vlm(**self._with_prefix_mask(inputs), use_cache=True, logits_to_keep=1)
         mask = enc["attention_mask"]
         codes, prev = [], None
         for k in range(K):

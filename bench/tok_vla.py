@@ -1,0 +1,253 @@
+"""Benchmark the `tok_vla` policy with the tiny backbone on CPU: uniform vs rvq tokens, autoregressive vs parallel.
+
+On recorded FetchPush-v4 pixel demos (obs_type=pixels_agent_pos, 32 px camera), for each action tokenizer
+(`uniform` 256 bins: K = H * A tokens per chunk; `rvq`: K = levels * latents) and decoding mode
+(`autoregressive`: K forward steps with a KV cache; `parallel`: one pass), at 1 and 2 torch threads:
+  - training samples/s, model only (batches prefetched through the preprocessor; forward + backward + AdamW);
+  - chunk latency at batch 1 (`predict_action_chunk`, prompt + image processing + decoding + detokenization),
+    median and p90 over `--reps`.
+Ratios printed: rvq over uniform (fewer decode steps) and parallel over autoregressive.
+
+Usage (~3-6 min on 2 shared cores):
+    python bench/tok_vla.py                       # print
+    python bench/tok_vla.py --json r.json         # also the numbers as {"rows": [...]} (bench/run_all.py)
+    python bench/tok_vla.py --write-results       # also rewrite the `## tok_vla` section of RESULTS.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
+
+import torch
+
+RESULTS = Path(__file__).with_name("RESULTS.md")
+SECTION = "## tok_vla"
+REPO_ID = "local/fetch_push_px_bench"
+
+
+def record(root: Path, episodes: int, seed: int, size: int) -> Path:
+    """Record `episodes` scripted FetchPush-v4 demos with a `size` px camera at root, once."""
+    if (root / "meta" / "info.json").exists():
+        return root
+    from lerobot.envs.configs import EnvConfig
+
+    from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    register_plugins()
+    env_cfg = EnvConfig.get_choice_class("fetch")(
+        task="FetchPush-v4", obs_type="pixels_agent_pos", observation_height=size, observation_width=size
+    )
+    cfg = RecordDemosConfig(env=env_cfg, episodes=episodes, repo_id=REPO_ID, root=str(root), seed=seed)
+    return Path(record_demos(cfg)[0])
+
+
+def build(root: Path, tokenizer, **overrides):
+    """(policy, preprocessor, dataset) of a tiny tok_vla on the dataset at root with a given action tokenizer."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.factory import make_policy_config, make_pre_post_processors
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+    from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
+
+    cfg = make_policy_config("tok_vla", device="cpu", push_to_hub=False, **overrides)
+    meta = LeRobotDataset(REPO_ID, root=root).meta
+    feats = dataset_to_policy_features(meta.features)
+    cfg.input_features = {k: f for k, f in feats.items() if k in ("observation.image", "observation.state")}
+    cfg.output_features = {"action": feats["action"]}
+    fps = meta.fps
+    ds = LeRobotDataset(
+        REPO_ID, root=root, delta_timestamps={"action": [i / fps for i in range(cfg.chunk_size)]}
+    )
+    policy = TokVLAPolicy(cfg, dataset_stats=meta.stats, dataset_meta=meta, action_tokenizer=tokenizer)
+    pre, _ = make_pre_post_processors(cfg, dataset_stats=meta.stats)
+    return policy, pre, ds
+
+
+def fit_tokenizers(root: Path, chunk: int, rvq_steps: int) -> dict:
+    """uniform (None: fitted from the dataset's action min / max by the policy) and a small rvq."""
+    from lerobot_policy_tok_vla.tokenizers import make_tokenizer
+    from lerobot_policy_tok_vla.tokenizers.data import load_action_chunks
+
+    chunks = load_action_chunks(REPO_ID, str(root), chunk=chunk).chunks
+    t0 = time.perf_counter()
+    rvq = make_tokenizer(
+        "rvq", levels=4, codebook_size=256, latents=2, steps=rvq_steps, batch_size=256, progress=False
+    ).fit(chunks)
+    print(f"rvq fit on {len(chunks)} chunks in {time.perf_counter() - t0:.1f} s", flush=True)
+    return {"uniform": None, "rvq": rvq}
+
+
+def train_throughput(policy, pre, ds, batch_size: int, steps: int) -> float:
+    """Samples/s of forward + backward + AdamW step on prefetched batches, after one warm-up step."""
+    loader = torch.utils.data.DataLoader(
+        ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(0), drop_last=True
+    )
+    batches, it = [], iter(loader)
+    while len(batches) < steps + 1:
+        try:
+            batches.append(pre(next(it)))
+        except StopIteration:
+            it = iter(loader)
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-4)
+    policy.train()
+
+    def step(b):
+        loss, _ = policy.forward(b)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    step(batches[0])
+    t0 = time.perf_counter()
+    for b in batches[1:]:
+        step(b)
+    return steps * batch_size / (time.perf_counter() - t0)
+
+
+def chunk_latency(policy, pre, ds, reps: int) -> tuple[float, float]:
+    """Median and p90 (ms) of predict_action_chunk at batch 1 over `reps` dataset frames (after 2 warm-ups)."""
+    policy.eval()
+    g = torch.Generator().manual_seed(1)
+    idx = torch.randint(0, len(ds), (reps + 2,), generator=g).tolist()
+    times = []
+    for n, i in enumerate(idx):
+        item = {k: v for k, v in ds[i].items() if k != "action"}
+        batch = pre(item)
+        t0 = time.perf_counter()
+        chunk = policy.predict_action_chunk(batch)
+        if n >= 2:
+            times.append(1e3 * (time.perf_counter() - t0))
+    assert chunk.shape[:2] == (1, policy.config.chunk_size)
+    times.sort()
+    return statistics.median(times), times[min(len(times) - 1, int(0.9 * len(times)))]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--work", type=Path, default=Path("/tmp/tok_vla_bench"))
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--image-size", type=int, default=32)
+    ap.add_argument("--chunk", type=int, default=16, help="H")
+    ap.add_argument("--batch-size", type=int, default=16)
+    ap.add_argument("--train-steps", type=int, default=10)
+    ap.add_argument("--reps", type=int, default=20)
+    ap.add_argument("--rvq-steps", type=int, default=500)
+    ap.add_argument("--threads", default="1,2", help="comma-separated torch thread counts")
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--write-results", action="store_true")
+    args = ap.parse_args(argv)
+
+    root = record(args.work / "ds", args.episodes, seed=0, size=args.image_size)
+    toks = fit_tokenizers(root, args.chunk, args.rvq_steps)
+    threads = [int(t) for t in args.threads.split(",")]
+    results = []  # dicts: tokenizer, decoding, threads, K, train_sps, lat_med, lat_p90
+    for name, tok in toks.items():
+        for decoding in ("autoregressive", "parallel"):
+            policy, pre, ds = build(
+                root, tok, chunk_size=args.chunk, n_action_steps=args.chunk // 2, decoding=decoding,
+                tiny_image_size=args.image_size,
+            )  # fmt: skip
+            for n in threads:
+                torch.set_num_threads(n)
+                sps = train_throughput(policy, pre, ds, args.batch_size, args.train_steps)
+                med, p90 = chunk_latency(policy, pre, ds, args.reps)
+                row = {
+                    "tokenizer": name,
+                    "decoding": decoding,
+                    "threads": n,
+                    "K": policy.n_action_tokens,
+                    "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
+                    "train_sps": sps,
+                    "lat_med": med,
+                    "lat_p90": p90,
+                }
+                results.append(row)
+                print(json.dumps(row), flush=True)
+
+    def get(tok, dec, n):
+        return next(r for r in results if (r["tokenizer"], r["decoding"], r["threads"]) == (tok, dec, n))
+
+    load = os.getloadavg()[0]
+    lines = [
+        SECTION,
+        "",
+        f"Command: `python bench/tok_vla.py{' ' + ' '.join(argv) if argv else ''}` (CPU: {os.cpu_count()} visible "
+        f"cores, shared; 1-min load average {load:.1f} at the end; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}). "
+        f"Dataset: {args.episodes} scripted FetchPush-v4 episodes, {args.image_size} px camera + state, "
+        f"recorded with `lerobot_embodied.record`. Tiny backbone (PaliGemma: SigLIP 1 layer x 32, Gemma 2 layers x "
+        f"64), H={args.chunk}, A=4; uniform = 256 bins (K = H * A), rvq = 4 levels x 2 latents x 256 codes "
+        f"({args.rvq_steps} fit steps). Train: batch {args.batch_size}, {args.train_steps} steps, batches "
+        f"prefetched. Latency: batch 1, `predict_action_chunk`, {args.reps} frames.",
+        "",
+        "| tokenizer | K | decoding | threads | train samples/s | chunk latency median (p90) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        lines.append(
+            f"| {r['tokenizer']} | {r['K']} | {r['decoding']} | {r['threads']} | {r['train_sps']:.1f} | "
+            f"{r['lat_med']:.1f} ms ({r['lat_p90']:.1f}) |"
+        )
+    lines += ["", "| ratio | " + " | ".join(f"{n} thread{'s' if n > 1 else ''}" for n in threads) + " |"]
+    lines.append("|---|" + "---|" * len(threads))
+    rows_json = []
+    ratio_specs = [
+        ("chunk latency speed-up, rvq over uniform (autoregressive)", ("uniform", "autoregressive"),
+         ("rvq", "autoregressive"), "lat_med", True),
+        ("chunk latency speed-up, parallel over autoregressive (uniform)", ("uniform", "autoregressive"),
+         ("uniform", "parallel"), "lat_med", True),
+        ("chunk latency speed-up, parallel over autoregressive (rvq)", ("rvq", "autoregressive"),
+         ("rvq", "parallel"), "lat_med", True),
+        ("train samples/s, rvq over uniform (autoregressive)", ("uniform", "autoregressive"),
+         ("rvq", "autoregressive"), "train_sps", False),
+    ]  # fmt: skip
+    for label, ref, ours, key, lower_is_better in ratio_specs:
+        cells = []
+        for n in threads:
+            a, b = get(*ref, n)[key], get(*ours, n)[key]
+            ratio = a / b if lower_is_better else b / a
+            cells.append(f"{ratio:.2f}x")
+            unit = "ms" if key == "lat_med" else "samples/s"
+            rows_json.append(
+                {
+                    "measure": f"{label}, {n} thread(s)",
+                    "ours": f"{b:.1f} {unit}",
+                    "reference": f"{a:.1f} {unit}",
+                    "ratio": round(ratio, 3),
+                    "note": f"K {get(*ours, n)['K']} vs {get(*ref, n)['K']}",
+                }
+            )
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    text = "\n".join(lines) + "\n"
+    print("\n" + text)
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps({"rows": rows_json, "results": results}, indent=2) + "\n")
+    if args.write_results:
+        write_results(text)
+    return 0
+
+
+def write_results(text: str) -> None:
+    """Replace the `## tok_vla` section of RESULTS.md (up to the next `## `), or append it."""
+    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
+    lines = old.splitlines(keepends=True)
+    start = next((i for i, ln in enumerate(lines) if ln.rstrip() == SECTION), None)
+    if start is None:
+        RESULTS.write_text(old.rstrip("\n") + "\n\n" + text)
+        return
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    RESULTS.write_text("".join(lines[:start]) + text + "\n" + "".join(lines[end:]))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
