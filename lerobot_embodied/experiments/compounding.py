@@ -291,9 +291,9 @@ def run(cfg: CompoundingConfig) -> dict:
             "excess_cost": [mean_ci(e) for e in excess],
             "eps_on_expert_states": [r[name]["eps_on_expert_states"] for r in per_h],
         }
-    # What BC would pay if it never came back: an error at step t costs the T - t remaining steps.
+    # What BC would pay if it never came back: an error at step t (1..T) costs steps t..T, T - t + 1 of them.
     methods["bc"]["no_recovery_prediction"] = [
-        e * h * (h - 1) / 2 for e, h in zip(methods["bc"]["eps_on_expert_states"], cfg.horizons, strict=True)
+        e * h * (h + 1) / 2 for e, h in zip(methods["bc"]["eps_on_expert_states"], cfg.horizons, strict=True)
     ]
     data = {
         "config": dataclasses.asdict(cfg),
@@ -377,7 +377,7 @@ def _markdown(cfg: CompoundingConfig, d: dict) -> str:
             "is 0).",
             "",
             "| T | labels | expert cost | BC excess (95% CI) | DAgger excess (95% CI) | BC, no recovery: "
-            "eps T(T-1)/2 | eps on expert states BC / DAgger | DAgger off-lane labels |",
+            "eps T(T+1)/2 | eps on expert states BC / DAgger | DAgger off-lane labels |",
             "|---|---|---|---|---|---|---|---|",
             *rows,
             "",

@@ -13,7 +13,8 @@ import pytest
 
 from lerobot_embodied.cli import main
 
-pytestmark = pytest.mark.slow
+# At its defaults an experiment takes 1.5-4 CPU-minutes; on a shared, busy machine the wall time can be 3-4x that.
+pytestmark = [pytest.mark.slow, pytest.mark.timeout(1800)]
 
 
 def _run(name: str, tmp_path, capsys) -> dict:
