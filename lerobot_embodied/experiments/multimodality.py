@@ -128,6 +128,11 @@ def run(cfg: MultimodalityConfig) -> dict:
         "arms": arms,
         "fisher_collision_mse_greater": fisher.to_dict(),
     }
+    data["verdict"] = [
+        f"{name}: collision {common.fmt_ci(a['collision'])}, success {common.fmt_ci(a['success'])}, "
+        f"left/right detours {a['left']}/{a['right']}"
+        for name, a in arms.items()
+    ] + [f"Fisher exact, MSE collides more often: p = {fisher.pvalue:.3g}"]
     png = out / "multimodality.png"
     out.mkdir(parents=True, exist_ok=True)
     plot(arms, png)
