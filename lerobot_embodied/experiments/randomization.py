@@ -64,6 +64,28 @@ class RandomizationExperimentConfig:
                 raise CliError(f"{name}={getattr(self, name)!r}: must be >= 1.")
 
 
+def expert_sweep(cfg: RandomizationExperimentConfig) -> list[dict]:
+    """The scripted (closed-loop, privileged) expert on the same seeds at every coefficient: is each solvable?"""
+    from lerobot_env_embodied.obstacle import DEFAULT_EPISODE_LENGTH, ObstacleTaskEnv
+
+    out = []
+    for f in cfg.eval_frictions:
+        env = ObstacleTaskEnv(randomize={"friction": [f, f]})
+        wins = 0
+        try:
+            for ep in range(cfg.eval_episodes):
+                env.reset(seed=cfg.eval_seed + ep)
+                for _ in range(DEFAULT_EPISODE_LENGTH):
+                    _, _, terminated, _, info = env.step(env.expert_action())
+                    if terminated:
+                        break
+                wins += bool(info["is_success"])
+        finally:
+            env.close()
+        out.append({"friction": f, "success": common.wilson(wins, cfg.eval_episodes)})
+    return out
+
+
 def run(cfg: RandomizationExperimentConfig) -> dict:
     """Run the experiment; write the report, JSON and plot under ``cfg.out``; return the report dict."""
     out = Path(cfg.out)
@@ -92,7 +114,7 @@ def run(cfg: RandomizationExperimentConfig) -> dict:
             "worst": {"friction": sweep[worst]["friction"], **sweep[worst]["success"]},
             "mean_success": float(np.mean(rates)),
         }
-    data = {"config": dataclasses.asdict(cfg), "arms": arms}
+    data = {"config": dataclasses.asdict(cfg), "arms": arms, "expert": expert_sweep(cfg)}
     data["verdict"] = [
         f"{name}: peak {common.fmt_ci(a['peak'])} at friction {a['peak']['friction']:g}, "
         f"worst {common.fmt_ci(a['worst'])} at friction {a['worst']['friction']:g}"
@@ -122,6 +144,15 @@ def plot(d: dict, path: Path) -> None:
             np.array([p["success"]["high"] for p in sweep]) - r,
         ]
         ax.errorbar(f, r, yerr=err, fmt="o-", capsize=3, color=color, label=f"trained {name}")
+    ef = [p["friction"] for p in d["expert"]]
+    ax.plot(
+        ef,
+        [p["success"]["rate"] for p in d["expert"]],
+        "s--",
+        color="tab:gray",
+        ms=4,
+        label="scripted expert",
+    )
     ax.set_xscale("log")
     ax.set_ylim(-0.05, 1.05)
     ax.set_xlabel("friction coefficient at evaluation")
@@ -134,10 +165,11 @@ def plot(d: dict, path: Path) -> None:
 
 
 def _markdown(cfg: RandomizationExperimentConfig, d: dict) -> str:
-    header = "| friction | " + " | ".join(f"{n} success (Wilson)" for n in d["arms"]) + " |"
+    header = "| friction | " + " | ".join(f"{n} success (Wilson)" for n in d["arms"]) + " | scripted expert |"
     rows = []
     for i, f in enumerate(cfg.eval_frictions):
         cells = [common.fmt_ci(a["sweep"][i]["success"]) for a in d["arms"].values()]
+        cells.append(common.fmt_ci(d["expert"][i]["success"]))
         rows.append(f"| {f:g} | " + " | ".join(cells) + " |")
     summary = []
     for name, a in d["arms"].items():
@@ -154,7 +186,7 @@ def _markdown(cfg: RandomizationExperimentConfig, d: dict) -> str:
             f"{cfg.eval_episodes} episodes per policy and coefficient (seeds {cfg.eval_seed}..).",
             "",
             header,
-            "|---|" + "---|" * len(d["arms"]),
+            "|---|" + "---|" * (len(d["arms"]) + 1),
             *rows,
             "",
             "| policy | training friction | peak | worst case | mean over the sweep |",
