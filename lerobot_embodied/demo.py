@@ -239,6 +239,31 @@ def _watch_lines(path: Path, total: int, desc: str, stop: threading.Event) -> No
         bar.update(max(0, n - bar.n))
 
 
+class LoadSampler:
+    """Samples the 1-min load average every ``every`` seconds in a thread (the demo shares the CPU with others)."""
+
+    def __init__(self, every: float = 5.0):
+        self.samples = [os.getloadavg()[0]]
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, args=(every,), daemon=True)
+        self._thread.start()
+
+    def _run(self, every: float) -> None:
+        while not self._stop.wait(every):
+            self.samples.append(os.getloadavg()[0])
+
+    def stop(self) -> dict[str, float]:
+        """Stop sampling; returns ``{"mean", "max", "end"}`` of the 1-min load average."""
+        self._stop.set()
+        self._thread.join()
+        self.samples.append(os.getloadavg()[0])
+        return {
+            "mean": sum(self.samples) / len(self.samples),
+            "max": max(self.samples),
+            "end": self.samples[-1],
+        }
+
+
 def run_step(
     step: Step, *, index: int, total: int, t0: float, watch: tuple[Path, int, str] | None = None
 ) -> Step:
@@ -346,12 +371,55 @@ def better_arm(summary: dict) -> str:
     return "bc" if arms["bc"]["estimate"] > arms["dagger"]["estimate"] else "dagger"
 
 
+def solved_at_reset(task: str, seeds: list[int]) -> list[int]:
+    """The seeds whose FetchPush-style episode starts solved (object within the goal threshold).
+
+    A policy that never moves the object succeeds exactly on these, so they are the floor any success rate must be
+    read against. Checked with one zero action after ``reset(seed)`` (the object does not move without contact).
+    """
+    import gymnasium as gym
+    import numpy as np
+    from lerobot_env_embodied import FetchEnv
+
+    cfg = FetchEnv(task=task)
+    env = gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs)
+    solved = []
+    try:
+        zero = np.zeros(env.action_space.shape, dtype=np.float32)  # (A,)
+        for seed in seeds:
+            env.reset(seed=seed)
+            info = env.step(zero)[4]
+            if info.get("is_success"):
+                solved.append(seed)
+    finally:
+        env.close()
+    return solved
+
+
+def successes_beyond(episodes_jsonl: Path, solved: list[int]) -> dict[str, int]:
+    """Per arm (``a``, ``b``), successes of ``lerobot compare`` on seeds that did not start solved."""
+    floor = set(solved)
+    out = {"a": 0, "b": 0}
+    for line in episodes_jsonl.read_text().splitlines():
+        if line.strip():
+            rec = json.loads(line)
+            if rec["success"] and int(rec["seed"]) not in floor:
+                out[rec["arm"]] += 1
+    return out
+
+
 def verdict_lines(
-    cfg: DemoConfig, summary: dict, best: str, hub_eval: tuple[int, int], labels: dict[str, int]
+    cfg: DemoConfig,
+    summary: dict,
+    best: str,
+    hub_eval: tuple[int, int],
+    labels: dict[str, int],
+    floor: dict | None = None,
 ) -> list[str]:
     """The three-line verdict: the two arms, what the tests say, and the reloaded policy.
 
-    ``labels`` holds the expert labels each arm trained on (``{"bc": frames, "dagger": expert_labels_total}``).
+    ``labels`` holds the expert labels each arm trained on (``{"bc": frames, "dagger": expert_labels_total}``);
+    ``floor`` (optional) ``{"solved": n seeds that start solved, "beyond": {"dagger": k, "bc": k}}``.
     """
     label = {"bc": "BC", "dagger": "DAgger"}
     arms = summary["arms"]
@@ -365,7 +433,15 @@ def verdict_lines(
         if labels["bc"] == labels["dagger"]
         else (f"{labels['dagger']} (DAgger) / {labels['bc']} (BC) expert labels")
     )
-    line1 = f"{cfg.task}, rh_diffusion, {budget}: {arm('dagger')} vs {arm('bc')} (95% Wilson, paired seeds)."
+    line1 = f"{cfg.task}, rh_diffusion, {budget}: {arm('dagger')} vs {arm('bc')} (95% Wilson, paired seeds)"
+    if floor is not None:
+        n = arms["bc"]["trials"]
+        beyond = floor["beyond"]
+        line1 += (
+            f"; {floor['solved']}/{n} seeds start solved (not moving scores {floor['solved'] / n:.2f}), successes "
+            f"beyond them: DAgger {beyond['dagger']}, BC {beyond['bc']}"
+        )
+    line1 += "."
     d = summary["difference"]
     dname = f"{label[summary['policy_a']]} - {label[summary['policy_b']]}"
     stats = (
@@ -455,6 +531,7 @@ def write_report(
     labels: dict[str, int],
     verdict: list[str],
     wall: float,
+    load: dict[str, float],
     plots: dict[str, Path],
 ) -> Path:
     """``out/report.md``: the verdict, the numbers, the plots and every command with its wall time."""
@@ -467,8 +544,9 @@ def write_report(
     lines += [
         "",
         f"Total wall time {wall / 60:.1f} min ({wall:.0f} s) on {os.cpu_count()} visible cores, "
-        f"OMP_NUM_THREADS={_child_env()['OMP_NUM_THREADS']}, 1-min load average {os.getloadavg()[0]:.1f} "
-        f"at the end, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
+        f"OMP_NUM_THREADS={_child_env()['OMP_NUM_THREADS']}, 1-min load average {load['mean']:.1f} on average "
+        f"(max {load['max']:.1f}) while it ran: with a load above the core count the steps share the CPU with "
+        f"other work; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}.",
         "",
     ]
     lines += [
@@ -481,7 +559,7 @@ def write_report(
         f"Expert labels: BC {labels['bc']}, DAgger {labels['dagger']} ({cfg.bc_episodes} episodes each); "
         f"{cfg.bc_steps} training steps each (batch "
         f"{cfg.batch_size}): BC on {cfg.bc_episodes} expert demonstrations from scratch; DAgger on {cfg.demos} "
-        f"demonstrations then {cfg.rounds} rounds of {cfg.episodes_per_round} expert-labelled mixture "
+        f"demonstrations then {cfg.rounds} round(s) of {cfg.episodes_per_round} expert-labelled mixture "
         f"episodes, {cfg.steps_per_round} warm-started steps per round.",
         "",
     ]
@@ -515,6 +593,17 @@ def write_report(
         f"Full statistics: [{rel(out / 'compare' / 'report.md')}]({rel(out / 'compare' / 'report.md')}).",
         "",
         "In the comparison's own report and plots, policy_a is DAgger and policy_b is BC.",
+        "",
+        *(
+            [
+                f"{summary['floor']['solved']} of the {summary['floor']['n_seeds']} comparison seeds start solved (the "
+                "block already within the goal threshold): a policy that never moves scores "
+                f"{summary['floor']['solved']}/{summary['floor']['n_seeds']} on them. Successes on the other seeds: DAgger "
+                f"{summary['floor']['beyond']['dagger']}, BC {summary['floor']['beyond']['bc']}."
+            ]
+            if summary.get("floor")
+            else []
+        ),
         "",
         f"![forest plot]({rel(plots['forest'])})",
         "",
@@ -552,9 +641,9 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             )
         shutil.rmtree(out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = (
-        time.perf_counter() if t0 is None else t0
-    )  # wall time counts from here (main: from the command's start)
+    # Wall time counts from here (main: from the command's start).
+    t0 = time.perf_counter() if t0 is None else t0
+    sampler = LoadSampler()
     task, seed = cfg.task, cfg.seed
     bc_data, bc_dir, dagger_dir = out / "data" / "bc_demos", out / "bc", out / "dagger"
     bc_model = bc_dir / "checkpoints" / "last" / "pretrained_model"
@@ -640,6 +729,19 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     summary = compare_summary(out / "compare" / "report.json", names)
     best = better_arm(summary)
     best_model = dagger_model if best == "dagger" else bc_model
+    episodes = out / "compare" / "episodes.jsonl"
+    compare_seeds = sorted(
+        {int(json.loads(x)["seed"]) for x in episodes.read_text().splitlines() if x.strip()}
+    )
+    solved = solved_at_reset(task, compare_seeds)
+    beyond = successes_beyond(episodes, solved)
+    floor = {
+        "solved": len(solved),
+        "n_seeds": len(compare_seeds),
+        "seeds": solved,
+        "beyond": {"dagger": beyond["a"], "bc": beyond["b"]},
+    }
+    summary["floor"] = floor
     steps.append(
         run_step(
             step("push", "push", str(best_model), cfg.hub_id, "--message", f"lerobot demo: {best} on {task}"),
@@ -677,19 +779,21 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
         "learning_curve": learning_curve(out, dagger_dir, summary["arms"]["bc"], labels["bc"]),
         "forest": out / "compare" / "forest.png",
     }
-    verdict = verdict_lines(cfg, summary, best, hub_eval, labels)
+    verdict = verdict_lines(cfg, summary, best, hub_eval, labels, floor)
     wall = time.perf_counter() - t0
-    report = write_report(out, cfg, steps, summary, best, hub_eval, labels, verdict, wall, plots)
+    load = sampler.stop()
+    report = write_report(out, cfg, steps, summary, best, hub_eval, labels, verdict, wall, load, plots)
     result = {
         "config": asdict(cfg),
         "wall_seconds": wall,
-        "load_average_end": os.getloadavg()[0],
+        "load_average": load,
         "steps": [{"name": s.name, "command": s.command, "seconds": s.seconds, "log": s.log} for s in steps],
         "compare": summary,
         "best": best,
         "hub_id": cfg.hub_id,
         "hub_eval": {"successes": hub_eval[0], "episodes": hub_eval[1]},
         "expert_labels": labels,
+        "solved_at_reset": floor,
         "verdict": verdict,
         "paths": {
             "report": str(report),
@@ -721,7 +825,10 @@ def main(tokens: list[str]) -> int:
         print(f"lerobot demo: {e}", file=sys.stderr)
         return 1
     p = res["paths"]
-    print(f"\n== done in {res['wall_seconds'] / 60:.1f} min")
+    load = res["load_average"]
+    print(
+        f"\n== done in {res['wall_seconds'] / 60:.1f} min (1-min load average {load['mean']:.1f}, max {load['max']:.1f})"
+    )
     print(f"report        {p['report']}")
     print(f"BC dataset    {p['dataset_bc']}")
     print(f"BC policy     {p['bc_model']}")

@@ -20,6 +20,8 @@ from lerobot_embodied.demo import (
     compare_summary,
     parse_demo_args,
     run_demo,
+    solved_at_reset,
+    successes_beyond,
     verdict_lines,
 )
 
@@ -138,6 +140,27 @@ def test_tie_keeps_dagger_and_says_so(tmp_path):
     assert "equal point estimates" in lines[2]
 
 
+def test_floor_of_seeds_that_start_solved(tmp_path):
+    # Known answer for the FetchPush reset distribution: of seeds 1009..1011 only 1009 starts with the block in the goal.
+    assert solved_at_reset("FetchPush-v4", [1009, 1010, 1011]) == [1009]
+    episodes = tmp_path / "episodes.jsonl"
+    rows = [("a", 1009, True), ("b", 1009, True), ("a", 1010, True), ("b", 1010, False), ("b", 1011, True)]
+    episodes.write_text(
+        "".join(json.dumps({"arm": a, "seed": sd, "success": ok}) + "\n" for a, sd, ok in rows)
+    )
+    assert successes_beyond(episodes, [1009]) == {"a": 1, "b": 1}
+
+
+def test_verdict_states_the_floor(tmp_path):
+    summary = compare_summary(
+        _report(tmp_path, (9, 100), (9, 100), 1.0, "no_difference"), {"policy_a": "dagger", "policy_b": "bc"}
+    )
+    floor = {"solved": 9, "n_seeds": 100, "beyond": {"dagger": 0, "bc": 0}}
+    lines = verdict_lines(DemoConfig(), summary, "dagger", (5, 50), {"bc": 1500, "dagger": 1500}, floor)
+    assert "9/100 seeds start solved (not moving scores 0.09)" in lines[0]
+    assert "successes beyond them: DAgger 0, BC 0" in lines[0]
+
+
 # --------------------------------------------------------------------------------------------------------------------
 # End to end.
 
@@ -163,6 +186,7 @@ def test_tiny_demo_end_to_end(tmp_path):
     assert len(res["verdict"]) == 3 and "\n".join(res["verdict"]) in proc.stdout
     # Both arms spent the same expert labels: BC's demos and DAgger's aggregate.
     assert res["expert_labels"]["bc"] == res["expert_labels"]["dagger"] > 0
+    assert res["solved_at_reset"]["n_seeds"] == res["compare"]["arms"]["bc"]["trials"]
     # The pushed policy is in the Hub cache and was evaluated by id.
     assert (hf_home / "hub" / "models--test--demo_tiny" / "refs" / "main").is_file()
     assert res["hub_eval"]["episodes"] == TINY["eval_episodes"]
