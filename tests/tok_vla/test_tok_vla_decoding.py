@@ -136,3 +136,14 @@ def test_direct_prefix_lm_mask_matches_paligemmas_own(tail_type):
         theirs = policy.vlm(**own, use_cache=False).logits
     real = own["attention_mask"].bool()
     torch.testing.assert_close(ours[real], theirs[real], rtol=0, atol=1e-5)
+
+
+def test_fast_chunks_longer_than_k_are_cut_and_counted():
+    rng = np.random.default_rng(0)
+    chunks = np.cumsum(rng.normal(0, 0.1, (256, CHUNK, ACTION_DIM)), axis=1).clip(-1, 1)
+    tok = make_tokenizer("fast", vocab_size=64).fit(chunks)
+    policy = TokVLAPolicy(tiny_config(max_action_tokens=2), action_tokenizer=tok)
+    b = batch(4)
+    codes = policy.encode_actions(b["action"])
+    assert codes.shape == (4, 2)
+    assert policy.n_truncated_chunks == int((tok.lengths(tok.encode(b["action"].numpy())) > 2).sum()) > 0

@@ -212,6 +212,7 @@ class TokVLAPolicy(PreTrainedPolicy):
         self.action_tokenizer = tok
         K, lo, hi, pad = action_layout(tok, config)  # noqa: N806
         self.n_action_tokens = K
+        self.n_truncated_chunks = 0  # FAST training chunks longer than K tokens (cut to K)
 
         if pretrained_dir is not None:
             vlm, processor = backbone_from_config(str(Path(pretrained_dir) / VLM_DIR), dtype)
@@ -422,6 +423,8 @@ class TokVLAPolicy(PreTrainedPolicy):
             fixed = np.full((codes.shape[0], K), self.vocab.pad_code, dtype=np.int64)
             n = min(K, codes.shape[1])
             fixed[:, :n] = codes[:, :n]
+            if codes.shape[1] > K:  # counted: raise --policy.max_action_tokens if this grows
+                self.n_truncated_chunks += int((codes[:, K:] != self.vocab.pad_code).any(axis=1).sum())
             codes = fixed
         return torch.from_numpy(codes).to(self.device)
 
