@@ -131,7 +131,7 @@ def run(cfg: RandomizationExperimentConfig) -> dict:
 def plot(d: dict, path: Path) -> None:
     """Success against friction (log x) with Wilson intervals, one line per policy; the training range shaded."""
     plt = common.pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = plt.subplots(figsize=(8, 4))
     lo, hi = d["config"]["train_friction"]
     ax.axvspan(lo, hi, color="tab:orange", alpha=0.08, label="randomized training range")
     ax.axvline(1.0, color="tab:blue", ls=":", alpha=0.6, label="nominal friction")
@@ -158,7 +158,7 @@ def plot(d: dict, path: Path) -> None:
     ax.set_xlabel("friction coefficient at evaluation")
     ax.set_ylabel("success (95% Wilson)")
     ax.set_title("friction sweep: nominal vs randomized training")
-    ax.legend(fontsize=8, loc="lower center")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
