@@ -3,9 +3,12 @@
 On recorded FetchPush-v4 pixel demos (obs_type=pixels_agent_pos, 32 px camera), for each action tokenizer
 (`uniform` 256 bins: K = H * A tokens per chunk; `rvq`: K = levels * latents) and decoding mode
 (`autoregressive`: K forward steps with a KV cache; `parallel`: one pass), at 1 and 2 torch threads:
-  - training samples/s, model only (batches prefetched through the preprocessor; forward + backward + AdamW);
+  - training samples/s, model only (batches prefetched through the preprocessor; forward + backward + AdamW),
+    from the median step time;
   - chunk latency at batch 1 (`predict_action_chunk`, prompt + image processing + decoding + detokenization),
     median and p90 over `--reps`.
+The setups are measured round-robin (one step / one chunk of each in turn) so that load from other processes on
+a shared machine hits them alike and the ratios stay meaningful.
 Ratios printed: rvq over uniform (fewer decode steps) and parallel over autoregressive.
 
 Usage (~3-6 min on 2 shared cores):
@@ -87,49 +90,63 @@ def fit_tokenizers(root: Path, chunk: int, rvq_steps: int) -> dict:
     return {"uniform": None, "rvq": rvq}
 
 
-def train_throughput(policy, pre, ds, batch_size: int, steps: int) -> float:
-    """Samples/s of forward + backward + AdamW step on prefetched batches, after one warm-up step."""
+def prefetch(pre, ds, batch_size: int, n: int) -> list[dict]:
+    """`n` preprocessed training batches (shuffled, seeded)."""
     loader = torch.utils.data.DataLoader(
         ds, batch_size=batch_size, shuffle=True, generator=torch.Generator().manual_seed(0), drop_last=True
     )
     batches, it = [], iter(loader)
-    while len(batches) < steps + 1:
+    while len(batches) < n:
         try:
             batches.append(pre(next(it)))
         except StopIteration:
             it = iter(loader)
-    opt = torch.optim.AdamW(policy.get_optim_params(), lr=1e-4)
-    policy.train()
-
-    def step(b):
-        loss, _ = policy.forward(b)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-
-    step(batches[0])
-    t0 = time.perf_counter()
-    for b in batches[1:]:
-        step(b)
-    return steps * batch_size / (time.perf_counter() - t0)
+    return batches
 
 
-def chunk_latency(policy, pre, ds, reps: int) -> tuple[float, float]:
-    """Median and p90 (ms) of predict_action_chunk at batch 1 over `reps` dataset frames (after 2 warm-ups)."""
-    policy.eval()
-    g = torch.Generator().manual_seed(1)
-    idx = torch.randint(0, len(ds), (reps + 2,), generator=g).tolist()
-    times = []
-    for n, i in enumerate(idx):
-        item = {k: v for k, v in ds[i].items() if k != "action"}
-        batch = pre(item)
-        t0 = time.perf_counter()
-        chunk = policy.predict_action_chunk(batch)
-        if n >= 2:
-            times.append(1e3 * (time.perf_counter() - t0))
-    assert chunk.shape[:2] == (1, policy.config.chunk_size)
-    times.sort()
-    return statistics.median(times), times[min(len(times) - 1, int(0.9 * len(times)))]
+def frames(pre, ds, n: int) -> list[dict]:
+    """`n` preprocessed single observations (batch 1) from seeded dataset indices."""
+    idx = torch.randint(0, len(ds), (n,), generator=torch.Generator().manual_seed(1)).tolist()
+    return [pre({k: v for k, v in ds[i].items() if k != "action"}) for i in idx]
+
+
+def interleaved(setups: dict, batches: list[dict], obs: list[dict], reps: int, steps: int) -> dict:
+    """Per setup: train samples/s and chunk latency, measured round-robin so machine load hits all alike.
+
+    Each round runs one training step (forward + backward + AdamW) of every setup, then one
+    `predict_action_chunk` (batch 1) of every setup; the first round is a warm-up.
+    """
+    opts = {k: torch.optim.AdamW(p.get_optim_params(), lr=1e-4) for k, p in setups.items()}
+    train_t = {k: [] for k in setups}
+    lat = {k: [] for k in setups}
+    bs = batches[0]["action"].shape[0]
+    for r in range(max(steps, reps) + 1):
+        for k, policy in setups.items():
+            if r <= steps:
+                policy.train()
+                t0 = time.perf_counter()
+                loss, _ = policy.forward(batches[r % len(batches)])
+                opts[k].zero_grad()
+                loss.backward()
+                opts[k].step()
+                if r:
+                    train_t[k].append(time.perf_counter() - t0)
+            if r <= reps:
+                policy.eval()
+                t0 = time.perf_counter()
+                chunk = policy.predict_action_chunk(obs[r % len(obs)])
+                if r:
+                    lat[k].append(1e3 * (time.perf_counter() - t0))
+                assert chunk.shape[:2] == (1, policy.config.chunk_size)
+    out = {}
+    for k in setups:
+        t = sorted(lat[k])
+        out[k] = {
+            "train_sps": bs / statistics.median(train_t[k]),
+            "lat_med": statistics.median(t),
+            "lat_p90": t[min(len(t) - 1, int(0.9 * len(t)))],
+        }
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,9 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--image-size", type=int, default=32)
     ap.add_argument("--chunk", type=int, default=16, help="H")
     ap.add_argument("--batch-size", type=int, default=16)
-    ap.add_argument("--train-steps", type=int, default=10)
+    ap.add_argument("--train-steps", type=int, default=15)
     ap.add_argument("--reps", type=int, default=20)
-    ap.add_argument("--rvq-steps", type=int, default=500)
+    ap.add_argument("--rvq-steps", type=int, default=300)
     ap.add_argument("--threads", default="1,2", help="comma-separated torch thread counts")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--write-results", action="store_true")
@@ -150,29 +167,26 @@ def main(argv: list[str] | None = None) -> int:
     root = record(args.work / "ds", args.episodes, seed=0, size=args.image_size)
     toks = fit_tokenizers(root, args.chunk, args.rvq_steps)
     threads = [int(t) for t in args.threads.split(",")]
-    results = []  # dicts: tokenizer, decoding, threads, K, train_sps, lat_med, lat_p90
+    setups, pre, ds = {}, None, None
     for name, tok in toks.items():
         for decoding in ("autoregressive", "parallel"):
             policy, pre, ds = build(
                 root, tok, chunk_size=args.chunk, n_action_steps=args.chunk // 2, decoding=decoding,
                 tiny_image_size=args.image_size,
             )  # fmt: skip
-            for n in threads:
-                torch.set_num_threads(n)
-                sps = train_throughput(policy, pre, ds, args.batch_size, args.train_steps)
-                med, p90 = chunk_latency(policy, pre, ds, args.reps)
-                row = {
-                    "tokenizer": name,
-                    "decoding": decoding,
-                    "threads": n,
-                    "K": policy.n_action_tokens,
-                    "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
-                    "train_sps": sps,
-                    "lat_med": med,
-                    "lat_p90": p90,
-                }
-                results.append(row)
-                print(json.dumps(row), flush=True)
+            setups[(name, decoding)] = policy
+    batches = prefetch(pre, ds, args.batch_size, args.train_steps + 1)
+    obs = frames(pre, ds, args.reps + 1)
+    results = []  # dicts: tokenizer, decoding, threads, K, train_sps, lat_med, lat_p90
+    for n in threads:
+        torch.set_num_threads(n)
+        measured = interleaved(setups, batches, obs, args.reps, args.train_steps)
+        for (name, decoding), m in measured.items():
+            policy = setups[(name, decoding)]
+            row = {"tokenizer": name, "decoding": decoding, "threads": n, "K": policy.n_action_tokens,
+                   "params_M": sum(p.numel() for p in policy.parameters()) / 1e6, **m}  # fmt: skip
+            results.append(row)
+            print(json.dumps(row), flush=True)
 
     def get(tok, dec, n):
         return next(r for r in results if (r["tokenizer"], r["decoding"], r["threads"]) == (tok, dec, n))
@@ -186,8 +200,9 @@ def main(argv: list[str] | None = None) -> int:
         f"Dataset: {args.episodes} scripted FetchPush-v4 episodes, {args.image_size} px camera + state, "
         f"recorded with `lerobot_embodied.record`. Tiny backbone (PaliGemma: SigLIP 1 layer x 32, Gemma 2 layers x "
         f"64), H={args.chunk}, A=4; uniform = 256 bins (K = H * A), rvq = 4 levels x 2 latents x 256 codes "
-        f"({args.rvq_steps} fit steps). Train: batch {args.batch_size}, {args.train_steps} steps, batches "
-        f"prefetched. Latency: batch 1, `predict_action_chunk`, {args.reps} frames.",
+        f"({args.rvq_steps} fit steps). Train: batch {args.batch_size}, median of {args.train_steps} steps, batches "
+        f"prefetched. Latency: batch 1, `predict_action_chunk`, {args.reps} frames. The four setups are measured "
+        "round-robin (one step / one chunk of each in turn), so load from other processes hits them alike.",
         "",
         "| tokenizer | K | decoding | threads | train samples/s | chunk latency median (p90) |",
         "|---|---|---|---|---|---|",
