@@ -478,8 +478,12 @@ def verdict_lines(
     )
     line3 = (
         f"Pushed {label[best]} ({why}) as {cfg.hub_id}; reloaded by id in a fresh process: "
-        f"{k}/{n} = {k / n:.2f} [{lo:.2f}, {hi:.2f}] on held-out seeds."
+        f"{k}/{n} = {k / n:.2f} [{lo:.2f}, {hi:.2f}] on held-out seeds"
     )
+    if floor is not None and "hub_eval" in floor:
+        hf = floor["hub_eval"]
+        line3 += f" ({hf['solved']} of them start solved; successes beyond them: {hf['beyond']})"
+    line3 += "."
     return [line1, line2, line3]
 
 
@@ -614,7 +618,14 @@ def write_report(
         "## The pushed policy",
         "",
         f"`{cfg.hub_id}` ({best}) from the local Hub cache, evaluated by `lerobot eval` in a fresh process: "
-        f"{k}/{n} = {k / n:.2f} [{lo:.2f}, {hi:.2f}]. Rerun recording of one episode: "
+        f"{k}/{n} = {k / n:.2f} [{lo:.2f}, {hi:.2f}]"
+        + (
+            f" ({summary['floor']['hub_eval']['solved']} of its seeds start solved; successes beyond them: "
+            f"{summary['floor']['hub_eval']['beyond']})"
+            if "hub_eval" in summary.get("floor", {})
+            else ""
+        )
+        + ". Rerun recording of one episode: "
         f"`{rel(out / 'rollout.rrd')}` (`rerun {out / 'rollout.rrd'}`).",
         "",
     ]
@@ -773,6 +784,12 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     )
     successes = eval_successes(out / "hub_eval" / "eval_info.json")
     hub_eval = (sum(successes), len(successes))
+    # lerobot-eval resets episode j with seed + j (batches of eval.batch_size consecutive seeds).
+    hub_solved = set(solved_at_reset(task, [eval_seed + j for j in range(len(successes))]))
+    floor["hub_eval"] = {
+        "solved": len(hub_solved),
+        "beyond": sum(ok for j, ok in enumerate(successes) if eval_seed + j not in hub_solved),
+    }
 
     labels = expert_labels(bc_data, dagger_dir)
     plots = {

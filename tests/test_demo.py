@@ -155,10 +155,18 @@ def test_verdict_states_the_floor(tmp_path):
     summary = compare_summary(
         _report(tmp_path, (9, 100), (9, 100), 1.0, "no_difference"), {"policy_a": "dagger", "policy_b": "bc"}
     )
-    floor = {"solved": 9, "n_seeds": 100, "beyond": {"dagger": 0, "bc": 0}}
+    floor = {
+        "solved": 9,
+        "n_seeds": 100,
+        "beyond": {"dagger": 0, "bc": 0},
+        "hub_eval": {"solved": 5, "beyond": 0},
+    }
     lines = verdict_lines(DemoConfig(), summary, "dagger", (5, 50), {"bc": 1500, "dagger": 1500}, floor)
     assert "9/100 seeds start solved (not moving scores 0.09)" in lines[0]
     assert "successes beyond them: DAgger 0, BC 0" in lines[0]
+    assert lines[2].endswith(
+        "5/50 = 0.10 [0.04, 0.21] on held-out seeds (5 of them start solved; successes beyond them: 0)."
+    )
 
 
 # --------------------------------------------------------------------------------------------------------------------
