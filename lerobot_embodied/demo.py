@@ -6,7 +6,7 @@ Usage::
                  [demos=10] [rounds=2] [episodes_per_round=10] [steps_per_round=600] [trials=100]
                  [eval_episodes=50] [dagger_eval_episodes=20] [task=FetchPush-v4]
 
-Every step is a subprocess running the ``lerobot`` command a user would type (``report.md`` lists them):
+Steps 1-6 each run, as a subprocess, the ``lerobot`` command a user would type (``report.md`` lists them):
 
 1. ``lerobot record-demos``: the scripted expert's FetchPush demonstrations for behaviour cloning (as many episodes
    as DAgger's final aggregate holds, so both arms spend the same number of expert labels);
@@ -19,8 +19,10 @@ Every step is a subprocess running the ``lerobot`` command a user would type (``
    significant) to the Hub-style local cache as ``hub_id``;
 6. ``lerobot eval policy.path=<hub_id> ... rerun=...``: loaded back by its id in a fresh process, evaluated on seeds
    neither training nor the comparison used, and one of its episodes written as a Rerun recording;
-7. ``out/report.md``: the commands with their wall times, the DAgger learning curve against expert labels (BC at
-   its label budget beside it), the forest plot of the comparison's intervals, and the three-line verdict.
+7. ``out/report.md`` (and ``out/demo.json``): the commands with their wall times, the DAgger learning curve against
+   expert labels (BC at its label budget beside it), the forest plot of the comparison's intervals, and the
+   three-line verdict, which also states the floor: how many evaluation seeds start solved (a policy that never
+   moves succeeds on exactly those) and how many successes each arm has beyond them.
 
 ``tiny=true`` shrinks every setting for a smoke test (about a minute of compute after the imports); explicit options
 win over it. Exit status: 0 done, 2 a usage error, 1 a step that failed (its log is in ``out/logs``).
@@ -41,7 +43,7 @@ from pathlib import Path
 
 from lerobot_embodied.args import CliError
 
-#: The embedded default: the task every step runs on, and its episode length in frames.
+#: The embedded default task every step runs on.
 DEFAULT_TASK = "FetchPush-v4"
 
 #: Settings of ``tiny=true`` (explicit options override them).
@@ -231,12 +233,16 @@ def _watch_lines(path: Path, total: int, desc: str, stop: threading.Event) -> No
     """A progress bar over the lines of a growing JSONL file (for steps that print none of their own)."""
     from tqdm import tqdm
 
+    def count() -> int:
+        if not path.exists():
+            return 0
+        with path.open() as f:
+            return sum(1 for _ in f)
+
     with tqdm(total=total, desc=desc, unit="ep", mininterval=1.0) as bar:
         while not stop.wait(1.0):
-            n = sum(1 for _ in path.open()) if path.exists() else 0
-            bar.update(max(0, n - bar.n))
-        n = sum(1 for _ in path.open()) if path.exists() else 0
-        bar.update(max(0, n - bar.n))
+            bar.update(max(0, count() - bar.n))
+        bar.update(max(0, count() - bar.n))
 
 
 class LoadSampler:
