@@ -342,6 +342,14 @@ def _dagger_rows(js: Path) -> list[Row]:
     ]
 
 
+def _tok_vla_args(a, w):
+    threads = ",".join(str(n) for n in sorted({1, a.threads}))
+    common = ["--work", str(w / "tok_vla"), "--threads", threads]
+    if a.quick:
+        return [*common, "--episodes", "2", "--train-steps", "3", "--reps", "3", "--rvq-steps", "20"]
+    return common  # its defaults: 10 pixel episodes, 15 train steps, 20 latency reps (~3-6 min)
+
+
 def _no_args(a, w):
     return []
 
@@ -366,6 +374,7 @@ BENCHES = [
     Bench("data", "data.py", _data_args, _data_rows, 600),
     Bench("action_tokenizers", "action_tokenizers.py", _tok_args, _tok_rows, 900),
     Bench("dagger", "dagger.py", _dagger_args, _dagger_rows, 1200),
+    Bench("tok_vla", "tok_vla.py", _tok_vla_args, _generic_rows("tok_vla"), 900),
 ]
 #: Scripts with no entry above (e.g. a new bench/tok_vla.py) run with their own defaults; when a script accepts
 #: ``--json PATH`` its ``{"rows": [{measure, ours, reference, ratio, note}]}`` goes into the table, otherwise only its
