@@ -3,7 +3,8 @@
 Observation split of gymnasium-robotics' Dict observation (``Ds`` = 10 for every task):
 
 - ``agent_pos`` (10,): gripper position (3), gripper linear velocity * dt (3), finger joint positions (2), finger
-  joint velocities * dt (2).
+  joint velocities * dt (2); the finger entries are exactly 0 in Reach and Push, whose gripper is blocked (their raw
+  readings are 1e-4-level physics noise).
 - ``environment_state``: ``FetchReach-v4`` -> the goal (3,); tasks with a block -> block position (3), block
   rotation as Euler angles (3), block linear velocity * dt relative to the gripper (3), block angular
   velocity * dt (3), goal (3) = (15,).
@@ -62,6 +63,16 @@ def fetch_has_object(task: str) -> bool:
     return not task.startswith("FetchReach")
 
 
+# gymnasium-robotics blocks the gripper (block_gripper=True) in these tasks: the fingers never move, and their
+# position / velocity readings are physics noise at the 1e-4 level.
+BLOCKED_GRIPPER_TASKS = ("FetchReach", "FetchPush", "FetchSlide")
+
+
+def fetch_gripper_blocked(task: str) -> bool:
+    """True for the Fetch tasks whose gripper is blocked (Reach, Push, Slide)."""
+    return task.startswith(BLOCKED_GRIPPER_TASKS)
+
+
 def fetch_env_state_dim(task: str) -> int:
     """``De`` of ``environment_state`` for a Fetch task: 3 for Reach, 15 with a block."""
     return 15 if fetch_has_object(task) else 3
@@ -88,7 +99,12 @@ def split_fetch_obs(task: str, obs: dict[str, np.ndarray]) -> tuple[np.ndarray, 
         # grip_pos 0:3, gripper_state 3:5, grip_velp 5:8, gripper_vel 8:10
         agent = np.concatenate([o[0:3], o[5:8], o[3:5], o[8:10]])
         env_state = np.asarray(goal)
-    return agent.astype(np.float32), env_state.astype(np.float32)
+    agent = agent.astype(np.float32)
+    if fetch_gripper_blocked(task):
+        # Report a blocked gripper's finger state (agent_pos 6..9) as exactly 0: its readings are noise, and
+        # MIN_MAX normalization would stretch that 1e-4 jitter into full-range features a policy can latch onto.
+        agent[6:10] = 0.0
+    return agent, env_state.astype(np.float32)
 
 
 def _to_target(pos: np.ndarray, target: np.ndarray, gain: float = 1.0) -> np.ndarray:
