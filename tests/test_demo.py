@@ -1,7 +1,7 @@
 """``lerobot demo``: option errors and the verdict's honesty (fast), the whole demo at tiny settings (slow).
 
 The end-to-end run spawns eight ``lerobot`` processes (record-demos, train, dagger, compare, push, eval from the
-Hub cache with a Rerun recording); at ``tiny=true`` that is 2.5-5 minutes on 2 shared cores, so it is ``slow``.
+Hub cache with a Rerun recording); at ``tiny=true`` that is 4-12 minutes on 2 shared cores (mostly process start-up), so it is ``slow``.
 """
 
 import json
@@ -174,11 +174,12 @@ def test_verdict_states_the_floor(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(1800)  # 4-12 min on 2 shared cores, depending on the load
 def test_tiny_demo_end_to_end(tmp_path):
     out, hf_home = tmp_path / "demo_out", tmp_path / "hf_home"
     env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HOME": str(hf_home), "HF_HUB_OFFLINE": "1"}
     cmd = [str(BIN / "lerobot"), "demo", "tiny=true", f"out={out}", "seed=0", "hub_id=test/demo_tiny"]
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=1700)
     assert proc.returncode == 0, f"STDOUT\n{proc.stdout[-4000:]}\nSTDERR\n{proc.stderr[-4000:]}"
 
     res = json.loads((out / "demo.json").read_text())
