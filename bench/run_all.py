@@ -370,10 +370,10 @@ def _generic_rows(name: str) -> Callable[[Path], list[Row]]:
 BENCHES = [
     Bench("env_throughput", "env_throughput.py", _env_args, _env_rows, 600),
     Bench("rh_diffusion", "rh_diffusion.py", _rh_args, _rh_rows, 900),
-    Bench("rh_diffusion_success", "rh_diffusion_success.py", _success_args, _success_rows, 900),
-    Bench("data", "data.py", _data_args, _data_rows, 600),
+    Bench("rh_diffusion_success", "rh_diffusion_success.py", _success_args, _success_rows, 1500),
+    Bench("data", "data.py", _data_args, _data_rows, 900),
     Bench("action_tokenizers", "action_tokenizers.py", _tok_args, _tok_rows, 900),
-    Bench("dagger", "dagger.py", _dagger_args, _dagger_rows, 1200),
+    Bench("dagger", "dagger.py", _dagger_args, _dagger_rows, 1500),
     Bench("tok_vla", "tok_vla.py", _tok_vla_args, _generic_rows("tok_vla"), 900),
 ]
 #: Scripts with no entry above (e.g. a new bench/tok_vla.py) run with their own defaults; when a script accepts
