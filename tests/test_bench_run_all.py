@@ -75,3 +75,33 @@ def test_rows_are_oriented_so_that_above_one_means_ours_is_better(run_all, tmp_p
     assert rows["tokens per chunk"] == pytest.approx(4.0)  # 4x fewer tokens: better
     assert rows["held-out mean abs error"] == pytest.approx(0.2)  # 5x the error: worse
     assert rows["encode+decode values/s"] == pytest.approx(0.1)
+
+
+def test_every_parser_reads_the_json_its_script_writes(run_all, tmp_path):
+    docs = {
+        "success": {"budget_s": 90.0, "episodes": 50, "eval_episodes": 50, "threads": 2, "mcnemar_p": 0.125,
+                    "policies": {"rh_diffusion": {"steps": 6000, "step_s": 0.025, "successes": 11, "trials": 50},
+                                 "diffusion down_dims=[64,128,256]": {"steps": 1293, "step_s": 0.116,
+                                                                      "successes": 7, "trials": 50}}},
+        "data": {"episodes": 50, "batch": 64, "steps": [20, 120], "threads": 2, "ratio": 9.2,
+                 "fast_data": {"samples_per_s": 2054.7, "t1": 16.4, "t2": 19.5},
+                 "lerobot_train": {"samples_per_s": 223.8, "t1": 24.4, "t2": 53.0}},
+        "dagger": {"dagger": [{"success_rate": 0.1, "ci_low": 0.04, "ci_high": 0.21, "eval_episodes": 50,
+                               "expert_labels_total": 2000}],
+                   "bc": [{"success_rate": 0.12, "ci_low": 0.06, "ci_high": 0.24, "eval_episodes": 50,
+                           "expert_labels_total": 2000}]},
+        "generic": {"rows": [{"measure": "m", "ours": "1 ms", "reference": "2 ms", "ratio": 2.0, "note": "n"}]},
+    }  # fmt: skip
+    paths = {}
+    for name, doc in docs.items():
+        paths[name] = tmp_path / f"{name}.json"
+        paths[name].write_text(json.dumps(doc))
+    (success,) = run_all._success_rows(paths["success"])
+    assert success.ratio == pytest.approx(11 / 7) and "McNemar exact p = 0.125" in success.note
+    (data,) = run_all._data_rows(paths["data"])
+    assert data.ratio == pytest.approx(9.2)
+    dagger, imitation = run_all._dagger_rows(paths["dagger"])
+    assert dagger.ratio == pytest.approx(0.1 / 0.12) and "overlap" in dagger.note
+    assert imitation.ratio is None and "cannot be installed beside lerobot 0.6.1" in imitation.note
+    (generic,) = run_all._generic_rows("tok_vla")(paths["generic"])
+    assert (generic.bench, generic.ratio) == ("tok_vla", 2.0)
