@@ -1,10 +1,11 @@
 """Multi-task (slow): one tiny tok_vla trained on FetchReach + FetchPush pixel demos with their instructions.
 
 The same weights are evaluated on each task with its own instruction (success with Wilson intervals, printed) and
-on FetchReach with FetchPush's instruction. The assertion is on the language pathway: on the same recorded
-observations, swapping the instruction changes the predicted chunks (a policy that ignored the prompt could not
-pass). Success numbers are reported, not asserted (a random-init backbone on 32 px images learns little of
-FetchPush in a CPU budget).
+on FetchReach with FetchPush's instruction. Asserted: the loss falls, and on recorded FetchReach frames the
+FetchReach instruction gives chunks closer to the expert's labels than the FetchPush instruction does on the same
+observations (learned instruction conditioning; a policy that ignored the prompt, or an untrained one, would not
+show it reliably). Success numbers are reported, not asserted (a random-init backbone on 32 px images learns little
+in a CPU budget). Sizes: TOK_VLA_MT_EPISODES (20 per task), TOK_VLA_MT_STEPS (800), TOK_VLA_MT_EVAL (10).
 """
 
 from __future__ import annotations
@@ -24,9 +25,9 @@ pytestmark = pytest.mark.slow
 pytest.importorskip("lerobot_env_embodied")
 
 TASKS = ("FetchReach-v4", "FetchPush-v4")
-EPISODES = int(os.environ.get("TOK_VLA_MT_EPISODES", "30"))
-STEPS = int(os.environ.get("TOK_VLA_MT_STEPS", "1500"))
-EVAL_EPISODES = int(os.environ.get("TOK_VLA_MT_EVAL", "20"))
+EPISODES = int(os.environ.get("TOK_VLA_MT_EPISODES", "20"))
+STEPS = int(os.environ.get("TOK_VLA_MT_STEPS", "800"))
+EVAL_EPISODES = int(os.environ.get("TOK_VLA_MT_EVAL", "10"))
 KEEP = (OBS_IMAGE, OBS_STATE, ACTION, "task")
 
 
@@ -75,6 +76,7 @@ def _evaluate(policy, pre, post, task: str, n: int, instruction: str | None) -> 
     return [bool(e["success"]) for e in info["per_episode"]]
 
 
+@pytest.mark.timeout(3000)  # 10-25 min on 2 shared cores, depending on the load
 def test_multitask_instruction_following(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.policies.factory import make_pre_post_processors
@@ -126,6 +128,8 @@ def test_multitask_instruction_following(tmp_path):
             sched.step()
             losses.append(loss.item())
             step += 1
+            if step % 100 == 0:
+                print(f"step {step}: loss {sum(losses[-100:]) / 100:.3f}", flush=True)
             if step == STEPS:
                 break
     policy.eval()
@@ -166,3 +170,4 @@ def test_multitask_instruction_following(tmp_path):
     print(json.dumps(report, indent=2))
     assert report["loss_first_last"][1] < 0.6 * report["loss_first_last"][0]
     assert differs > 0.5, report
+    assert err[TASKS[0]] < err[TASKS[1]], report
