@@ -607,8 +607,8 @@ def write_report(
         *(
             [
                 f"{summary['floor']['solved']} of the {summary['floor']['n_seeds']} comparison seeds start solved (the "
-                "block already within the goal threshold): a policy that never moves scores "
-                f"{summary['floor']['solved']}/{summary['floor']['n_seeds']} on them. Successes on the other seeds: DAgger "
+                "block already within the goal threshold), so a policy that never moves scores "
+                f"{summary['floor']['solved']}/{summary['floor']['n_seeds']}. Successes on the other seeds: DAgger "
                 f"{summary['floor']['beyond']['dagger']}, BC {summary['floor']['beyond']['bc']}."
             ]
             if summary.get("floor")
