@@ -79,7 +79,8 @@ STAGES = {
     "ready": ("ready@3", 2, 3),  # the finished copy sits beside root: recovery promotes it
     "swapped": ("swapped@2", 3, 3),
 }
-SLOW_STAGES = {"staged", "finalized", "swapped"}  # ~45 s each (two child processes importing LeRobot)
+# ~40 s each (two child processes importing LeRobot): only "saved", inside LeRobot's writer, runs by default.
+SLOW_STAGES = {"staged", "finalized", "ready", "swapped"}
 
 
 @pytest.mark.timeout(300)
