@@ -52,3 +52,45 @@ def tiny_run(out, **overrides):
     }
     kwargs.update(overrides)
     return DaggerRunConfig(**kwargs)
+
+
+def spawn(args: list[str], pause: str | None = None):
+    """Start ``python args...`` in its own process group, stdin/stdout piped (text), 1 torch thread; with ``pause``,
+    the writer's ``LEROBOT_DAGGER_PAUSE`` hook stops it at that stage (see ``aggregate.pause_point``)."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    env.pop("LEROBOT_DAGGER_PAUSE", None)
+    if pause:
+        env["LEROBOT_DAGGER_PAUSE"] = pause
+    return subprocess.Popen(
+        [sys.executable, *args],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        env=env,
+        text=True,
+        start_new_session=True,
+    )
+
+
+def lines_until_pause(proc) -> list[str]:
+    """The child's stdout lines up to and including its ``paused:<stage>`` line (all of them if it never pauses)."""
+    lines = []
+    for line in proc.stdout:
+        lines.append(line.strip())
+        if line.startswith("paused:"):
+            break
+    return lines
+
+
+def kill_group(proc) -> None:
+    """SIGKILL the child's whole process group and reap it (no-op once it has ended)."""
+    import os
+    import signal
+
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=30)

@@ -5,14 +5,11 @@ A child process appends synthetic episodes with :class:`AggregateWriter`; the ``
 it at a named stage of its third write session, where the test kills it. No sleeps: the child announces the stage.
 """
 
-import os
-import signal
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
 import pytest
+from dagger_helpers import kill_group, lines_until_pause, spawn
 
 REPO = "local/crash_safety"
 
@@ -46,19 +43,7 @@ CHILD = textwrap.dedent(
 
 
 def _child(root, n, pause=None):
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    env.pop("LEROBOT_DAGGER_PAUSE", None)
-    if pause:
-        env["LEROBOT_DAGGER_PAUSE"] = pause
-    return subprocess.Popen(
-        [sys.executable, "-c", CHILD, str(root), str(n)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        env=env,
-        text=True,
-        start_new_session=True,
-    )
+    return spawn(["-c", CHILD, str(root), str(n)], pause)
 
 
 def _episodes(root) -> list[float]:
@@ -94,19 +79,11 @@ def test_kill_at_each_write_stage_keeps_root_loadable(tmp_path, stage):
     root = tmp_path / "ds"
     proc = _child(root, 4, pause=pause)
     try:
-        lines = []
-        for line in proc.stdout:
-            lines.append(line.strip())
-            if line.startswith("paused:"):
-                break
-        assert lines[-1] == f"paused:{stage}", f"child never reached {stage}: {lines}"
+        lines = lines_until_pause(proc)
+        assert lines[-1:] == [f"paused:{stage}"], f"child never reached {stage}: {lines}"
         assert lines[:2] == ["wrote:0", "wrote:1"]
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        kill_group(proc)
 
     assert _episodes(root) == [0.0, 1.0, 2.0][:before]  # root is complete as it stands after the kill
     leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".ds.")]

@@ -2,13 +2,9 @@
 ``resume=true`` finishes the run without duplicating or losing an episode."""
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
-from dagger_helpers import TINY_LEARNER_TOKENS
+from dagger_helpers import TINY_LEARNER_TOKENS, kill_group, lines_until_pause, spawn
 from lerobot_policy_dagger.aggregate import episodes_per_round
 
 TOKENS = [
@@ -38,31 +34,12 @@ def test_kill_mid_round_then_resume(tmp_path):
     code = (
         f"import sys; from lerobot_policy_dagger.cli import main; sys.exit(main({[*TOKENS, f'out={out}']!r}))"
     )
-    env = {
-        **os.environ,
-        "OMP_NUM_THREADS": "1",
-        "LEROBOT_DAGGER_PAUSE": "saved@4",
-    }  # sessions: 2 demos, then r1
-    proc = subprocess.Popen(
-        [sys.executable, "-c", code],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        env=env,
-        text=True,
-        start_new_session=True,
-    )
+    proc = spawn(["-c", code], pause="saved@4")  # write sessions: 2 demos, then round 1's episodes
     try:
-        for line in proc.stdout:
-            if line.startswith("paused:"):
-                break
-        assert line.strip() == "paused:saved", "the dagger run ended before reaching round 1's 2nd episode"
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
+        lines = lines_until_pause(proc)
+        assert lines[-1:] == ["paused:saved"], "the dagger run ended before reaching round 1's 2nd episode"
     finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+        kill_group(proc)
 
     done = episodes_per_round(root)
     assert done[0] == [0, 1] and len(done[1]) == 1  # exactly the completed episodes

@@ -526,6 +526,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
         video=cfg.video,
     )
     human = None
+    owns_teleop = False  # a teleoperator this run builds is closed by it; one passed in stays the caller's
     if cfg.variant == "human_gated":
         if teleop is None:
             if cfg.teleop is None:
@@ -534,7 +535,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
                 )
             from lerobot.teleoperators.utils import make_teleoperator_from_config
 
-            teleop = make_teleoperator_from_config(cfg.teleop)
+            teleop, owns_teleop = make_teleoperator_from_config(cfg.teleop), True
         human = TeleopExpert(
             teleop, keys=cfg.teleop_keys, scale=cfg.teleop_scale or 1.0, offset=cfg.teleop_offset
         )
@@ -608,8 +609,8 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
     finally:
         for e in envs:
             e.close()
-        if human is not None and teleop is not None and cfg.teleop is not None:
-            human.close()  # a teleoperator this run built; one passed in stays the caller's
+        if owns_teleop:
+            human.close()
     return records
 
 
