@@ -11,13 +11,15 @@
 """
 
 import math
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from torch import nn
+
+from lerobot_embodied.experiments.common import fit
+from lerobot_embodied.experiments.multimodality import MseChunkPolicy
 
 pytestmark = pytest.mark.slow
 
@@ -71,58 +73,6 @@ def obstacle_data(tmp_path_factory):
     return cfg, ds.meta, full, pre, post
 
 
-def _fit(model: nn.Module, params, loss_fn, full: dict, steps: int, lr: float, after_step=None) -> None:
-    """AdamW, 100-step warm-up then cosine, grad-norm clip 10, in-memory batches from a seeded generator."""
-    g = torch.Generator().manual_seed(0)
-    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-6)
-    sched = torch.optim.lr_scheduler.LambdaLR(
-        opt, lambda s: min(1.0, (s + 1) / 100) * 0.5 * (1 + math.cos(math.pi * s / steps))
-    )
-    n = full["action"].shape[0]
-    model.train()
-    for _ in range(steps):
-        idx = torch.randint(0, n, (BATCH,), generator=g)
-        loss = loss_fn({k: v[idx] for k, v in full.items()}, g)
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
-        opt.step()
-        opt.zero_grad()
-        sched.step()
-        if after_step is not None:
-            after_step()
-    model.eval()
-
-
-class MseChunkPolicy(nn.Module):
-    """Baseline of similar size: MLP on the flattened (To, Ds + De) history -> (H, A) chunk, MSE loss."""
-
-    def __init__(self, cfg, in_dim: int, action_dim: int, width: int = 384):
-        super().__init__()
-        self.cfg, self.action_dim = cfg, action_dim
-        out = cfg.horizon * action_dim
-        self.net = nn.Sequential(
-            nn.Linear(in_dim * cfg.n_obs_steps, width), nn.Mish(), nn.Linear(width, width), nn.Mish(),
-            nn.Linear(width, width), nn.Mish(), nn.Linear(width, out),
-        )  # fmt: skip
-        self.reset()
-
-    def reset(self):
-        self.history, self.queue = [], []
-
-    def chunk(self, obs: torch.Tensor) -> torch.Tensor:  # (B, To, D) -> (B, H, A)
-        return self.net(obs.flatten(1)).view(obs.shape[0], self.cfg.horizon, self.action_dim)
-
-    @torch.no_grad()
-    def select_action(self, batch: dict) -> torch.Tensor:
-        x = torch.cat([batch["observation.state"], batch["observation.environment_state"]], dim=-1)  # (B, D)
-        self.history = [*(self.history or [x] * self.cfg.n_obs_steps)[1:], x]
-        if not self.queue:
-            self.queue = list(
-                self.chunk(torch.stack(self.history, dim=1))[:, : self.cfg.n_action_steps].unbind(1)
-            )
-        return self.queue.pop(0)
-
-
 def _evaluate(policy, pre, post, n: int) -> dict:
     from lerobot_env_embodied.obstacle import ObstacleTaskEnv
 
@@ -158,10 +108,8 @@ def test_rh_diffusion_solves_bimodal_obstacle_and_mse_does_not(obstacle_data):
     cfg, meta, full, pre, post = obstacle_data
     torch.manual_seed(0)  # weight init
     policy = make_policy(cfg, ds_meta=meta)
-    t0 = time.perf_counter()
-    _fit(policy, policy.get_optim_params(), lambda b, g: policy.forward(b, generator=g)[0], full, TRAIN_STEPS,
-         1e-3, after_step=policy.update)  # fmt: skip
-    train_s = time.perf_counter() - t0
+    train_s = fit(policy, policy.get_optim_params(), lambda b, g: policy.forward(b, generator=g)[0], full,
+                  steps=TRAIN_STEPS, lr=1e-3, batch_size=BATCH, after_step=policy.update, progress=False)  # fmt: skip
     rh = _evaluate(policy, pre, post, N_EVAL)
 
     torch.manual_seed(0)
@@ -175,7 +123,7 @@ def test_rh_diffusion_solves_bimodal_obstacle_and_mse_does_not(obstacle_data):
         obs = torch.cat([b["observation.state"], b["observation.environment_state"]], dim=-1)  # (B, To, D)
         return nn.functional.mse_loss(mse.chunk(obs), b["action"])
 
-    _fit(mse, mse.parameters(), mse_loss, full, TRAIN_STEPS, 1e-3)
+    fit(mse, mse.parameters(), mse_loss, full, steps=TRAIN_STEPS, lr=1e-3, batch_size=BATCH, progress=False)
     base = _evaluate(mse, pre, post, N_EVAL)
     report = f"rh_diffusion {rh} (train {train_s:.0f} s), mse {base}"
     print(report)
