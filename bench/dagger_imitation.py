@@ -1,0 +1,414 @@
+"""imitation's DAgger (HumanCompatibleAI/imitation, PyPI ``imitation``) on the suite's Fetch tasks and scripted expert.
+
+    python bench/dagger_imitation.py [--tasks FetchReach FetchPush] [--venv /tmp/imit-venv] [--out DIR]
+
+imitation 1.0.1 pins gymnasium 0.29 and stable-baselines3 2.2, which cannot be installed beside lerobot 0.6.1, so this
+script builds its own virtual environment (``--venv``, from ``bench/imitation-requirements.txt``, through ``uv``;
+the project's ``.venv`` is not touched) and re-runs itself inside it (``--inner``). The first run installs ~110
+packages from PyPI (about 30 s with a warm uv cache); later runs reuse the venv.
+
+What runs, per task:
+
+- Env: gymnasium-robotics 1.2.4's ``FetchReach-v2`` / ``FetchPush-v2`` (the newest Fetch version that installs with
+  gymnasium 0.29; the suite uses v4 from gymnasium-robotics 1.4), 50-step episodes, state observations flattened to
+  ``concat(agent_pos, environment_state)`` by the suite's own ``split_fetch_obs`` (so the blocked gripper's finger
+  entries are exactly 0, as in our env): (13,) for Reach, (25,) for Push.
+- Expert: the suite's ``fetch_expert_action`` (``envs/embodied/lerobot_env_embodied/fetch.py``, loaded from that file
+  without importing lerobot), called with the v4 task name (the observation layout is the same in v2), wrapped as a
+  Stable-Baselines3 ``BasePolicy``.
+- Learner and loop: imitation's ``SimpleDAggerTrainer`` with its ``bc.BC`` (default ``FeedForward32Policy``, a
+  Gaussian MLP 32x32 trained by negative log-likelihood; ``--net-arch`` changes the hidden sizes), warm-started each
+  round as imitation does. Each round is one call of ``SimpleDAggerTrainer.train`` (round 0: beta = 1, expert demos
+  only; round i: beta = ``beta_decay`` ** i, the same schedule as ``bench/dagger.py --beta exp:0.5``), with
+  ``--steps`` BC batches of ``--batch-size`` per round on all data aggregated so far. imitation's in-training rollout
+  logging (``log_rollouts_venv``) is switched off: it would step the collection env.
+- Seeds: episode j of round i resets with ``seed + 100000 * i + j`` and evaluation episode j with
+  ``1000000 + seed + j``, as in ``bench/dagger.py``; ``torch.manual_seed(seed)``, ``np.random.default_rng(seed)`` for
+  imitation's coin flips.
+- Per round: expert labels so far (every visited state is labelled), success of the learner alone (deterministic
+  mean action) on ``--eval-episodes`` episodes with a 95% Wilson interval (success = ``is_success`` at any step, as
+  in our harness), and wall-clock seconds for collection (``train`` minus BC), BC training and evaluation. The
+  expert alone is also evaluated on the same seeds, as a check of the v2 env.
+
+Outputs: ``OUT/<task>.json`` (per-round records and the settings) and a markdown table on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+import types
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+REQUIREMENTS = REPO / "bench" / "imitation-requirements.txt"
+FETCH_PKG_DIR = REPO / "envs" / "embodied" / "lerobot_env_embodied"
+# imitation 1.0.1 -> gymnasium-robotics 1.2.4 -> mujoco 2.3.7, which has wheels up to CPython 3.11 only.
+PYTHON_CANDIDATES = ("python3.11", "python3.10")
+TASKS = {"FetchReach": ("FetchReach-v2", "FetchReach-v4"), "FetchPush": ("FetchPush-v2", "FetchPush-v4")}
+EPISODE_LENGTH = 50
+Z95 = 1.959963984540054
+
+
+# -- outer: build the venv and re-run inside it ------------------------------------------------------------------
+def _uv() -> list[str]:
+    exe = shutil.which("uv")
+    if exe:
+        return [exe]
+    try:
+        import uv  # the uv package on PyPI ships the binary
+
+        return [uv.find_uv_bin()]
+    except ImportError as e:
+        raise SystemExit("uv not found: install it (`pip install uv`) or put it on PATH.") from e
+
+
+def _python(explicit: str | None) -> str:
+    if explicit:
+        return explicit
+    for name in PYTHON_CANDIDATES:
+        exe = shutil.which(name)
+        if exe:
+            return exe
+    raise SystemExit(
+        f"No {' or '.join(PYTHON_CANDIDATES)} on PATH (mujoco 2.3.7 has no 3.12 wheel); pass --python."
+    )
+
+
+def ensure_venv(venv: Path, python: str | None) -> Path:
+    """Create ``venv`` (if missing) and install ``bench/imitation-requirements.txt`` into it; returns its python."""
+    exe = venv / "bin" / "python"
+    stamp = venv / ".imitation-requirements.txt"
+    if exe.exists() and stamp.exists() and stamp.read_text() == REQUIREMENTS.read_text():
+        return exe
+    uv = _uv()
+    if not exe.exists():
+        subprocess.run([*uv, "venv", str(venv), "--python", _python(python)], check=True)
+    subprocess.run([*uv, "pip", "install", "--python", str(exe), "-r", str(REQUIREMENTS)], check=True)
+    stamp.write_text(REQUIREMENTS.read_text())
+    return exe
+
+
+# -- inner: runs in the imitation venv ---------------------------------------------------------------------------
+def load_fetch_module():
+    """``lerobot_env_embodied.fetch`` from its file, without running the package ``__init__`` (which needs lerobot).
+
+    ``fetch.py`` imports only numpy, mujoco, gymnasium and two lerobot-free sibling modules (``_lifecycle``,
+    ``randomization``); a bare package object pointing at the directory lets those relative imports resolve.
+    """
+    if "lerobot_env_embodied" not in sys.modules:
+        pkg = types.ModuleType("lerobot_env_embodied")
+        pkg.__path__ = [str(FETCH_PKG_DIR)]
+        sys.modules["lerobot_env_embodied"] = pkg
+    return importlib.import_module("lerobot_env_embodied.fetch")
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Two-sided Wilson score interval for k successes in n trials."""
+    if n == 0:
+        return 0.0, 1.0
+    p = k / n
+    den = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def make_classes(fetch):
+    """The env wrapper and the expert policy (defined here: gymnasium / SB3 exist only inside the venv)."""
+    import gymnasium as gym
+    import gymnasium_robotics  # noqa: F401  (registers the Fetch ids)
+    import numpy as np
+    import torch as th
+    from stable_baselines3.common.policies import BasePolicy
+
+    class FlatFetch(gym.Env):
+        """A gymnasium-robotics Fetch env with the suite's ``concat(agent_pos, environment_state)`` observation.
+
+        ``reset()`` without a seed takes the next seed from ``seed_queue`` (so auto-resets inside a VecEnv are
+        seeded explicitly); ``info["is_success"]`` is a bool.
+        """
+
+        metadata = {"render_modes": []}  # noqa: RUF012
+
+        def __init__(self, env_id: str, task_v4: str):
+            self._env = gym.make(env_id)  # TimeLimit(50) as registered
+            self.task_v4 = task_v4
+            dim = fetch.AGENT_POS_DIM + fetch.fetch_env_state_dim(task_v4)
+            self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
+            self.action_space = gym.spaces.Box(-1.0, 1.0, (fetch.ACTION_DIM,), np.float32)
+            self.seed_queue: list[int] = []
+
+        def _flat(self, raw):
+            agent, env_state = fetch.split_fetch_obs(self.task_v4, raw)
+            return np.concatenate([agent, env_state]).astype(np.float32)
+
+        def reset(self, *, seed=None, options=None):
+            if seed is None and self.seed_queue:
+                seed = self.seed_queue.pop(0)
+            raw, info = self._env.reset(seed=seed)
+            return self._flat(raw), {"is_success": bool(info.get("is_success", False))}
+
+        def step(self, action):
+            raw, reward, terminated, truncated, info = self._env.step(np.asarray(action, dtype=np.float64))
+            return (
+                self._flat(raw),
+                float(reward),
+                terminated,
+                truncated,
+                {"is_success": bool(info["is_success"])},
+            )
+
+        def close(self):
+            self._env.close()
+
+    class FetchExpertPolicy(BasePolicy):
+        """The suite's scripted expert as an SB3 policy over the flat observation (B, 10 + De) -> (B, 4)."""
+
+        def __init__(self, observation_space, action_space, task_v4: str):
+            super().__init__(observation_space, action_space)
+            self.task_v4 = task_v4
+
+        def _predict(self, observation, deterministic: bool = False):
+            obs = observation.detach().cpu().numpy()  # (B, 10 + De)
+            d = fetch.AGENT_POS_DIM
+            acts = np.stack([fetch.fetch_expert_action(self.task_v4, o[:d], o[d:]) for o in obs])  # (B, 4)
+            return th.as_tensor(acts, device=observation.device)
+
+    return FlatFetch, FetchExpertPolicy
+
+
+def evaluate(env, policy, seeds: list[int], *, deterministic: bool = True) -> int:
+    """Successes of ``policy`` alone (SB3 ``predict``) on one episode per seed."""
+    wins = 0
+    for s in seeds:
+        obs, info = env.reset(seed=s)
+        success = info["is_success"]
+        for _ in range(EPISODE_LENGTH):
+            action, _ = policy.predict(obs, deterministic=deterministic)
+            obs, _, terminated, truncated, info = env.step(action)
+            success = success or info["is_success"]
+            if terminated or truncated:
+                break
+        wins += int(success)
+    return wins
+
+
+def run_task(args, name: str, fetch, classes, out: Path) -> dict:
+    """imitation's DAgger on one task; returns the settings and the per-round records."""
+    import numpy as np
+    import torch as th
+    from imitation.algorithms import bc
+    from imitation.algorithms.dagger import SimpleDAggerTrainer
+    from imitation.policies.base import FeedForward32Policy
+    from imitation.util import logger as imit_logger
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    flat_fetch, expert_policy_cls = classes
+    env_id, task_v4 = TASKS[name]
+    demo_episodes = args.demo_episodes if args.demo_episodes is not None else args.episodes_per_round
+    th.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    train_env = flat_fetch(env_id, task_v4)
+    venv = DummyVecEnv([lambda: train_env])  # 1 env: exactly the requested episodes per round
+    eval_env = flat_fetch(env_id, task_v4)
+    expert = expert_policy_cls(venv.observation_space, venv.action_space, task_v4)
+    eval_seeds = [1_000_000 + args.seed + j for j in range(args.eval_episodes)]
+    t = time.perf_counter()
+    expert_wins = evaluate(eval_env, expert, eval_seeds)
+    expert_eval_s = time.perf_counter() - t
+
+    lr_schedule = lambda _: th.finfo(th.float32).max  # noqa: E731  (as imitation builds its BC policies)
+    net_arch = [int(x) for x in args.net_arch.split(",")]
+    if net_arch == [32, 32]:
+        policy = FeedForward32Policy(venv.observation_space, venv.action_space, lr_schedule=lr_schedule)
+    else:
+        policy = ActorCriticPolicy(venv.observation_space, venv.action_space, lr_schedule, net_arch=net_arch)
+    log = imit_logger.configure(str(out / f"{name}_log"), format_strs=["csv"])
+    bc_trainer = bc.BC(
+        observation_space=venv.observation_space,
+        action_space=venv.action_space,
+        rng=rng,
+        policy=policy,
+        batch_size=args.batch_size,
+        optimizer_kwargs={"lr": args.lr},
+        custom_logger=log,
+    )
+
+    class TimedDAgger(SimpleDAggerTrainer):
+        """SimpleDAggerTrainer that times its BC update (``extend_and_update``, demo loading included)."""
+
+        train_s = 0.0
+
+        def extend_and_update(self, bc_train_kwargs=None):
+            t0 = time.perf_counter()
+            out_round = super().extend_and_update(bc_train_kwargs)
+            self.train_s = time.perf_counter() - t0
+            return out_round
+
+    scratch = out / f"{name}_scratch"
+    shutil.rmtree(scratch, ignore_errors=True)
+    trainer = TimedDAgger(
+        venv=venv,
+        scratch_dir=scratch,
+        expert_policy=expert,
+        rng=rng,
+        beta_schedule=lambda r: args.beta_decay**r,
+        bc_trainer=bc_trainer,
+        custom_logger=log,
+    )
+    bc_kwargs = {
+        "n_batches": args.steps,
+        "log_rollouts_venv": None,
+        "progress_bar": False,
+        "log_interval": 10**9,
+    }
+    records: list[dict] = []
+    labels_total = 0
+    for i in range(args.rounds + 1):
+        episodes = demo_episodes if i == 0 else args.episodes_per_round
+        train_env.seed_queue = [
+            args.seed + 100_000 * i + j for j in range(episodes + 1)
+        ]  # +1: the final auto-reset
+        beta = trainer.beta_schedule(trainer.round_num)
+        t0 = time.perf_counter()
+        # One DAgger round: collect >= `episodes` episodes with the beta-mixture (expert labels every state), then BC
+        # on everything aggregated so far. total_timesteps=1 stops train() after this one round.
+        trainer.train(
+            1, rollout_round_min_episodes=episodes, rollout_round_min_timesteps=0, bc_train_kwargs=bc_kwargs
+        )
+        round_s = time.perf_counter() - t0
+        labels_total = int(sum(len(tr) for tr in trainer._all_demos))
+        t1 = time.perf_counter()
+        wins = evaluate(eval_env, trainer.policy, eval_seeds)
+        eval_s = time.perf_counter() - t1
+        lo, hi = wilson(wins, args.eval_episodes)
+        rec = {
+            "round": i,
+            "beta": beta,
+            "episodes_total": len(trainer._all_demos),
+            "expert_labels_total": labels_total,
+            "successes": wins,
+            "eval_episodes": args.eval_episodes,
+            "success_rate": wins / args.eval_episodes,
+            "ci_low": lo,
+            "ci_high": hi,
+            "seconds": {"collect": round_s - trainer.train_s, "train": trainer.train_s, "eval": eval_s},
+        }
+        records.append(rec)
+        print(
+            f"{env_id} round {i}: beta={beta:.2f} labels={labels_total} success={wins}/{args.eval_episodes} "
+            f"[{lo:.2f}, {hi:.2f}] collect {rec['seconds']['collect']:.1f}s train {trainer.train_s:.1f}s "
+            f"eval {eval_s:.1f}s",
+            flush=True,
+        )
+    venv.close()
+    eval_env.close()
+    import gymnasium
+    import gymnasium_robotics
+    import imitation
+    import mujoco
+    import stable_baselines3
+
+    return {
+        "task": env_id,
+        "expert_task": task_v4,
+        "expert_successes": expert_wins,
+        "expert_eval_seconds": expert_eval_s,
+        "settings": {k: v for k, v in vars(args).items() if k not in ("inner",)},
+        "demo_episodes": demo_episodes,
+        "versions": {
+            "imitation": imitation.__version__,
+            "stable_baselines3": stable_baselines3.__version__,
+            "gymnasium": gymnasium.__version__,
+            "gymnasium_robotics": gymnasium_robotics.__version__,
+            "mujoco": mujoco.__version__,
+            "torch": th.__version__,
+            "python": sys.version.split()[0],
+        },
+        "records": records,
+    }
+
+
+def markdown(result: dict) -> str:
+    """A RESULTS.md table for one task's result."""
+    lines = [
+        f"#### {result['task']} (expert alone: {result['expert_successes']}/{result['settings']['eval_episodes']})",
+        "",
+        "| round | beta | expert labels | success k/n | [95% Wilson] | collect s | BC train s | eval s |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["records"]:
+        s = r["seconds"]
+        lines.append(
+            f"| {r['round']} | {r['beta']:.2f} | {r['expert_labels_total']} | {r['successes']}/{r['eval_episodes']} "
+            f"| [{r['ci_low']:.2f}, {r['ci_high']:.2f}] | {s['collect']:.1f} | {s['train']:.1f} | {s['eval']:.1f} |"
+        )
+    return "\n".join(lines)
+
+
+def inner(args) -> None:
+    import datasets
+    import torch
+
+    torch.set_num_threads(args.threads)
+    datasets.disable_progress_bar()  # imitation saves every trajectory with datasets.save_to_disk
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fetch = load_fetch_module()
+    classes = make_classes(fetch)
+    for name in args.tasks:
+        t = time.perf_counter()
+        result = run_task(args, name, fetch, classes, out)
+        result["total_seconds"] = time.perf_counter() - t
+        (out / f"{result['task']}.json").write_text(json.dumps(result, indent=2))
+        print(markdown(result), flush=True)
+        print(f"total {result['total_seconds']:.0f}s; versions {result['versions']}", flush=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tasks", nargs="+", default=["FetchReach", "FetchPush"], choices=list(TASKS))
+    ap.add_argument("--rounds", type=int, default=3, help="DAgger rounds after round 0")
+    ap.add_argument(
+        "--demo-episodes", type=int, default=None, help="round-0 expert episodes (default: per round)"
+    )
+    ap.add_argument("--episodes-per-round", type=int, default=5)
+    ap.add_argument("--beta-decay", type=float, default=0.5, help="beta_i = decay ** i (round 0: 1)")
+    ap.add_argument("--steps", type=int, default=1000, help="BC batches per round")
+    ap.add_argument("--batch-size", type=int, default=64)
+    ap.add_argument("--lr", type=float, default=1e-3, help="Adam learning rate (imitation's default)")
+    ap.add_argument("--net-arch", default="32,32", help="BC MLP hidden sizes (imitation's default 32,32)")
+    ap.add_argument("--eval-episodes", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", default="outputs/bench_dagger_imitation")
+    ap.add_argument(
+        "--venv", default="/tmp/imit-venv", help="the separate venv for imitation (created if missing)"
+    )
+    ap.add_argument("--python", default=None, help="interpreter for a new venv (default: python3.11 on PATH)")
+    ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.inner:
+        inner(args)
+        return
+    exe = ensure_venv(Path(args.venv), args.python)
+    env = {
+        **os.environ,
+        "OMP_NUM_THREADS": str(args.threads),
+        "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+    }
+    cmd = [str(exe), str(Path(__file__).resolve()), "--inner", *sys.argv[1:]]
+    sys.exit(subprocess.run(cmd, env=env).returncode)
+
+
+if __name__ == "__main__":
+    main()
