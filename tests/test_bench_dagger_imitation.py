@@ -1,0 +1,50 @@
+"""bench/dagger_imitation.py's pieces that run without its separate imitation venv (nothing is installed here)."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+BENCH = REPO / "bench" / "dagger_imitation.py"
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("dagger_imitation_bench", BENCH)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_fetch_expert_loads_without_lerobot():
+    """The imitation venv has no lerobot: fetch.py must load from its file with every lerobot import blocked."""
+    code = f"""
+import importlib.util, sys
+import numpy as np
+sys.modules["lerobot"] = None  # any `import lerobot...` now raises ImportError
+spec = importlib.util.spec_from_file_location("bench_mod", {str(BENCH)!r})
+bench = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(bench)
+fetch = bench.load_fetch_module()
+assert fetch.__file__ == str(bench.FETCH_PKG_DIR / "fetch.py"), fetch.__file__
+assert not any(m == "lerobot" or m.startswith("lerobot.") for m in sys.modules if sys.modules[m] is not None)
+agent = np.zeros(10, np.float32); agent[:3] = [1.30, 0.75, 0.50]
+a = fetch.fetch_expert_action("FetchReach-v4", agent, np.array([1.32, 0.75, 0.50], np.float32))
+print(" ".join(f"{{x:.6f}}" for x in a))
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO, timeout=120)
+    assert out.returncode == 0, out.stderr
+    # 2 cm towards +x in 5 cm action units
+    np.testing.assert_allclose([float(x) for x in out.stdout.split()], [0.4, 0.0, 0.0, 0.0], atol=1e-5)
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 50), (9, 50), (25, 50), (50, 50), (3, 7)])
+def test_wilson_matches_eval_harness(k, n):
+    from lerobot_embodied_eval.intervals import wilson_bounds
+
+    np.testing.assert_allclose(_bench().wilson(k, n), wilson_bounds(k, n), atol=1e-9)
