@@ -19,8 +19,13 @@ What runs, per task:
 - Learner and loop: imitation's ``SimpleDAggerTrainer`` with its ``bc.BC`` (default ``FeedForward32Policy``, a
   Gaussian MLP 32x32 trained by negative log-likelihood; ``--net-arch`` changes the hidden sizes), warm-started each
   round as imitation does. Each round is one call of ``SimpleDAggerTrainer.train`` (round 0: beta = 1, expert demos
-  only; round i: beta = ``beta_decay`` ** i, the same schedule as ``bench/dagger.py --beta exp:0.5``), with
-  ``--steps`` BC batches of ``--batch-size`` per round on all data aggregated so far. imitation's in-training rollout
+  only; round i: beta = ``beta_decay`` ** i, the same schedule as ``bench/dagger.py --beta exp:0.5``;
+  ``--beta-decay 1`` makes every round expert-only, i.e. behaviour cloning with the same code and label budget), with
+  ``--steps`` BC batches of ``--batch-size`` per round on all data aggregated so far. A round collects at least
+  ``--episodes-per-round`` episodes and at least ``--batch-size`` steps (imitation's rule), so 1-episode rounds with
+  batch 64 collect 2 episodes; the labels reported are counted from the aggregated data. Per step the expert's action
+  is executed with probability beta, else a *sample* from the BC Gaussian (imitation calls ``predict`` with
+  ``deterministic=False``). imitation's in-training rollout
   logging (``log_rollouts_venv``) is switched off: it would step the collection env.
 - Seeds: episode j of round i resets with ``seed + 100000 * i + j`` and evaluation episode j with
   ``1000000 + seed + j``, as in ``bench/dagger.py``; ``torch.manual_seed(seed)``, ``np.random.default_rng(seed)`` for
@@ -28,7 +33,8 @@ What runs, per task:
 - Per round: expert labels so far (every visited state is labelled), success of the learner alone (deterministic
   mean action) on ``--eval-episodes`` episodes with a 95% Wilson interval (success = ``is_success`` at any step, as
   in our harness), and wall-clock seconds for collection (``train`` minus BC), BC training and evaluation. The
-  expert alone is also evaluated on the same seeds, as a check of the v2 env.
+  expert alone and an all-zero-action policy are also evaluated on the same seeds (a check of the v2 env, and the
+  success floor: seeds whose goal is met without moving).
 
 Outputs: ``OUT/<task>.json`` (per-round records and the settings) and a markdown table on stdout.
 """
@@ -226,6 +232,14 @@ def run_task(args, name: str, fetch, classes, out: Path) -> dict:
     expert_wins = evaluate(eval_env, expert, eval_seeds)
     expert_eval_s = time.perf_counter() - t
 
+    class ZeroPolicy:
+        """All-zero actions: the success floor of the eval seeds (goals the block or gripper already meets)."""
+
+        def predict(self, obs, deterministic=True):
+            return np.zeros(fetch.ACTION_DIM, np.float32), None
+
+    zero_wins = evaluate(eval_env, ZeroPolicy(), eval_seeds)
+
     lr_schedule = lambda _: th.finfo(th.float32).max  # noqa: E731  (as imitation builds its BC policies)
     net_arch = [int(x) for x in args.net_arch.split(",")]
     if net_arch == [32, 32]:
@@ -275,9 +289,8 @@ def run_task(args, name: str, fetch, classes, out: Path) -> dict:
     labels_total = 0
     for i in range(args.rounds + 1):
         episodes = demo_episodes if i == 0 else args.episodes_per_round
-        train_env.seed_queue = [
-            args.seed + 100_000 * i + j for j in range(episodes + 1)
-        ]  # +1: the final auto-reset
+        # More seeds than needed: a round may run past `episodes` (>= batch_size steps) and auto-resets once at the end.
+        train_env.seed_queue = [args.seed + 100_000 * i + j for j in range(1000)]
         beta = trainer.beta_schedule(trainer.round_num)
         t0 = time.perf_counter()
         # One DAgger round: collect >= `episodes` episodes with the beta-mixture (expert labels every state), then BC
@@ -323,6 +336,7 @@ def run_task(args, name: str, fetch, classes, out: Path) -> dict:
         "expert_task": task_v4,
         "expert_successes": expert_wins,
         "expert_eval_seconds": expert_eval_s,
+        "zero_action_successes": zero_wins,
         "settings": {k: v for k, v in vars(args).items() if k not in ("inner",)},
         "demo_episodes": demo_episodes,
         "versions": {
@@ -341,7 +355,8 @@ def run_task(args, name: str, fetch, classes, out: Path) -> dict:
 def markdown(result: dict) -> str:
     """A RESULTS.md table for one task's result."""
     lines = [
-        f"#### {result['task']} (expert alone: {result['expert_successes']}/{result['settings']['eval_episodes']})",
+        f"#### {result['task']} (expert alone: {result['expert_successes']}/{result['settings']['eval_episodes']}, "
+        f"zero actions: {result['zero_action_successes']}/{result['settings']['eval_episodes']})",
         "",
         "| round | beta | expert labels | success k/n | [95% Wilson] | collect s | BC train s | eval s |",
         "|---|---|---|---|---|---|---|---|",
