@@ -264,5 +264,460 @@ def write_results(text: str) -> None:
     RESULTS.write_text("".join(lines[:start]) + text + "\n" + "".join(lines[end:]))
 
 
+# ----------------------------------------------------------------------------------------------------------
+# Multi-task: one policy, FetchReach + FetchPush, the instruction picks the task
+# ----------------------------------------------------------------------------------------------------------
+
+MT_TASKS = ("FetchReach-v4", "FetchPush-v4")
+MT_SECTION = "## tok_vla multi-task"
+
+
+def record_task(root: Path, task: str, episodes: int, seed: int, size: int) -> Path:
+    """Record `episodes` scripted `task` demos (pixels_agent_pos, `size` px camera) at root, once."""
+    if (root / "meta" / "info.json").exists():
+        return root
+    from lerobot.envs.configs import EnvConfig
+
+    from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    register_plugins()
+    env_cfg = EnvConfig.get_choice_class("fetch")(
+        task=task, obs_type="pixels_agent_pos", observation_height=size, observation_width=size
+    )
+    cfg = RecordDemosConfig(
+        env=env_cfg, episodes=episodes, repo_id="local/fetch_mt", root=str(root), seed=seed
+    )
+    return Path(record_demos(cfg)[0])
+
+
+def load_frames(root: Path, chunk: int) -> dict:
+    """Every frame of a recorded dataset in memory: image uint8 (N, 3, S, S), state (N, 10), action (N, H, A).
+
+    Action chunks are the next H expert labels (LeRobot's delta_timestamps; past the episode end the last label
+    is repeated, as lerobot-train does). Also returns the episode's task string and the dataset's meta.
+    """
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_STATE
+
+    meta = LeRobotDataset("local/fetch_mt", root=root).meta
+    ds = LeRobotDataset(
+        "local/fetch_mt", root=root, delta_timestamps={ACTION: [i / meta.fps for i in range(chunk)]}
+    )
+    loader = torch.utils.data.DataLoader(ds, batch_size=256, shuffle=False)
+    images, states, actions, tasks = [], [], [], []
+    for b in loader:
+        images.append((b[OBS_IMAGE] * 255).round().to(torch.uint8))
+        states.append(b[OBS_STATE])
+        actions.append(b[ACTION])
+        tasks += list(b["task"])
+    return {
+        "image": torch.cat(images),  # (N, 3, S, S) uint8
+        "state": torch.cat(states),  # (N, Ds)
+        "action": torch.cat(actions),  # (N, H, A)
+        "task": tasks,
+        "meta": meta,
+    }
+
+
+def combined_stats(metas) -> dict:
+    """min / max of state and action over several datasets (one normalization for every task)."""
+    out = {}
+    for key in ("observation.state", "action"):
+        lo = torch.stack([torch.as_tensor(m.stats[key]["min"]) for m in metas]).min(0).values
+        hi = torch.stack([torch.as_tensor(m.stats[key]["max"]) for m in metas]).max(0).values
+        out[key] = {"min": lo, "max": hi}
+    return out
+
+
+def _rollouts(policy, pre, post, task: str, seeds: list[int], size: int, instruction: str | None) -> dict:
+    """Episodes of `task` with LeRobot's `rollout` (the lerobot-eval loop), one vector env of len(seeds) envs.
+
+    The instruction reaches the policy the way lerobot-eval sends it (`task_description` of the env, through
+    the rollout's observation["task"] and the preprocessor); `instruction` overrides the env's own. Per episode:
+    success (any step, as lerobot-eval counts it), and from the simulator after the last step the gripper-to-goal
+    and block-to-goal distances and the mean gripper-to-block distance over the episode (metres).
+    """
+    import numpy as np
+    from lerobot.envs.configs import EnvConfig
+    from lerobot.envs.factory import make_env, make_env_pre_post_processors
+    from lerobot.scripts.lerobot_eval import rollout
+
+    from lerobot_embodied.plugins import register_plugins
+
+    register_plugins()
+    env_cfg = EnvConfig.get_choice_class("fetch")(
+        task=task, obs_type="pixels_agent_pos", observation_height=size, observation_width=size
+    )
+    env = next(iter(next(iter(make_env(env_cfg, n_envs=len(seeds), use_async_envs=False).values())).values()))
+    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy.config)
+    subs = [e.unwrapped for e in env.envs]
+    if instruction is not None:
+        for e in subs:
+            e.task_description = instruction
+    trace = []  # per step: (n, 3) gripper, block (achieved goal), goal
+
+    def record_positions(_env):
+        obs = [e._raw._get_obs() for e in subs]
+        trace.append(
+            np.stack([[o["observation"][0:3], o["achieved_goal"], o["desired_goal"]] for o in obs])
+        )  # (n, 3 points, 3)
+
+    try:
+        with torch.no_grad():
+            data = rollout(
+                env, policy, env_pre, env_post, pre, post, seeds=seeds, render_callback=record_positions
+            )
+    finally:
+        env.close()
+    done = data["done"].bool()  # (n, T) cumulative
+    mask = torch.cat(
+        [torch.ones_like(done[:, :1]), ~done[:, :-1]], dim=1
+    )  # steps up to and including the first done
+    success = (data["success"].bool() & mask).any(dim=1)
+    pos = np.stack(trace[1:], axis=1)  # (n, T, 3, 3): after each step
+    grip, block, goal = pos[:, :, 0], pos[:, :, 1], pos[:, :, 2]
+    return {
+        "success": [bool(s) for s in success],
+        "grip_goal_final": np.linalg.norm(grip[:, -1] - goal[:, -1], axis=-1).tolist(),
+        "block_goal_final": np.linalg.norm(block[:, -1] - goal[:, -1], axis=-1).tolist(),
+        "grip_block_mean": np.linalg.norm(grip - block, axis=-1).mean(axis=1).tolist(),
+    }
+
+
+class DoNothingPolicy(torch.nn.Module):
+    """Zero action every step (the floor: episodes that start solved, or that the arm's drift solves)."""
+
+    def __init__(self, config, action_dim: int):
+        super().__init__()
+        self.config = config
+        self.action_dim = action_dim
+
+    def reset(self):
+        pass
+
+    def select_action(self, batch: dict) -> torch.Tensor:
+        n = len(batch["task"]) if "task" in batch else 1
+        return torch.zeros(n, self.action_dim)  # (B, A)
+
+
+def _paired(right: list[float], swapped: list[float]) -> dict:
+    """Median of each arm and the Wilcoxon signed-rank p-value (two-sided) of the paired differences."""
+    import numpy as np
+    from scipy import stats
+
+    d = np.asarray(swapped) - np.asarray(right)
+    p = float(stats.wilcoxon(right, swapped).pvalue) if np.any(d != 0) else 1.0
+    return {
+        "right_median": float(np.median(right)),
+        "swapped_median": float(np.median(swapped)),
+        "swapped_larger": int((d > 0).sum()),
+        "n": len(d),
+        "wilcoxon_p": p,
+    }
+
+
+def run_multitask(
+    work: Path,
+    episodes: int = 100,
+    steps: int = 3000,
+    eval_episodes: int = 30,
+    image_size: int = 32,
+    chunk: int = 8,
+    n_action_steps: int = 4,
+    tokenizer: str = "uniform",
+    decoding: str = "parallel",
+    batch_size: int = 32,
+    lr: float = 1e-3,
+    state_bins: int = 256,
+    eval_seed: int = 10_000,
+    log=print,
+    **overrides,
+) -> dict:
+    """Train one tiny tok_vla on FetchReach + FetchPush demos with their instructions, evaluate every pairing.
+
+    Demos: `episodes` scripted episodes per task (camera `image_size` px + agent_pos, instruction = the env's
+    task description). Training: `steps` AdamW steps (OneCycle to `lr`) on shuffled frames of both tasks.
+    Evaluation (same seeds `eval_seed + j` for every arm, so arms are paired): each task with its own
+    instruction and with the other task's, plus FetchPush with a do-nothing policy (the floor).
+
+    Returns: a JSON-able report (settings, loss curve ends, per-arm success with Wilson 95% intervals, paired
+    distance tests, timings).
+    """
+    import numpy as np
+    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_STATE
+    from lerobot_embodied_eval.intervals import proportion_ci
+    from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
+    from tqdm import trange
+
+    t_start = time.perf_counter()
+    data = {}
+    for i, task in enumerate(MT_TASKS):
+        root = record_task(
+            work / f"{task}_{episodes}ep_{image_size}px", task, episodes, seed=1000 * i, size=image_size
+        )
+        data[task] = load_frames(root, chunk)
+        log(f"{task}: {len(data[task]['task'])} frames, instruction {data[task]['task'][0]!r}")
+    instructions = {t: d["task"][0] for t, d in data.items()}
+    t_data = time.perf_counter() - t_start
+
+    from lerobot.configs.types import FeatureType, PolicyFeature
+    from lerobot.policies.factory import make_policy_config
+
+    cfg = make_policy_config(
+        "tok_vla",
+        device="cpu",
+        push_to_hub=False,
+        chunk_size=chunk,
+        n_action_steps=n_action_steps,
+        decoding=decoding,
+        action_tokenizer=tokenizer,
+        tiny_image_size=image_size,
+        state_bins=state_bins,
+        tiny_extra_words=" ".join(instructions.values()).split(),
+        **overrides,
+    )
+    cfg.input_features = {
+        OBS_IMAGE: PolicyFeature(FeatureType.VISUAL, (3, image_size, image_size)),
+        OBS_STATE: PolicyFeature(FeatureType.STATE, tuple(data[MT_TASKS[0]]["state"].shape[1:])),
+    }
+    cfg.output_features = {
+        ACTION: PolicyFeature(FeatureType.ACTION, tuple(data[MT_TASKS[0]]["action"].shape[2:]))
+    }
+    stats = combined_stats([d["meta"] for d in data.values()])
+    tok = None
+    if tokenizer != "uniform":
+        from lerobot_policy_tok_vla.tokenizers import make_tokenizer
+
+        chunks = torch.cat([d["action"] for d in data.values()]).numpy()  # (N, H, A)
+        opts = {"rvq": {"levels": 4, "codebook_size": 256, "latents": 2, "steps": 1000, "batch_size": 256,
+                        "progress": False}}.get(tokenizer, {})  # fmt: skip
+        tok = make_tokenizer(tokenizer, **opts).fit(chunks)
+    torch.manual_seed(0)
+    policy = TokVLAPolicy(cfg, dataset_stats=stats, action_tokenizer=tok)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
+
+    image = torch.cat([d["image"] for d in data.values()])
+    state = torch.cat([d["state"] for d in data.values()])
+    action = torch.cat([d["action"] for d in data.values()])
+    tasks = [t for d in data.values() for t in d["task"]]
+    n = len(tasks)
+    g = torch.Generator().manual_seed(0)
+    opt = torch.optim.AdamW(policy.get_optim_params(), lr=lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.05)
+    policy.train()
+    losses, accs = [], []
+    t0 = time.perf_counter()
+    bar = trange(steps, desc="multi-task training", mininterval=10)
+    for step in bar:
+        idx = torch.randint(0, n, (batch_size,), generator=g)
+        batch = pre(
+            {
+                OBS_IMAGE: image[idx].float() / 255,
+                OBS_STATE: state[idx],
+                ACTION: action[idx],
+                "task": [tasks[i] for i in idx.tolist()],
+            }
+        )
+        loss, info = policy.forward(batch)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.get_optim_params(), 1.0)
+        opt.step()
+        sched.step()
+        losses.append(loss.item())
+        accs.append(info["token_accuracy"])
+        if (step + 1) % 100 == 0:
+            bar.set_postfix(loss=f"{np.mean(losses[-100:]):.3f}", acc=f"{np.mean(accs[-100:]):.2f}")
+    t_train = time.perf_counter() - t0
+    policy.eval()
+    log(
+        f"trained {steps} steps in {t_train:.0f} s: loss {np.mean(losses[:20]):.3f} -> {np.mean(losses[-100:]):.3f}"
+    )
+
+    # Same observations (recorded FetchReach frames), both instructions: the language pathway on its own.
+    reach = data[MT_TASKS[0]]
+    pick = torch.linspace(0, len(reach["task"]) - 1, 64).long()
+    obs = pre(
+        {OBS_IMAGE: reach["image"][pick].float() / 255, OBS_STATE: reach["state"][pick], "task": [""] * 64}
+    )
+    chunks_by = {}
+    for task, text in instructions.items():
+        policy.reset(seed=0)
+        chunks_by[task] = policy.predict_action_chunk({**obs, "task": [text] * 64})  # (64, H, A)
+    frame_err = {t: float((c - reach["action"][pick]).abs().mean()) for t, c in chunks_by.items()}
+
+    seeds = [eval_seed + j for j in range(eval_episodes)]
+    t0 = time.perf_counter()
+    arms = {}
+    for task in MT_TASKS:
+        other = next(t for t in MT_TASKS if t != task)
+        for label, text in (("own", None), ("swapped", instructions[other])):
+            arms[f"{task} {label}"] = _rollouts(policy, pre, post, task, seeds, image_size, text)
+            s = arms[f"{task} {label}"]["success"]
+            log(f"{task} with {'its own' if text is None else 'the ' + other} instruction: {sum(s)}/{len(s)}")
+    zero = DoNothingPolicy(policy.config, cfg.output_features[ACTION].shape[0])
+    arms["FetchPush-v4 do-nothing"] = _rollouts(zero, pre, post, "FetchPush-v4", seeds, image_size, None)
+    t_eval = time.perf_counter() - t0
+
+    def ci(s):
+        c = proportion_ci(sum(s), len(s), method="wilson")
+        return {"successes": sum(s), "n": len(s), "rate": c.estimate, "wilson95": [c.low, c.high]}
+
+    report = {
+        "settings": {
+            "episodes_per_task": episodes,
+            "steps": steps,
+            "eval_episodes": eval_episodes,
+            "image_size": image_size,
+            "chunk": chunk,
+            "n_action_steps": n_action_steps,
+            "tokenizer": tokenizer,
+            "decoding": decoding,
+            "batch_size": batch_size,
+            "lr": lr,
+            "state_bins": state_bins,
+            "eval_seeds": [seeds[0], seeds[-1]],
+            "K": policy.n_action_tokens,
+            "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
+            **overrides,
+        },
+        "instructions": instructions,
+        "loss_first20_last100": [float(np.mean(losses[:20])), float(np.mean(losses[-100:]))],
+        "token_accuracy_last100": float(np.mean(accs[-100:])),
+        "reach_frames_abs_error_by_instruction": frame_err,
+        "swap_chunks_differ": float(
+            (chunks_by[MT_TASKS[0]] != chunks_by[MT_TASKS[1]]).flatten(1).any(dim=1).float().mean()
+        ),
+        "success": {k: ci(v["success"]) for k, v in arms.items()},
+        "behaviour_change": {
+            "FetchReach-v4 gripper-to-goal final (m)": _paired(
+                arms["FetchReach-v4 own"]["grip_goal_final"], arms["FetchReach-v4 swapped"]["grip_goal_final"]
+            ),
+            "FetchPush-v4 gripper-to-block mean (m)": _paired(
+                arms["FetchPush-v4 own"]["grip_block_mean"], arms["FetchPush-v4 swapped"]["grip_block_mean"]
+            ),
+            "FetchPush-v4 block-to-goal final (m)": _paired(
+                arms["FetchPush-v4 own"]["block_goal_final"], arms["FetchPush-v4 swapped"]["block_goal_final"]
+            ),
+            "FetchPush-v4 gripper-to-goal final (m)": _paired(
+                arms["FetchPush-v4 own"]["grip_goal_final"], arms["FetchPush-v4 swapped"]["grip_goal_final"]
+            ),
+        },
+        "per_episode": arms,
+        "seconds": {"data": t_data, "train": t_train, "eval": t_eval, "total": time.perf_counter() - t_start},
+        "train_samples_per_s": steps * batch_size / t_train,
+    }
+    return report
+
+
+def multitask_text(report: dict, command: str) -> str:
+    """The `## tok_vla multi-task` section of RESULTS.md for a `run_multitask` report."""
+    s, st = report["settings"], report["success"]
+
+    def arm(k):
+        r = st[k]
+        return f"{r['successes']}/{r['n']} | [{r['wilson95'][0]:.2f}, {r['wilson95'][1]:.2f}]"
+
+    sec = report["seconds"]
+    lines = [
+        MT_SECTION,
+        "",
+        f"Command: `{command}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; 1 torch thread; 1-min load "
+        f"{os.getloadavg()[0]:.1f} at the end; data {sec['data'] / 60:.1f} min, training {sec['train'] / 60:.1f} "
+        f"min ({report['train_samples_per_s']:.0f} samples/s), evaluation {sec['eval'] / 60:.1f} min). One tiny "
+        f"tok_vla ({s['params_M']:.2f} M parameters, random init; {s['tokenizer']} tokens, K={s['K']}, "
+        f"{s['decoding']} decoding, H={s['chunk']}, Ta={s['n_action_steps']}, state as text in {s['state_bins']} bins, "
+        f"Gemma width {s.get('tiny_hidden_size', 64)}, {(s['image_size'] // s.get('tiny_patch_size', 8)) ** 2} image "
+        "tokens) "
+        f"trained {s['steps']} steps (batch {s['batch_size']}, AdamW, OneCycle to {s['lr']}) on {s['episodes_per_task']} "
+        f"scripted FetchReach-v4 + {s['episodes_per_task']} FetchPush-v4 demos ({s['image_size']} px camera + "
+        f"agent_pos) with their instructions; loss {report['loss_first20_last100'][0]:.2f} -> "
+        f"{report['loss_first20_last100'][1]:.2f}, token accuracy {report['token_accuracy_last100']:.2f}. Evaluated "
+        f"through LeRobot's `rollout` (the lerobot-eval loop; the instruction arrives as the env's task description) "
+        f"on seeds {s['eval_seeds'][0]}..{s['eval_seeds'][1]} for every arm (paired); Wilson 95% from "
+        "`lerobot_embodied_eval`.",
+        "",
+        "| env | instruction | success | Wilson 95% |",
+        "|---|---|---|---|",
+        f"| FetchReach-v4 | its own ({report['instructions']['FetchReach-v4']!r}) | {arm('FetchReach-v4 own')} |",
+        f"| FetchReach-v4 | FetchPush's | {arm('FetchReach-v4 swapped')} |",
+        f"| FetchPush-v4 | its own ({report['instructions']['FetchPush-v4']!r}) | {arm('FetchPush-v4 own')} |",
+        f"| FetchPush-v4 | FetchReach's | {arm('FetchPush-v4 swapped')} |",
+        f"| FetchPush-v4 | do-nothing policy (floor) | {arm('FetchPush-v4 do-nothing')} |",
+        "",
+        "| behaviour measure (paired by seed) | own instruction, median | swapped, median | swapped larger | "
+        "Wilcoxon p |",
+        "|---|---|---|---|---|",
+    ]
+    for k, b in report["behaviour_change"].items():
+        lines.append(
+            f"| {k} | {b['right_median']:.3f} | {b['swapped_median']:.3f} | {b['swapped_larger']}/{b['n']} | "
+            f"{b['wilcoxon_p']:.2g} |"
+        )
+    err = report["reach_frames_abs_error_by_instruction"]
+    lines += [
+        "",
+        f"Same 64 recorded FetchReach frames, both instructions: chunk mean abs error to the expert "
+        f"{err['FetchReach-v4']:.3f} (FetchReach instruction) vs {err['FetchPush-v4']:.3f} (FetchPush instruction); "
+        f"{100 * report['swap_chunks_differ']:.0f}% of the chunks change.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def replace_section(text: str, section: str, heading: str) -> str:
+    """`text` with its `heading` section (up to the next `## `) replaced by `section`, or `section` appended."""
+    lines = text.splitlines(keepends=True)
+    start = next((i for i, ln in enumerate(lines) if ln.rstrip() == heading), None)
+    if start is None:
+        return text.rstrip("\n") + "\n\n" + section
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    tail = "".join(lines[end:])
+    return "".join(lines[:start]) + section + ("\n" + tail if tail else "")
+
+
+def multitask_main(argv: list[str]) -> int:
+    """`python bench/tok_vla.py --multitask [...]`: see `run_multitask`."""
+    ap = argparse.ArgumentParser(description=run_multitask.__doc__)
+    ap.add_argument("--multitask", action="store_true")
+    ap.add_argument("--work", type=Path, default=Path("/tmp/tok_vla_multitask"))
+    ap.add_argument("--episodes", type=int, default=100, help="demos per task")
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--eval-episodes", type=int, default=30, help="per arm")
+    ap.add_argument("--image-size", type=int, default=32)
+    ap.add_argument("--chunk", type=int, default=8, help="H")
+    ap.add_argument("--n-action-steps", type=int, default=4, help="Ta")
+    ap.add_argument("--tokenizer", default="uniform", choices=["uniform", "rvq", "quantile"])
+    ap.add_argument("--decoding", default="parallel", choices=["autoregressive", "parallel"])
+    ap.add_argument("--batch-size", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--state-bins", type=int, default=256)
+    ap.add_argument("--hidden", type=int, default=64, help="tiny Gemma width")
+    ap.add_argument(
+        "--patch", type=int, default=8, help="tiny SigLIP patch size (image tokens: (size / patch)^2)"
+    )
+    ap.add_argument("--json", type=Path, default=None)
+    ap.add_argument("--write-results", action="store_true")
+    a = ap.parse_args(argv)
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
+    report = run_multitask(
+        a.work, a.episodes, a.steps, a.eval_episodes, a.image_size, a.chunk, a.n_action_steps, a.tokenizer,
+        a.decoding, a.batch_size, a.lr, a.state_bins, tiny_hidden_size=a.hidden, tiny_intermediate_size=2 * a.hidden,
+        tiny_patch_size=a.patch,
+    )  # fmt: skip
+    summary = {k: v for k, v in report.items() if k != "per_episode"}
+    print(json.dumps(summary, indent=2))
+    text = multitask_text(report, "python bench/tok_vla.py " + " ".join(argv))
+    print("\n" + text)
+    if a.json:
+        a.json.parent.mkdir(parents=True, exist_ok=True)
+        a.json.write_text(json.dumps(report, indent=2) + "\n")
+    if a.write_results:
+        RESULTS.write_text(replace_section(RESULTS.read_text(), text, MT_SECTION))
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    args = sys.argv[1:]
+    sys.exit(multitask_main(args) if "--multitask" in args else main(args))
