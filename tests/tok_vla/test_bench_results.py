@@ -5,6 +5,8 @@ from __future__ import annotations
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "action_tokenizers.py"
 
 
@@ -23,3 +25,36 @@ def test_replace_section_keeps_the_other_sections():
     appended = b.replace_section("# Benchmark results\n\n## rh_diffusion\n\nA\n", "## tokenizers\n\nnew\n")
     assert appended == "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nnew\n"
     assert b.replace_section(appended, "## tokenizers\n\nnewer\n").count("## tokenizers") == 1
+
+
+def test_replace_subsection_rewrites_only_its_task():
+    b = _bench()
+    text = "# R\n\n## a\n\nA\n\n## tokenizers\n\nintro\n\n### FetchPush-v4\n\nold push\n\n### FetchReach-v4\n\nold reach\n\n## zeta\n\nZ\n"
+    new = b.replace_subsection(text, "### FetchPush-v4", "### FetchPush-v4\n\nnew\n")
+    assert new == text.replace("old push", "new")
+    added = b.replace_subsection(text, "### FetchPickAndPlace-v4", "### FetchPickAndPlace-v4\n\nP\n")
+    assert added == text.replace("old reach\n\n", "old reach\n\n### FetchPickAndPlace-v4\n\nP\n\n")
+    fresh = b.replace_subsection("# R\n", "### FetchReach-v4", "### FetchReach-v4\n\nr\n")
+    assert fresh == "# R\n\n## tokenizers\n\n### FetchReach-v4\n\nr\n"
+
+
+def test_compressibility_on_known_chunks():
+    """A constant dim, all-zero chunks, a rank-2 signal: PCA with >= 2 dims is exact, jumps are counted."""
+    import numpy as np
+
+    b = _bench()
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 1, 8)
+    amp = rng.uniform(-0.5, 0.5, size=(100, 2))
+    chunks = np.zeros((100, 8, 3))
+    chunks[:, :, 0] = amp[:, :1] * t  # ramps: rank 2 over (dim 0, dim 1); dim 2 constant 0
+    chunks[:, :, 1] = amp[:, 1:] * t
+    chunks[80:] = 0.0  # 20% all-zero chunks
+    chunks[:10, 4:, 0] += 0.5  # 10% of the chunks jump by 0.5 (one more PCA direction)
+    c = b.compressibility(chunks, chunks, target_mae=0.01)
+    assert c["constant_dims"] == [2]
+    assert c["zero_chunks"] == pytest.approx(0.2) and c["jump_chunks"] == pytest.approx(0.1)
+    assert c["pca"][4] < 1e-9  # rank 3 (two ramps and one step): 4 PCA dims reconstruct exactly
+    assert c["jitter"] < 1e-9  # ramps are monotone: median-3 changes nothing
+    errs = [d["mae"] for d in c["dpcm"]]
+    assert errs == sorted(errs) and c["dpcm_at_target"]["mae"] <= 0.01
