@@ -5,7 +5,7 @@
 imitation 1.0.1 pins gymnasium 0.29 and stable-baselines3 2.2, which cannot be installed beside lerobot 0.6.1, so this
 script builds its own virtual environment (``--venv``, from ``bench/imitation-requirements.txt``, through ``uv``;
 the project's ``.venv`` is not touched) and re-runs itself inside it (``--inner``). The first run installs ~110
-packages from PyPI (about 30 s with a warm uv cache); later runs reuse the venv.
+packages from PyPI (about 40 s with a warm uv cache); later runs reuse the venv.
 
 What runs, per task:
 
@@ -25,8 +25,8 @@ What runs, per task:
   ``--episodes-per-round`` episodes and at least ``--batch-size`` steps (imitation's rule), so 1-episode rounds with
   batch 64 collect 2 episodes; the labels reported are counted from the aggregated data. Per step the expert's action
   is executed with probability beta, else a *sample* from the BC Gaussian (imitation calls ``predict`` with
-  ``deterministic=False``). imitation's in-training rollout
-  logging (``log_rollouts_venv``) is switched off: it would step the collection env.
+  ``deterministic=False``). imitation's in-training rollout logging (``log_rollouts_venv``) is switched off: it
+  would step the collection env.
 - Seeds: episode j of round i resets with ``seed + 100000 * i + j`` and evaluation episode j with
   ``1000000 + seed + j``, as in ``bench/dagger.py``; ``torch.manual_seed(seed)``, ``np.random.default_rng(seed)`` for
   imitation's coin flips.
