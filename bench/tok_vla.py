@@ -335,8 +335,9 @@ def _rollouts(policy, pre, post, task: str, seeds: list[int], size: int, instruc
 
     The instruction reaches the policy the way lerobot-eval sends it (`task_description` of the env, through
     the rollout's observation["task"] and the preprocessor); `instruction` overrides the env's own. Per episode:
-    success (any step, as lerobot-eval counts it), and from the simulator after the last step the gripper-to-goal
-    and block-to-goal distances and the mean gripper-to-block distance over the episode (metres).
+    success (any step, as lerobot-eval counts it), and from the simulator after the second-to-last step (the
+    last one already autoresets) the gripper-to-goal and block-to-goal distances, and the mean gripper-to-block
+    distance over the episode (metres).
     """
     import numpy as np
     from lerobot.envs.configs import EnvConfig
@@ -371,11 +372,13 @@ def _rollouts(policy, pre, post, task: str, seeds: list[int], size: int, instruc
     finally:
         env.close()
     done = data["done"].bool()  # (n, T) cumulative
-    mask = torch.cat(
+    first = torch.cat(
         [torch.ones_like(done[:, :1]), ~done[:, :-1]], dim=1
-    )  # steps up to and including the first done
-    success = (data["success"].bool() & mask).any(dim=1)
-    pos = np.stack(trace[1:], axis=1)  # (n, T, 3, 3): after each step
+    )  # up to and including the first done
+    success = (data["success"].bool() & first).any(dim=1)
+    # The vector env autoresets in the step that ends the episode (SAME_STEP), so the simulator state after the
+    # last step is already the next episode's: "final" is the state after the second-to-last step.
+    pos = np.stack(trace[1:-1], axis=1)  # (n, T - 1, 3 points, 3)
     grip, block, goal = pos[:, :, 0], pos[:, :, 1], pos[:, :, 2]
     return {
         "success": [bool(s) for s in success],
@@ -431,6 +434,8 @@ def run_multitask(
     lr: float = 1e-3,
     state_bins: int = 256,
     eval_seed: int = 10_000,
+    heldout_episodes: int = 5,
+    save_dir: Path | None = None,
     log=print,
     **overrides,
 ) -> dict:
@@ -460,6 +465,11 @@ def run_multitask(
         data[task] = load_frames(root, chunk)
         log(f"{task}: {len(data[task]['task'])} frames, instruction {data[task]['task'][0]!r}")
     instructions = {t: d["task"][0] for t, d in data.items()}
+    heldout = {}  # expert demos on the evaluation seeds: action error on frames the policy never trained on
+    for task in MT_TASKS:
+        root = record_task(work / f"{task}_heldout{eval_seed}_{heldout_episodes}ep_{image_size}px", task,
+                           heldout_episodes, seed=eval_seed, size=image_size)  # fmt: skip
+        heldout[task] = load_frames(root, chunk)
     t_data = time.perf_counter() - t_start
 
     from lerobot.configs.types import FeatureType, PolicyFeature
@@ -505,7 +515,9 @@ def run_multitask(
     n = len(tasks)
     g = torch.Generator().manual_seed(0)
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.05)
+    sched = torch.optim.lr_scheduler.OneCycleLR(
+        opt, max_lr=lr, total_steps=steps, pct_start=max(0.05, 3 / steps)
+    )
     policy.train()
     losses, accs = [], []
     t0 = time.perf_counter()
@@ -548,6 +560,21 @@ def run_multitask(
         chunks_by[task] = policy.predict_action_chunk({**obs, "task": [text] * 64})  # (64, H, A)
     frame_err = {t: float((c - reach["action"][pick]).abs().mean()) for t, c in chunks_by.items()}
 
+    def chunk_error(frames: dict, n_frames: int = 64) -> float:
+        """Mean abs error of the predicted chunks to the expert's, own instruction, on `n_frames` spread frames."""
+        sel = torch.linspace(0, len(frames["task"]) - 1, n_frames).long()
+        o = pre({OBS_IMAGE: frames["image"][sel].float() / 255, OBS_STATE: frames["state"][sel],
+                 "task": [frames["task"][0]] * n_frames})  # fmt: skip
+        policy.reset(seed=0)
+        return float((policy.predict_action_chunk(o) - frames["action"][sel]).abs().mean())
+
+    fit_err = {t: {"train": chunk_error(data[t]), "heldout": chunk_error(heldout[t])} for t in MT_TASKS}
+    log(f"chunk abs error, train vs held-out frames: {fit_err}")
+    if save_dir is not None:
+        policy.save_pretrained(save_dir)
+        pre.save_pretrained(save_dir)
+        post.save_pretrained(save_dir)
+
     seeds = [eval_seed + j for j in range(eval_episodes)]
     t0 = time.perf_counter()
     arms = {}
@@ -579,6 +606,7 @@ def run_multitask(
             "lr": lr,
             "state_bins": state_bins,
             "eval_seeds": [seeds[0], seeds[-1]],
+            "heldout_episodes": heldout_episodes,
             "K": policy.n_action_tokens,
             "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
             **overrides,
@@ -587,6 +615,7 @@ def run_multitask(
         "loss_first20_last100": [float(np.mean(losses[:20])), float(np.mean(losses[-100:]))],
         "token_accuracy_last100": float(np.mean(accs[-100:])),
         "reach_frames_abs_error_by_instruction": frame_err,
+        "chunk_abs_error_train_vs_heldout": fit_err,
         "swap_chunks_differ": float(
             (chunks_by[MT_TASKS[0]] != chunks_by[MT_TASKS[1]]).flatten(1).any(dim=1).float().mean()
         ),
@@ -661,7 +690,14 @@ def multitask_text(report: dict, command: str) -> str:
         "",
         f"Same 64 recorded FetchReach frames, both instructions: chunk mean abs error to the expert "
         f"{err['FetchReach-v4']:.3f} (FetchReach instruction) vs {err['FetchPush-v4']:.3f} (FetchPush instruction); "
-        f"{100 * report['swap_chunks_differ']:.0f}% of the chunks change.",
+        f"{100 * report['swap_chunks_differ']:.0f}% of the chunks change. Chunk mean abs error to the expert with "
+        "the own instruction, training frames vs held-out frames (expert demos on the first "
+        f"{s['heldout_episodes']} evaluation seeds): "
+        + "; ".join(
+            f"{t} {e['train']:.3f} vs {e['heldout']:.3f}"
+            for t, e in report["chunk_abs_error_train_vs_heldout"].items()
+        )
+        + ".",
     ]
     return "\n".join(lines) + "\n"
 
@@ -697,6 +733,7 @@ def multitask_main(argv: list[str]) -> int:
     ap.add_argument(
         "--patch", type=int, default=8, help="tiny SigLIP patch size (image tokens: (size / patch)^2)"
     )
+    ap.add_argument("--save", type=Path, default=None, help="save the trained policy + processors here")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--write-results", action="store_true")
     a = ap.parse_args(argv)
@@ -704,7 +741,7 @@ def multitask_main(argv: list[str]) -> int:
     report = run_multitask(
         a.work, a.episodes, a.steps, a.eval_episodes, a.image_size, a.chunk, a.n_action_steps, a.tokenizer,
         a.decoding, a.batch_size, a.lr, a.state_bins, tiny_hidden_size=a.hidden, tiny_intermediate_size=2 * a.hidden,
-        tiny_patch_size=a.patch,
+        tiny_patch_size=a.patch, save_dir=a.save,
     )  # fmt: skip
     summary = {k: v for k, v in report.items() if k != "per_episode"}
     print(json.dumps(summary, indent=2))
