@@ -26,13 +26,32 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _learner():
+def _learner(args):
+    if args.learner == "act":
+        # LeRobot's own ACT as a small deterministic (use_vae=False) state-based regressor: the classic DAgger
+        # learner. No image features, so no vision backbone is built (nothing is downloaded).
+        from lerobot.policies.act.configuration_act import ACTConfig
+
+        return ACTConfig(
+            chunk_size=args.horizon,
+            n_action_steps=args.n_action_steps,
+            use_vae=False,
+            dim_model=args.act_dim,
+            n_heads=4,
+            dim_feedforward=4 * args.act_dim,
+            n_encoder_layers=2,
+            n_decoder_layers=1,
+            dropout=0.0,
+            optimizer_lr=args.lr,
+            device="cpu",
+            push_to_hub=False,
+        )
     from lerobot_policy_rh_diffusion import RhDiffusionConfig
 
     return RhDiffusionConfig(
-        horizon=16,
-        n_action_steps=8,
-        n_obs_steps=2,
+        horizon=args.horizon,
+        n_action_steps=args.n_action_steps,
+        n_obs_steps=args.n_obs_steps,
         scheduler_warmup_steps=20,
         num_inference_steps=10,
         device="cpu",
@@ -47,7 +66,7 @@ def _run(args, out: Path, *, rounds: int, demo_episodes: int, steps: int) -> tup
 
     cfg = DaggerRunConfig(
         env=FetchEnv(task=args.task),
-        policy=DaggerConfig(learner=_learner(), device="cpu"),
+        policy=DaggerConfig(learner=_learner(args), device="cpu"),
         rounds=rounds,
         demo_episodes=demo_episodes,
         episodes_per_round=args.episodes_per_round,
@@ -59,6 +78,7 @@ def _run(args, out: Path, *, rounds: int, demo_episodes: int, steps: int) -> tup
         out=str(out),
         repo_id=f"local/{out.name}",
         seed=args.seed,
+        warm_start=args.warm_start,
         resume=True,
     )
     t = time.perf_counter()
@@ -93,6 +113,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--eval-episodes", type=int, default=20)
     ap.add_argument("--n-envs", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--warm-start",
+        action=argparse.BooleanOptionalAction,
+        default=False,
+        help="DAgger fine-tunes round i-1's learner (default: retrains from scratch on the aggregate each round)",
+    )
+    ap.add_argument("--learner", default="rh_diffusion", choices=["rh_diffusion", "act"])
+    ap.add_argument("--act-dim", type=int, default=128, help="act learner: transformer width")
+    ap.add_argument("--lr", type=float, default=3e-4, help="act learner: AdamW learning rate")
+    ap.add_argument("--horizon", type=int, default=16, help="learner's prediction horizon H")
+    ap.add_argument("--n-action-steps", type=int, default=8, help="learner's executed steps per chunk Ta")
+    ap.add_argument("--n-obs-steps", type=int, default=2, help="learner's observation history To")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default="outputs/bench_dagger")
     ap.add_argument("--write-results", action="store_true")
@@ -103,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
         vars(args).update(
             {k: v for k, v in summary["args"].items() if k not in ("from_summary", "write_results")}
         )
+        summary["args"].setdefault("warm_start", True)  # summaries written before --warm-start existed
+        args.warm_start = summary["args"]["warm_start"]
         cmd = summary.get("command") or _command(argv)
         section = _section(args, summary["dagger"], summary["bc"], summary["seconds"]["dagger"],
                            summary["seconds"]["bc"], summary["seconds"].get("total", 0.0),
@@ -132,7 +166,9 @@ def main(argv: list[str] | None = None) -> int:
     bc_s = 0.0
     for k in range(args.rounds + 1):
         n = args.demo_episodes + k * args.episodes_per_round
-        recs, s = _run(args, out / f"bc_{n}", rounds=0, demo_episodes=n, steps=(k + 1) * args.steps)
+        # BC gets the training steps DAgger's round-k learner had: (k+1) x steps when DAgger warm-starts, else steps.
+        bc_steps = (k + 1) * args.steps if args.warm_start else args.steps
+        recs, s = _run(args, out / f"bc_{n}", rounds=0, demo_episodes=n, steps=bc_steps)
         bc.append({**recs[0], "round": k})
         bc_s += s
     total_s = time.perf_counter() - t0
@@ -166,16 +202,31 @@ def _command(argv) -> str:
     return "python bench/dagger.py " + " ".join(sys.argv[1:] if argv is None else argv)
 
 
+def _learner_desc(args) -> str:
+    if args.learner == "act":
+        return (
+            f"LeRobot act without the VAE (width {args.act_dim}, 2 encoder + 1 decoder layers, chunk "
+            f"{args.horizon}, Ta {args.n_action_steps}, lr {args.lr:g})"
+        )
+    return (
+        f"rh_diffusion (horizon {args.horizon}, Ta {args.n_action_steps}, To {args.n_obs_steps}, DDIM-10, "
+        "warm-up 20 steps)"
+    )
+
+
 def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) -> str:
     lines = [
         f"### {args.task}",
         "",
         f"Command: `{cmd}` ({args.threads} torch thread, CPU: 2 shared cores, 1-min load average {load:.1f} at the "
         f"end; {when}; {total_s / 60:.1f} min in all). Task "
-        f"{args.task}, the suite's scripted expert, state observations; learner rh_diffusion (horizon 16, Ta 8, "
-        f"DDIM-10, warm-up 20 steps), batch {args.batch_size}, {args.steps} training steps per round "
-        f"(DAgger warm-starts each round; BC at budget k trains from scratch for (k+1) x {args.steps} steps). "
-        f"Evaluation: {args.eval_episodes} episodes on the same seeds for every row, learner alone; 95% Wilson "
+        f"{args.task}, the suite's scripted expert, state observations; learner {_learner_desc(args)}, batch {args.batch_size}, {args.steps} training steps per round "
+        + (
+            f"(DAgger warm-starts each round; BC at budget k trains from scratch for (k+1) x {args.steps} steps). "
+            if args.warm_start
+            else f"(DAgger retrains from scratch on the aggregate each round; BC trains {args.steps} steps too). "
+        )
+        + f"Evaluation: {args.eval_episodes} episodes on the same seeds for every row, learner alone; 95% Wilson "
         f"intervals. DAgger: {args.demo_episodes} demos, then {args.rounds} rounds x {args.episodes_per_round} "
         f"episodes, beta={args.beta}.",
         "",

@@ -20,9 +20,11 @@ def run_all():
 
 
 def test_every_bench_script_but_itself_runs(run_all):
+    """Every script runs, except those listed in SEPARATE with a reason (they set up their own environment)."""
     scripts = {b.script for b in run_all.benches()}
     expected = {p.name for p in BENCH.glob("*.py") if p.name != "run_all.py" and not p.name.startswith("_")}
-    assert scripts == expected
+    assert set(run_all.SEPARATE) <= expected and all(run_all.SEPARATE.values())
+    assert scripts == expected - set(run_all.SEPARATE)
 
 
 def test_section_is_inserted_under_the_title_then_replaced_and_history_kept(run_all):
@@ -103,5 +105,7 @@ def test_every_parser_reads_the_json_its_script_writes(run_all, tmp_path):
     dagger, imitation = run_all._dagger_rows(paths["dagger"])
     assert dagger.ratio == pytest.approx(0.1 / 0.12) and "overlap" in dagger.note
     assert imitation.ratio is None and "cannot be installed beside lerobot 0.6.1" in imitation.note
+    assert "dagger_imitation.py" in imitation.note
+    assert "dagger_imitation.py" not in {b.script for b in run_all.benches()}  # it installs its own venv
     (generic,) = run_all._generic_rows("tok_vla")(paths["generic"])
     assert (generic.bench, generic.ratio) == ("tok_vla", 2.0)

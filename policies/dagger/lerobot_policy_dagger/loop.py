@@ -100,8 +100,11 @@ class DaggerRunConfig:
     batch_size: int = 64
     # Learning rate override (None = the learner's preset).
     lr: float | None = None
-    # Warm-start round i from round i-1's weights (false: retrain from scratch each round).
-    warm_start: bool = True
+    # Warm-start round i from round i-1's weights (false, the default: retrain from scratch on the whole aggregate
+    # each round, as in Ross et al. 2011). Measured on FetchReach (bench/RESULTS.md, dagger): warm-started rounds
+    # fell below round 0 (0.56 -> 0.24 -> 0.38 success), while a learner trained from scratch on the same aggregate
+    # reached 50/50.
+    warm_start: bool = False
     # Evaluation episodes per round (learner alone, seeds eval_seed + j, the same every round).
     eval_episodes: int = 20
     # First evaluation seed (default 1_000_000 + seed, disjoint from the training seeds).
