@@ -126,8 +126,11 @@ class ChunkRVQ(nn.Module):
 class RVQTokenizer(ActionTokenizer):
     """Residual VQ over whole action chunks: ``K = levels * latents`` tokens per chunk, ``V = levels * codebook_size``.
 
-    The defaults (Q=8 levels x L=2 latents = 16 tokens, C=1024) are the best of the few configurations tried on
-    FetchPush chunks of H=16 (a quarter of 256-bin binning's 64 tokens); see bench/RESULTS.md.
+    The defaults (Q=8 levels x L=2 latents = 16 tokens, C=1024) spend a quarter of 256-bin binning's 64 tokens on
+    chunks of H=16, A=4. Keep ``latents * latent_dim`` at least the rank of the chunks: the encoder's linear part
+    is a PCA, so a smaller latent truncates before anything is quantized (on FetchPush chunks, rank 48 of 64,
+    32 latent numbers alone leave a 0.022 mean abs error); ``levels=16, latents=1, latent_dim=64`` measured
+    better there than the defaults (see bench/RESULTS.md, ``## tokenizers``).
 
     Args:
         levels: Q, residual quantizer levels.
