@@ -8,7 +8,7 @@ Targets:
 Usage::
 
     python bench/action_tokenizers.py [--task FetchPush-v4] [--episodes 200] [--holdout 40] [--chunk 16] \\
-        [--root DIR] [--out DIR] [--rvq levels=8,latents=2,latent_dim=16,codebook_size=1024,steps=3000] \\
+        [--root DIR] [--out DIR] [--rvq levels=16,latents=1,latent_dim=64,codebook_size=1024,steps=1000] \\
         [--write-results]
 
 Records the demos of ``--task`` with ``lerobot_embodied.record.record_demos`` (seed 0) unless ``--root`` already
@@ -213,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--root", default=None, help="dataset folder (recorded there if missing)")
     p.add_argument("--out", default="/tmp/lerobot_embodied_bench_tokenizers")
     p.add_argument("--threads", type=int, default=2)
-    p.add_argument("--rvq", default="levels=8,latents=2,latent_dim=16,codebook_size=1024,steps=3000")
+    p.add_argument("--rvq", default="levels=16,latents=1,latent_dim=64,codebook_size=1024,steps=1000")
     p.add_argument("--write-results", action="store_true")
     args = p.parse_args(argv)
 

@@ -107,3 +107,21 @@ def test_rvq_rejects_bad_input(fitted):
         fitted.decode(np.zeros((1, 4), dtype=np.int64))  # level-2 positions need ids in [32, 64)
     with pytest.raises(ValueError, match="levels"):
         make_tokenizer("rvq", levels=0)
+
+
+def test_a_latent_below_the_chunk_rank_caps_the_error(data):
+    """``latents * latent_dim`` below the chunks' rank truncates before anything is quantized (the encoder's linear
+    part starts as PCA), so the error stays near PCA truncation; a latent as large as the chunk gets well below it."""
+    train, test = data
+    x, y = train.reshape(len(train), -1), test.reshape(len(test), -1)  # (N, H*A)
+    mu = x.mean(0)
+    _, _, vh = np.linalg.svd(x - mu, full_matrices=False)
+    pca3 = np.abs((y - mu) @ vh[:3].T @ vh[:3] + mu - y).mean()  # best 3-dim linear code, unquantized
+
+    def err(latent_dim):
+        tok = RVQTokenizer(**{**TINY, "latents": 1, "latent_dim": latent_dim}).fit(train)
+        return np.abs(tok.decode(tok.encode(test)) - test).mean()
+
+    small, full = err(3), err(x.shape[1])
+    assert small > 0.9 * pca3, (small, pca3)
+    assert full < 0.75 * small, (full, small)
