@@ -11,7 +11,7 @@ had after round k (``(k + 1) * steps``); it is ``run_dagger`` with ``rounds=0``,
 evaluation (same seeds) are identical code. Every run uses the same tiny rh_diffusion learner.
 
 ``--write-results`` appends (or replaces) the ``## dagger`` section of ``bench/RESULTS.md``.
-imitation's DAgger is not run: see the RESULTS section for why.
+imitation's DAgger cannot be installed beside lerobot; ``bench/dagger_imitation.py`` measures it in its own venv.
 """
 
 from __future__ import annotations
@@ -275,14 +275,41 @@ def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) ->
         "- Mixture rollout success by round (collection, not evaluation): "
         + ", ".join(f"r{d['round']} {d['rollout_success_rate']:.2f}" for d in dagger)
         + ".",
-        f"- Plot: `{png}` (not committed). The issue's target (>= 90% with a Wilson lower bound >= 80% at a third of "
-        "BC's labels) is not demonstrated here: at this CPU training budget the learner itself is the bottleneck.",
-        "- imitation's DAgger: not run. `uv pip install --dry-run imitation` into this venv resolves imitation 1.0.1 "
-        "with stable-baselines3 2.2.1 and would downgrade gymnasium 1.4.0 -> 0.29.1 and huggingface-hub "
-        "1.33.0 -> 0.36.2, which lerobot 0.6.1 and the Fetch v4 envs need; it does not install beside lerobot.",
+        f"- Plot: `{png}` (not committed). " + target_verdict(dagger, bc),
+        "- imitation's DAgger cannot be installed beside lerobot 0.6.1; `bench/dagger_imitation.py` runs it in its "
+        'own venv on the same tasks and expert: see "vs imitation\'s DAgger" below.',
         "",
     ]
     return "\n".join(lines)
+
+
+def target_verdict(dagger: list[dict], bc: list[dict]) -> str:
+    """The issue's target, judged on these rows: DAgger >= 90% with a Wilson lower bound >= 80%, using at most a
+    third of the labels BC needs for the same success (BC not reaching it within its largest budget counts as
+    needing more than that budget)."""
+    hit = next((d for d in dagger if d["success_rate"] >= 0.9 and d["ci_low"] >= 0.8), None)
+    if hit is None:
+        best = max(dagger, key=lambda d: d["success_rate"])
+        return (
+            "Target (>= 90% with a Wilson lower bound >= 80% at a third of BC's labels): not met; DAgger's best is "
+            f"{best['success_rate']:.2f} [{best['ci_low']:.2f}, {best['ci_high']:.2f}] at {best['expert_labels_total']} labels."
+        )
+    n = hit["expert_labels_total"]
+    bc_hit = next((b for b in bc if b["success_rate"] >= hit["success_rate"]), None)
+    if bc_hit is None:
+        most = max(b["expert_labels_total"] for b in bc)
+        if 3 * n <= most:
+            return f"Target met: DAgger {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels; BC stays below it up to {most} (>= 3x)."
+        return (
+            f"DAgger reaches {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels and BC does not within "
+            f"{most} labels, but {most} < 3 x {n}: the third-of-the-labels part is not shown at this budget."
+        )
+    ratio = bc_hit["expert_labels_total"] / n
+    return (
+        f"DAgger reaches {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels, BC reaches "
+        f"{bc_hit['success_rate']:.2f} at {bc_hit['expert_labels_total']} ({ratio:.1f}x DAgger's labels): the "
+        + ("target is met." if ratio >= 3 else "third-of-the-labels target is not met.")
+    )
 
 
 def merge_results(text: str, section: str, task: str) -> str:
