@@ -637,6 +637,8 @@ def run_multitask(
         "per_episode": arms,
         "seconds": {"data": t_data, "train": t_train, "eval": t_eval, "total": time.perf_counter() - t_start},
         "train_samples_per_s": steps * batch_size / t_train,
+        "finished_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "load_1min_end": os.getloadavg()[0],
     }
     return report
 
@@ -653,8 +655,8 @@ def multitask_text(report: dict, command: str) -> str:
     lines = [
         MT_SECTION,
         "",
-        f"Command: `{command}` ({time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; 1 torch thread; 1-min load "
-        f"{os.getloadavg()[0]:.1f} at the end; data {sec['data'] / 60:.1f} min, training {sec['train'] / 60:.1f} "
+        f"Command: `{command}` ({report.get('finished_utc', time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime()))}; "
+        f"1 torch thread; 1-min load {report.get('load_1min_end', os.getloadavg()[0]):.1f} at the end; data {sec['data'] / 60:.1f} min, training {sec['train'] / 60:.1f} "
         f"min ({report['train_samples_per_s']:.0f} samples/s), evaluation {sec['eval'] / 60:.1f} min). One tiny "
         f"tok_vla ({s['params_M']:.2f} M parameters, random init; {s['tokenizer']} tokens, K={s['K']}, "
         f"{s['decoding']} decoding, H={s['chunk']}, Ta={s['n_action_steps']}, state as text in {s['state_bins']} bins, "
