@@ -246,7 +246,7 @@ def _tok_args(a, w):
         "--holdout",
         "20",
         "--rvq",
-        "levels=8,latents=2,latent_dim=16,codebook_size=1024,steps=1000",
+        "levels=16,latents=1,latent_dim=64,codebook_size=1024,steps=1000",
     ]
 
 
