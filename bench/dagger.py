@@ -285,7 +285,7 @@ def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) ->
 
 def target_verdict(dagger: list[dict], bc: list[dict]) -> str:
     """The issue's target, judged on these rows: DAgger >= 90% with a Wilson lower bound >= 80%, using at most a
-    third of the labels BC needs for the same success (BC not reaching it within its largest budget counts as
+    third of the labels BC needs to meet the same criterion (BC not meeting it within its largest budget counts as
     needing more than that budget)."""
     hit = next((d for d in dagger if d["success_rate"] >= 0.9 and d["ci_low"] >= 0.8), None)
     if hit is None:
@@ -295,19 +295,22 @@ def target_verdict(dagger: list[dict], bc: list[dict]) -> str:
             f"{best['success_rate']:.2f} [{best['ci_low']:.2f}, {best['ci_high']:.2f}] at {best['expert_labels_total']} labels."
         )
     n = hit["expert_labels_total"]
-    bc_hit = next((b for b in bc if b["success_rate"] >= hit["success_rate"]), None)
+    bc_hit = next(
+        (b for b in bc if b["success_rate"] >= 0.9 and b["ci_low"] >= 0.8), None
+    )  # the same criterion
     if bc_hit is None:
         most = max(b["expert_labels_total"] for b in bc)
         if 3 * n <= most:
             return f"Target met: DAgger {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels; BC stays below it up to {most} (>= 3x)."
         return (
-            f"DAgger reaches {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels and BC does not within "
+            f"DAgger reaches {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels and BC does not meet that within "
             f"{most} labels, but {most} < 3 x {n}: the third-of-the-labels part is not shown at this budget."
         )
     ratio = bc_hit["expert_labels_total"] / n
     return (
         f"DAgger reaches {hit['success_rate']:.2f} (LB {hit['ci_low']:.2f}) at {n} labels, BC reaches "
-        f"{bc_hit['success_rate']:.2f} at {bc_hit['expert_labels_total']} ({ratio:.1f}x DAgger's labels): the "
+        f"{bc_hit['success_rate']:.2f} (LB {bc_hit['ci_low']:.2f}) at {bc_hit['expert_labels_total']} ({ratio:.1f}x "
+        "DAgger's labels): the "
         + ("target is met." if ratio >= 3 else "third-of-the-labels target is not met.")
     )
 

@@ -32,13 +32,17 @@ def _row(labels, rate, low):
 
 def test_target_verdict_needs_90_percent_lower_bound_80_and_a_third_of_bc_labels():
     dagger = [_row(250, 0.86, 0.74), _row(500, 0.98, 0.90), _row(750, 1.0, 0.93)]
-    # BC first reaches 0.98 at 750 labels: 1.5x DAgger's 500, so the third-of-the-labels part fails.
-    bc = [_row(250, 0.5, 0.37), _row(500, 0.94, 0.84), _row(750, 0.98, 0.90)]
-    assert "not met" in bench.target_verdict(dagger, bc) and "1.5x" in bench.target_verdict(dagger, bc)
-    # BC reaching it only at 1500 labels (3x) meets it.
-    assert bench.target_verdict(dagger, [*bc[:2], _row(1500, 0.98, 0.9)]).endswith("target is met.")
-    # BC never reaching it within 3x the labels meets it too; within less than 3x, it is not shown.
-    assert "Target met" in bench.target_verdict(dagger, [_row(1500, 0.5, 0.4)])
+    # BC meets >= 0.9 with LB >= 0.8 at 250 labels: half of DAgger's 500, so the target is not met.
+    bc = [_row(250, 0.92, 0.81), _row(500, 0.94, 0.84), _row(750, 0.94, 0.84)]
+    verdict = bench.target_verdict(dagger, bc)
+    assert "not met" in verdict and "0.5x" in verdict
+    # BC meeting it only at 1500 labels (3x) meets the target.
+    assert bench.target_verdict(dagger, [_row(500, 0.5, 0.4), _row(1500, 0.92, 0.81)]).endswith(
+        "target is met."
+    )
+    # BC at 0.9 with a lower bound under 0.8 has not met the criterion.
+    assert "Target met" in bench.target_verdict(dagger, [_row(1500, 0.9, 0.7)])
+    # BC never meeting it within less than 3x DAgger's labels: not shown.
     assert "not shown" in bench.target_verdict(dagger, [_row(750, 0.5, 0.4)])
-    # 0.9 with a lower bound under 0.8 is not the target.
+    # DAgger at 0.9 with a lower bound under 0.8 is not the target.
     assert "not met" in bench.target_verdict([_row(100, 0.9, 0.6)], bc)
