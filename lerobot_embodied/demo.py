@@ -710,6 +710,9 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             f"episodes_per_round={cfg.episodes_per_round}",
             "beta=exp:0.5",
             f"steps_per_round={cfg.steps_per_round}",
+            # Warm-started, so DAgger's final learner has trained as many steps as BC within the demo's time budget
+            # (`lerobot dagger` itself retrains from scratch by default; see bench/RESULTS.md, dagger).
+            "warm_start=true",
             f"batch_size={cfg.batch_size}",
             f"eval_episodes={cfg.dagger_eval_episodes}",
             f"n_envs={min(10, cfg.dagger_eval_episodes)}",
