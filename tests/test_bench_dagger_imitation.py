@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -12,13 +11,6 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 BENCH = REPO / "bench" / "dagger_imitation.py"
-
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("dagger_imitation_bench", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_fetch_expert_loads_without_lerobot():
@@ -44,7 +36,7 @@ print(" ".join(f"{{x:.6f}}" for x in a))
 
 
 @pytest.mark.parametrize(("k", "n"), [(0, 50), (9, 50), (25, 50), (50, 50), (3, 7)])
-def test_wilson_matches_eval_harness(k, n):
+def test_wilson_matches_eval_harness(k, n, load_bench):
     from lerobot_embodied_eval.intervals import wilson_bounds
 
-    np.testing.assert_allclose(_bench().wilson(k, n), wilson_bounds(k, n), atol=1e-9)
+    np.testing.assert_allclose(load_bench("dagger_imitation").wilson(k, n), wilson_bounds(k, n), atol=1e-9)

@@ -2,23 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-BENCH = Path(__file__).resolve().parents[2] / "bench" / "action_tokenizers.py"
 
-
-def _bench():
-    spec = importlib.util.spec_from_file_location("bench_tokenizers", BENCH)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_replace_section_keeps_the_other_sections():
-    b = _bench()
+def test_replace_section_keeps_the_other_sections(load_bench):
+    b = load_bench("action_tokenizers")
     text = "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nold\n\n## zeta\n\nZ\n"
     new = b.replace_section(text, "## tokenizers\n\nnew\n")
     assert new == "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nnew\n\n## zeta\n\nZ\n"
@@ -27,8 +15,8 @@ def test_replace_section_keeps_the_other_sections():
     assert b.replace_section(appended, "## tokenizers\n\nnewer\n").count("## tokenizers") == 1
 
 
-def test_replace_subsection_rewrites_only_its_task():
-    b = _bench()
+def test_replace_subsection_rewrites_only_its_task(load_bench):
+    b = load_bench("action_tokenizers")
     text = "# R\n\n## a\n\nA\n\n## tokenizers\n\nintro\n\n### FetchPush-v4\n\nold push\n\n### FetchReach-v4\n\nold reach\n\n## zeta\n\nZ\n"
     new = b.replace_subsection(text, "### FetchPush-v4", "### FetchPush-v4\n\nnew\n")
     assert new == text.replace("old push", "new")
@@ -38,11 +26,11 @@ def test_replace_subsection_rewrites_only_its_task():
     assert fresh == "# R\n\n## tokenizers\n\n### FetchReach-v4\n\nr\n"
 
 
-def test_compressibility_on_known_chunks():
+def test_compressibility_on_known_chunks(load_bench):
     """A constant dim, all-zero chunks, a rank-2 signal: PCA with >= 2 dims is exact, jumps are counted."""
     import numpy as np
 
-    b = _bench()
+    b = load_bench("action_tokenizers")
     rng = np.random.default_rng(0)
     t = np.linspace(0, 1, 8)
     amp = rng.uniform(-0.5, 0.5, size=(100, 2))
