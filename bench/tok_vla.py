@@ -15,6 +15,11 @@ Usage (~3-6 min on 2 shared cores):
     python bench/tok_vla.py                       # print
     python bench/tok_vla.py --json r.json         # also the numbers as {"rows": [...]} (bench/run_all.py)
     python bench/tok_vla.py --write-results       # also rewrite the `## tok_vla` section of RESULTS.md
+
+Multi-task (`run_multitask`): one policy trained on FetchReach + FetchPush demos with their instructions, each
+task evaluated with its own and with the other's instruction (paired seeds) and FetchPush's do-nothing floor:
+    python bench/tok_vla.py --multitask [--episodes 300 --steps 5000 --eval-episodes 30] [--json r.json]
+        [--save DIR] [--write-results]           # `## tok_vla multi-task` section; ~15-40 min on 2 shared cores
 """
 
 from __future__ import annotations
