@@ -10,7 +10,9 @@ deterministic, hence the hand-written net; it is a probe of the task and the exp
 
 Round 0: ``--episodes-per-round`` expert episodes. Round i >= 1: ``dagger`` rolls out the mixture (expert action
 with probability 0.5^i per step, else the MLP's) and labels every visited state with the expert; ``bc`` records
-expert episodes instead. Both use the same seeds, steps and evaluation (learner alone, eval seeds 1_000_000 + j,
+expert episodes instead; ``hg`` (HG-DAgger, as ``variant=hg_dagger``) lets the learner drive and the expert take over,
+and label, only at steps where the two actions differ by more than ``--hg-threshold`` (L2). All use the same seeds,
+steps and evaluation (learner alone, eval seeds 1_000_000 + j,
 success at any step, 95% Wilson intervals from the suite's harness).
 
 ``--features minimal`` feeds only what the expert uses (gripper xyz, block xyz, goal xy; 8 numbers);
@@ -60,17 +62,29 @@ def _train(x: np.ndarray, a: np.ndarray, steps: int, seed: int):
     return policy
 
 
-def _episode(env, seed: int, policy, beta: float, rng: np.random.Generator, kind: str):
-    """One 50-step episode; returns (inputs (T, F), expert labels (T, 3), success)."""
+def _episode(
+    env, seed: int, policy, beta: float, rng: np.random.Generator, kind: str, hg: float | None = None
+):
+    """One 50-step episode; returns (inputs (T, F), expert labels (T, 3), success).
+
+    With ``hg`` (HG-DAgger), only the steps where the expert took over (||learner - expert|| > hg) are returned.
+    """
     obs, _ = env.reset(seed=seed)
     xs, labels, success = [], [], False
     expert = env.get_wrapper_attr("expert_action")
     for _ in range(50):
         x = _features(obs["agent_pos"], obs["environment_state"], kind)
         label = expert()[:3]
-        xs.append(x)
-        labels.append(label)
-        act = label if policy is None or rng.random() < beta else policy(x[None])[0]
+        if hg is not None and policy is not None:
+            act = policy(x[None])[0]
+            if np.linalg.norm(act - label) > hg:  # the expert takes over this step and labels it
+                act = label
+                xs.append(x)
+                labels.append(label)
+        else:
+            xs.append(x)
+            labels.append(label)
+            act = label if policy is None or rng.random() < beta else policy(x[None])[0]
         obs, _, terminated, truncated, info = env.step(np.concatenate([act, [0.0]]).astype(np.float32))
         success = success or bool(info.get("is_success", False))
         if terminated or truncated:
@@ -82,7 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="FetchPush-v4")
     ap.add_argument("--features", choices=["minimal", "full"], default="minimal")
-    ap.add_argument("--mode", choices=["dagger", "bc"], default="dagger")
+    ap.add_argument("--mode", choices=["dagger", "bc", "hg"], default="dagger")
+    ap.add_argument(
+        "--hg-threshold", type=float, default=0.5, help="hg: takeover when ||learner - expert|| > this"
+    )
     ap.add_argument("--rounds", type=int, default=8)
     ap.add_argument("--episodes-per-round", type=int, default=10)
     ap.add_argument("--steps", type=int, default=3000)
@@ -104,9 +121,10 @@ def main(argv: list[str] | None = None) -> int:
     labels: list[np.ndarray] = []
     policy, seed = None, args.seed
     for r in range(args.rounds + 1):
-        beta = 1.0 if r == 0 or args.mode == "bc" else 0.5**r
+        beta = 1.0 if r == 0 or args.mode == "bc" else 0.0 if args.mode == "hg" else 0.5**r
         for _ in range(args.episodes_per_round):
-            x, a, _ = _episode(env, seed, policy, beta, rng, args.features)
+            hg = args.hg_threshold if args.mode == "hg" and r > 0 else None
+            x, a, _ = _episode(env, seed, policy, beta, rng, args.features, hg)
             xs += x
             labels += a
             seed += 1
