@@ -44,7 +44,6 @@ from __future__ import annotations
 import argparse
 import importlib
 import json
-import math
 import os
 import shutil
 import subprocess
@@ -60,7 +59,6 @@ FETCH_PKG_DIR = REPO / "envs" / "embodied" / "lerobot_env_embodied"
 PYTHON_CANDIDATES = ("python3.11", "python3.10")
 TASKS = {"FetchReach": ("FetchReach-v2", "FetchReach-v4"), "FetchPush": ("FetchPush-v2", "FetchPush-v4")}
 EPISODE_LENGTH = 50
-Z95 = 1.959963984540054
 
 
 # -- outer: build the venv and re-run inside it ------------------------------------------------------------------
@@ -116,15 +114,14 @@ def load_fetch_module():
     return importlib.import_module("lerobot_env_embodied.fetch")
 
 
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """Two-sided Wilson score interval for k successes in n trials."""
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """Two-sided 95% Wilson score interval for k successes in n trials (scipy's; the venv has no eval harness)."""
     if n == 0:
         return 0.0, 1.0
-    p = k / n
-    den = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
+    from scipy import stats
+
+    ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def make_classes(fetch):
