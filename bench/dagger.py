@@ -135,8 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         vars(args).update(
             {k: v for k, v in summary["args"].items() if k not in ("from_summary", "write_results")}
         )
-        summary["args"].setdefault("warm_start", True)  # summaries written before --warm-start existed
-        args.warm_start = summary["args"]["warm_start"]
+        args.warm_start = summary["args"].get(
+            "warm_start", True
+        )  # summaries from before --warm-start warm-started
         cmd = summary.get("command") or _command(argv)
         section = _section(args, summary["dagger"], summary["bc"], summary["seconds"]["dagger"],
                            summary["seconds"]["bc"], summary["seconds"].get("total", 0.0),
