@@ -326,13 +326,11 @@ def load_frames(root: Path, chunk: int) -> dict:
 
 
 def combined_stats(metas) -> dict:
-    """min / max of state and action over several datasets (one normalization for every task)."""
-    out = {}
-    for key in ("observation.state", "action"):
-        lo = torch.stack([torch.as_tensor(m.stats[key]["min"]) for m in metas]).min(0).values
-        hi = torch.stack([torch.as_tensor(m.stats[key]["max"]) for m in metas]).max(0).values
-        out[key] = {"min": lo, "max": hi}
-    return out
+    """State and action statistics over several datasets (one normalization for every task), by LeRobot's own
+    ``aggregate_stats``; the tasks' environment states differ in size, so only the keys they share."""
+    from lerobot.datasets.compute_stats import aggregate_stats
+
+    return aggregate_stats([{k: m.stats[k] for k in ("observation.state", "action")} for m in metas])
 
 
 def _rollouts(policy, pre, post, task: str, seeds: list[int], size: int, instruction: str | None) -> dict:
