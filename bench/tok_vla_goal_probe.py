@@ -472,8 +472,13 @@ def results_text(runs: list[dict]) -> str:
             f"Command: `{run['command']}` ({run['finished_utc']}; 1 torch thread; {run['seconds'] / 60:.1f} min; "
             f"1-min load {run['load_1min_end']:.1f} at the end). Goal (3,) regressed from the FetchReach-v4 camera "
             f"image alone: {c['train_first']} training episodes ({c['train_all']} frames), {c['heldout_first']} "
-            f"held-out episodes ({c['heldout_all']} frames); trained readouts: {s['steps']} AdamW steps, batch "
-            f"{s['batch_size']}, OneCycle to {s['lr']}, means over seeds {s['seeds']}"
+            f"held-out episodes ({c['heldout_all']} frames)"
+            + (
+                f"; trained readouts: {s['steps']} AdamW steps, batch {s['batch_size']}, OneCycle to {s['lr']}, "
+                f"means over seeds {s['seeds']}"
+                if any(r["readout"] in READOUTS[1:] for rep in reports for r in rep["rows"])
+                else ""
+            )
             + (f"; frozen towers from {', '.join(f'`{k}`' for k in ckpts)}" if ckpts else "")
             + ". Held-out goal std per axis (cm): "
             + "; ".join(f"{r['settings']['image_size']} px {_fmt(r['goal_std_cm'], 1)}" for r in reports)
