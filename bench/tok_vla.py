@@ -300,7 +300,8 @@ def load_frames(root: Path, chunk: int) -> dict:
     """Every frame of a recorded dataset in memory: image uint8 (N, 3, S, S), state (N, 10), action (N, H, A).
 
     Action chunks are the next H expert labels (LeRobot's delta_timestamps; past the episode end the last label
-    is repeated, as lerobot-train does). Also returns the episode's task string and the dataset's meta.
+    is repeated, as lerobot-train does). Also returns each frame's index within its episode, the episode's task
+    string and the dataset's meta.
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_STATE
@@ -310,16 +311,18 @@ def load_frames(root: Path, chunk: int) -> dict:
         "local/fetch_mt", root=root, delta_timestamps={ACTION: [i / meta.fps for i in range(chunk)]}
     )
     loader = torch.utils.data.DataLoader(ds, batch_size=256, shuffle=False)
-    images, states, actions, tasks = [], [], [], []
+    images, states, actions, frame_index, tasks = [], [], [], [], []
     for b in loader:
         images.append((b[OBS_IMAGE] * 255).round().to(torch.uint8))
         states.append(b[OBS_STATE])
         actions.append(b[ACTION])
+        frame_index.append(b["frame_index"].long())
         tasks += list(b["task"])
     return {
         "image": torch.cat(images),  # (N, 3, S, S) uint8
         "state": torch.cat(states),  # (N, Ds)
         "action": torch.cat(actions),  # (N, H, A)
+        "frame_index": torch.cat(frame_index),  # (N,) step within its episode
         "task": tasks,
         "meta": meta,
     }
@@ -331,6 +334,70 @@ def combined_stats(metas) -> dict:
     from lerobot.datasets.compute_stats import aggregate_stats
 
     return aggregate_stats([{k: m.stats[k] for k in ("observation.state", "action")} for m in metas])
+
+
+def early_frame_weights(
+    frame_index: torch.Tensor, early_weight: float, early_frames: int
+) -> torch.Tensor | None:
+    """Training-frame sampling weights: `early_weight` for the first `early_frames` frames of each episode, 1 else.
+
+    Args:
+        frame_index: (N,) each frame's step within its episode.
+        early_weight: weight of the early frames (> 0); 1 means uniform sampling.
+        early_frames: how many frames from each episode's start count as early (>= 0).
+
+    Returns:
+        (N,) float64 weights, or None when they are all 1 (W = 1 or F = 0: the uniform `torch.randint` draw, so
+        the default run stays bit-identical to the one before this option).
+    """
+    if not early_weight > 0:
+        raise ValueError(f"early_weight={early_weight} must be > 0 (1 = uniform sampling).")
+    if early_frames < 0:
+        raise ValueError(f"early_frames={early_frames} must be >= 0 (0 = uniform sampling).")
+    if early_weight == 1 or early_frames == 0:
+        return None
+    return torch.where(frame_index < early_frames, float(early_weight), 1.0).double()  # (N,)
+
+
+def draw_batch(
+    n: int, batch_size: int, generator: torch.Generator, weights: torch.Tensor | None
+) -> torch.Tensor:
+    """(batch_size,) training-frame indices in [0, n): uniform (`weights` None) or by `weights`, with replacement.
+
+    The weighted draw is the one `torch.utils.data.WeightedRandomSampler(weights, batch_size, replacement=True,
+    generator=generator)` makes (`torch.multinomial`), one call per training step.
+    """
+    if weights is None:
+        return torch.randint(0, n, (batch_size,), generator=generator)
+    if weights.shape != (n,):
+        raise ValueError(
+            f"weights has shape {tuple(weights.shape)}; expected ({n},), one per training frame."
+        )
+    return torch.multinomial(weights, batch_size, replacement=True, generator=generator)
+
+
+def _first_actions(policy, pre, frames: dict) -> dict:
+    """The policy's first action on the first frame of each episode in `frames` (own instruction) vs the expert's.
+
+    All episodes start from the same arm pose, so on these frames only the goal (seen in the image) tells them
+    apart: a goal-independent first action means the goal does not reach the action tokens. Position part (:3).
+    """
+    from lerobot.utils.constants import OBS_IMAGE, OBS_STATE
+
+    sel = torch.nonzero(frames["frame_index"] == 0).flatten()
+    o = pre({OBS_IMAGE: frames["image"][sel].float() / 255, OBS_STATE: frames["state"][sel],
+             "task": [frames["task"][0]] * len(sel)})  # fmt: skip
+    policy.reset(seed=0)
+    with torch.no_grad():
+        pred = policy.predict_action_chunk(o)[:, 0, :3]  # (E, 3)
+    expert = frames["action"][sel, 0, :3]  # (E, 3)
+    cos = torch.nn.functional.cosine_similarity(pred, expert, dim=1)
+    return {
+        "predicted": pred.round(decimals=3).tolist(),
+        "expert": expert.round(decimals=3).tolist(),
+        "cosine": cos.round(decimals=3).tolist(),
+        "predicted_spread": float(pred.std(dim=0).mean()) if len(sel) > 1 else 0.0,
+    }
 
 
 def _rollouts(policy, pre, post, task: str, seeds: list[int], size: int, instruction: str | None) -> dict:
@@ -439,13 +506,17 @@ def run_multitask(
     eval_seed: int = 10_000,
     heldout_episodes: int = 5,
     save_dir: Path | None = None,
+    early_weight: float = 1.0,
+    early_frames: int = 0,
     log=print,
     **overrides,
 ) -> dict:
     """Train one tiny tok_vla on FetchReach + FetchPush demos with their instructions, evaluate every pairing.
 
     Demos: `episodes` scripted episodes per task (camera `image_size` px + agent_pos, instruction = the env's
-    task description). Training: `steps` AdamW steps (OneCycle to `lr`) on shuffled frames of both tasks.
+    task description). Training: `steps` AdamW steps (OneCycle to `lr`) on shuffled frames of both tasks; with
+    `early_weight` W != 1 the frames are drawn with replacement, weight W for the first `early_frames` frames of each
+    episode (where FetchReach's reach happens and the goal must come from the pixels) and 1 for the rest.
     Evaluation (same seeds `eval_seed + j` for every arm, so arms are paired): each task with its own
     instruction and with the other task's, plus FetchPush with a do-nothing policy (the floor).
 
@@ -516,6 +587,16 @@ def run_multitask(
     action = torch.cat([d["action"] for d in data.values()])
     tasks = [t for d in data.values() for t in d["task"]]
     n = len(tasks)
+    frame_index = torch.cat([d["frame_index"] for d in data.values()])  # (N,)
+    weights = early_frame_weights(frame_index, early_weight, early_frames)  # (N,) or None: uniform
+    w = torch.ones(n, dtype=torch.float64) if weights is None else weights
+    early_share = float(
+        w[frame_index < early_frames].sum() / w.sum()
+    )  # expected share of early-frame samples
+    if weights is not None:
+        log(
+            f"early-frame oversampling: weight {early_weight} on frames < {early_frames}, {early_share:.0%} of draws"
+        )
     g = torch.Generator().manual_seed(0)
     opt = torch.optim.AdamW(policy.get_optim_params(), lr=lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(
@@ -526,7 +607,7 @@ def run_multitask(
     t0 = time.perf_counter()
     bar = trange(steps, desc="multi-task training", mininterval=10)
     for step in bar:
-        idx = torch.randint(0, n, (batch_size,), generator=g)
+        idx = draw_batch(n, batch_size, g, weights)  # (B,)
         batch = pre(
             {
                 OBS_IMAGE: image[idx].float() / 255,
@@ -573,6 +654,8 @@ def run_multitask(
 
     fit_err = {t: {"train": chunk_error(data[t]), "heldout": chunk_error(heldout[t])} for t in MT_TASKS}
     log(f"chunk abs error, train vs held-out frames: {fit_err}")
+    first_actions = {t: _first_actions(policy, pre, heldout[t]) for t in MT_TASKS}
+    log(f"first-frame actions on the held-out demos: {first_actions}")
     if save_dir is not None:
         policy.save_pretrained(save_dir)
         pre.save_pretrained(save_dir)
@@ -610,6 +693,9 @@ def run_multitask(
             "state_bins": state_bins,
             "eval_seeds": [seeds[0], seeds[-1]],
             "heldout_episodes": heldout_episodes,
+            "early_weight": early_weight,
+            "early_frames": early_frames,
+            "early_sample_share": early_share,
             "K": policy.n_action_tokens,
             "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
             **overrides,
@@ -619,6 +705,7 @@ def run_multitask(
         "token_accuracy_last100": float(np.mean(accs[-100:])),
         "reach_frames_abs_error_by_instruction": frame_err,
         "chunk_abs_error_train_vs_heldout": fit_err,
+        "heldout_first_actions": first_actions,
         "swap_chunks_differ": float(
             (chunks_by[MT_TASKS[0]] != chunks_by[MT_TASKS[1]]).flatten(1).any(dim=1).float().mean()
         ),
@@ -667,7 +754,14 @@ def multitask_text(report: dict, command: str) -> str:
         "tokens) "
         f"trained {s['steps']} steps (batch {s['batch_size']}, AdamW, OneCycle to {s['lr']}) on {s['episodes_per_task']} "
         f"scripted FetchReach-v4 + {s['episodes_per_task']} FetchPush-v4 demos ({s['image_size']} px camera + "
-        f"agent_pos) with their instructions; loss {report['loss_first20_last100'][0]:.2f} -> "
+        f"agent_pos) with their instructions"
+        + (
+            f" (frames drawn with weight {s['early_weight']:g} for the first {s['early_frames']} of each episode, "
+            f"{100 * s['early_sample_share']:.0f}% of the draws)"
+            if s.get("early_weight", 1) != 1 and s.get("early_frames", 0) > 0
+            else ""
+        )
+        + f"; loss {report['loss_first20_last100'][0]:.2f} -> "
         f"{report['loss_first20_last100'][1]:.2f}, token accuracy {report['token_accuracy_last100']:.2f}. Evaluated "
         f"through LeRobot's `rollout` (the lerobot-eval loop; the instruction arrives as the env's task description) "
         f"on seeds {s['eval_seeds'][0]}..{s['eval_seeds'][1]} for every arm (paired); Wilson 95% from "
@@ -738,6 +832,15 @@ def multitask_main(argv: list[str]) -> int:
     ap.add_argument(
         "--patch", type=int, default=8, help="tiny SigLIP patch size (image tokens: (size / patch)^2)"
     )
+    ap.add_argument(
+        "--early-weight",
+        type=float,
+        default=1.0,
+        help="sampling weight W of each episode's first frames (1 = uniform)",
+    )
+    ap.add_argument(
+        "--early-frames", type=int, default=0, help="F: frames from each episode's start weighted W"
+    )
     ap.add_argument("--save", type=Path, default=None, help="save the trained policy + processors here")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--write-results", action="store_true")
@@ -746,7 +849,7 @@ def multitask_main(argv: list[str]) -> int:
     report = run_multitask(
         a.work, a.episodes, a.steps, a.eval_episodes, a.image_size, a.chunk, a.n_action_steps, a.tokenizer,
         a.decoding, a.batch_size, a.lr, a.state_bins, tiny_hidden_size=a.hidden, tiny_intermediate_size=2 * a.hidden,
-        tiny_patch_size=a.patch, save_dir=a.save,
+        tiny_patch_size=a.patch, save_dir=a.save, early_weight=a.early_weight, early_frames=a.early_frames,
     )  # fmt: skip
     summary = {k: v for k, v in report.items() if k != "per_episode"}
     print(json.dumps(summary, indent=2))
