@@ -1,7 +1,8 @@
 """Diagnostic probe (not part of ``make bench``): is FetchPush's scripted expert learnable, and does DAgger help?
 
     python bench/dagger_probe_mlp.py [--features minimal|full] [--rounds 8] [--episodes-per-round 10]
-        [--steps 3000] [--eval-episodes 50] [--mode dagger|bc] [--seed 0]
+        [--steps 3000] [--eval-episodes 50] [--mode dagger|bc|hg|expert] [--seed 0]
+        [--expert scripted|smooth] [--smooth-width 0.002]
 
 A deterministic per-step learner, the simplest one DAgger is defined for: a 2x256 ReLU MLP regressing the expert's
 (3,) displacement action with MSE (Adam 1e-3, batch 256, ``--steps`` steps, retrained from scratch each round on
@@ -14,6 +15,10 @@ expert episodes instead; ``hg`` (HG-DAgger, as ``variant=hg_dagger``) lets the l
 and label, only at steps where the two actions differ by more than ``--hg-threshold`` (L2). All use the same seeds,
 steps and evaluation (learner alone, eval seeds 1_000_000 + j,
 success at any step, 95% Wilson intervals from the suite's harness).
+
+``--expert smooth`` replaces the env's scripted expert, as labeller and as driver, by :func:`smooth_push_expert`
+(the same strategy with sigmoid-gated branches, continuous in the state); ``--mode expert`` only evaluates the
+chosen expert alone on the evaluation seeds.
 
 ``--features minimal`` feeds only what the expert uses (gripper xyz, block xyz, goal xy; 8 numbers);
 ``full`` feeds agent_pos (10) + environment_state (15), as every learner in bench/dagger.py sees.
