@@ -393,9 +393,9 @@ def _first_actions(policy, pre, frames: dict) -> dict:
     expert = frames["action"][sel, 0, :3]  # (E, 3)
     cos = torch.nn.functional.cosine_similarity(pred, expert, dim=1)
     return {
-        "predicted": pred.round(decimals=3).tolist(),
-        "expert": expert.round(decimals=3).tolist(),
-        "cosine": cos.round(decimals=3).tolist(),
+        "predicted": pred.double().round(decimals=3).tolist(),
+        "expert": expert.double().round(decimals=3).tolist(),
+        "cosine": cos.double().round(decimals=3).tolist(),
         "predicted_spread": float(pred.std(dim=0).mean()) if len(sel) > 1 else 0.0,
     }
 
