@@ -20,6 +20,7 @@ Multi-task (`run_multitask`): one policy trained on FetchReach + FetchPush demos
 task evaluated with its own and with the other's instruction (paired seeds) and FetchPush's do-nothing floor:
     python bench/tok_vla.py --multitask [--episodes 300 --steps 5000 --eval-episodes 30] [--json r.json]
         [--save DIR] [--write-results]           # `## tok_vla multi-task` section; ~15-40 min on 2 shared cores
+        [--early-weight W --early-frames F]     # draw each episode's first F frames with weight W (default uniform)
 """
 
 from __future__ import annotations
