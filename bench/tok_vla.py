@@ -301,21 +301,24 @@ def load_frames(root: Path, chunk: int) -> dict:
     """Every frame of a recorded dataset in memory: image uint8 (N, 3, S, S), state (N, 10), action (N, H, A).
 
     Action chunks are the next H expert labels (LeRobot's delta_timestamps; past the episode end the last label
-    is repeated, as lerobot-train does). Also returns each frame's index within its episode, the episode's task
-    string and the dataset's meta.
+    is repeated, as lerobot-train does). Also returns each frame's index within its episode, the goal position
+    (N, 3), the episode's task string and the dataset's meta.
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot.utils.constants import ACTION, OBS_IMAGE, OBS_STATE
+    from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
     meta = LeRobotDataset("local/fetch_mt", root=root).meta
     ds = LeRobotDataset(
         "local/fetch_mt", root=root, delta_timestamps={ACTION: [i / meta.fps for i in range(chunk)]}
     )
     loader = torch.utils.data.DataLoader(ds, batch_size=256, shuffle=False)
-    images, states, actions, frame_index, tasks = [], [], [], [], []
+    images, states, actions, frame_index, tasks, goals = [], [], [], [], [], []
     for b in loader:
         images.append((b[OBS_IMAGE] * 255).round().to(torch.uint8))
         states.append(b[OBS_STATE])
+        goals.append(
+            b[OBS_ENV_STATE][:, -3:]
+        )  # Fetch environment_state ends with the goal (3,) in every task
         actions.append(b[ACTION])
         frame_index.append(b["frame_index"].long())
         tasks += list(b["task"])
@@ -324,6 +327,7 @@ def load_frames(root: Path, chunk: int) -> dict:
         "state": torch.cat(states),  # (N, Ds)
         "action": torch.cat(actions),  # (N, H, A)
         "frame_index": torch.cat(frame_index),  # (N,) step within its episode
+        "goal": torch.cat(goals),  # (N, 3) the task's goal position (privileged; only for --goal-aux-weight)
         "task": tasks,
         "meta": meta,
     }
@@ -491,6 +495,25 @@ def _paired(right: list[float], swapped: list[float]) -> dict:
     }
 
 
+class GoalHead(torch.nn.Module):
+    """Auxiliary readout: the backbone's image features (B, N, D) -> the goal position (B, 3), standardized."""
+
+    def __init__(self, n_tokens: int, dim: int) -> None:
+        super().__init__()
+        self.linear = torch.nn.Linear(n_tokens * dim, 3)
+
+    def forward(self, feats: torch.Tensor) -> torch.Tensor:
+        return self.linear(feats.flatten(1))  # (B, N*D) -> (B, 3)
+
+
+def image_features(policy, batch: dict) -> torch.Tensor:
+    """The VLM's projected image features (B, N, D) for a preprocessed batch, with gradients into the vision tower."""
+    enc = policy.encode_prompt(batch)
+    feats = policy.vlm.get_image_features(enc["pixel_values"])
+    feats = getattr(feats, "pooler_output", feats)  # transformers returns a tensor or an output object
+    return feats if torch.is_tensor(feats) else feats[0]
+
+
 def run_multitask(
     work: Path,
     episodes: int = 100,
@@ -509,6 +532,7 @@ def run_multitask(
     save_dir: Path | None = None,
     early_weight: float = 1.0,
     early_frames: int = 0,
+    goal_aux_weight: float = 0.0,
     log=print,
     **overrides,
 ) -> dict:
@@ -517,7 +541,10 @@ def run_multitask(
     Demos: `episodes` scripted episodes per task (camera `image_size` px + agent_pos, instruction = the env's
     task description). Training: `steps` AdamW steps (OneCycle to `lr`) on shuffled frames of both tasks; with
     `early_weight` W != 1 the frames are drawn with replacement, weight W for the first `early_frames` frames of each
-    episode (where FetchReach's reach happens and the goal must come from the pixels) and 1 for the rest.
+    episode (where FetchReach's reach happens and the goal must come from the pixels) and 1 for the rest. With
+    `goal_aux_weight` w > 0 the loss adds w x the MSE of a linear readout of the image features to the
+    (standardized) goal position: a privileged training signal that asks the vision tower to see the goal; the
+    policy and its inputs at test time are unchanged (the head is dropped).
     Evaluation (same seeds `eval_seed + j` for every arm, so arms are paired): each task with its own
     instruction and with the other task's, plus FetchPush with a do-nothing policy (the floor).
 
@@ -531,6 +558,8 @@ def run_multitask(
     from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
     from tqdm import trange
 
+    if not goal_aux_weight >= 0:
+        raise ValueError(f"goal_aux_weight={goal_aux_weight} must be >= 0 (0 = no auxiliary goal loss).")
     t_start = time.perf_counter()
     data = {}
     for i, task in enumerate(MT_TASKS):
@@ -599,12 +628,23 @@ def run_multitask(
             f"early-frame oversampling: weight {early_weight} on frames < {early_frames}, {early_share:.0%} of draws"
         )
     g = torch.Generator().manual_seed(0)
-    opt = torch.optim.AdamW(policy.get_optim_params(), lr=lr, weight_decay=1e-4)
+    params = list(policy.get_optim_params())
+    goal = torch.cat([d["goal"] for d in data.values()]).float()  # (N, 3)
+    goal_mu, goal_sd = goal.mean(0), goal.std(0).clamp_min(1e-3)
+    head = None
+    if goal_aux_weight > 0:
+        with torch.no_grad():
+            probe = pre({OBS_IMAGE: image[:2].float() / 255, OBS_STATE: state[:2], "task": tasks[:2]})
+            n_tok, dim = image_features(policy, probe).shape[1:]
+        head = GoalHead(n_tok, dim)
+        params += list(head.parameters())
+        log(f"auxiliary goal loss: weight {goal_aux_weight}, readout of {n_tok} x {dim} image features")
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
     sched = torch.optim.lr_scheduler.OneCycleLR(
         opt, max_lr=lr, total_steps=steps, pct_start=max(0.05, 3 / steps)
     )
     policy.train()
-    losses, accs = [], []
+    losses, accs, aux_losses = [], [], []
     t0 = time.perf_counter()
     bar = trange(steps, desc="multi-task training", mininterval=10)
     for step in bar:
@@ -618,9 +658,14 @@ def run_multitask(
             }
         )
         loss, info = policy.forward(batch)
+        if head is not None:
+            target = (goal[idx] - goal_mu) / goal_sd  # (B, 3)
+            aux = torch.nn.functional.mse_loss(head(image_features(policy, batch)), target)
+            aux_losses.append(aux.item())
+        total = loss if head is None else loss + goal_aux_weight * aux
         opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.get_optim_params(), 1.0)
+        total.backward()
+        torch.nn.utils.clip_grad_norm_(params, 1.0)
         opt.step()
         sched.step()
         losses.append(loss.item())
@@ -697,12 +742,16 @@ def run_multitask(
             "early_weight": early_weight,
             "early_frames": early_frames,
             "early_sample_share": early_share,
+            "goal_aux_weight": goal_aux_weight,
             "K": policy.n_action_tokens,
             "params_M": sum(p.numel() for p in policy.parameters()) / 1e6,
             **overrides,
         },
         "instructions": instructions,
         "loss_first20_last100": [float(np.mean(losses[:20])), float(np.mean(losses[-100:]))],
+        "goal_aux_mse_first20_last100": (
+            [float(np.mean(aux_losses[:20])), float(np.mean(aux_losses[-100:]))] if aux_losses else None
+        ),
         "token_accuracy_last100": float(np.mean(accs[-100:])),
         "reach_frames_abs_error_by_instruction": frame_err,
         "chunk_abs_error_train_vs_heldout": fit_err,
@@ -842,6 +891,12 @@ def multitask_main(argv: list[str]) -> int:
     ap.add_argument(
         "--early-frames", type=int, default=0, help="F: frames from each episode's start weighted W"
     )
+    ap.add_argument(
+        "--goal-aux-weight",
+        type=float,
+        default=0.0,
+        help="w: add w x MSE of a linear goal readout of the image features (training only; 0 = off)",
+    )
     ap.add_argument("--save", type=Path, default=None, help="save the trained policy + processors here")
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--write-results", action="store_true")
@@ -851,6 +906,7 @@ def multitask_main(argv: list[str]) -> int:
         a.work, a.episodes, a.steps, a.eval_episodes, a.image_size, a.chunk, a.n_action_steps, a.tokenizer,
         a.decoding, a.batch_size, a.lr, a.state_bins, tiny_hidden_size=a.hidden, tiny_intermediate_size=2 * a.hidden,
         tiny_patch_size=a.patch, save_dir=a.save, early_weight=a.early_weight, early_frames=a.early_frames,
+        goal_aux_weight=a.goal_aux_weight,
     )  # fmt: skip
     summary = {k: v for k, v in report.items() if k != "per_episode"}
     print(json.dumps(summary, indent=2))
