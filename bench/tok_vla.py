@@ -852,12 +852,16 @@ def multitask_text(report: dict, command: str) -> str:
 
 
 def replace_section(text: str, section: str, heading: str) -> str:
-    """`text` with its `heading` section (up to the next `## `) replaced by `section`, or `section` appended."""
+    """`text` with its `heading` section replaced by `section`, or `section` appended.
+
+    The generated part ends at the next `## ` or `### ` heading: `### ` subsections that other diagnostics wrote
+    into the section (e.g. `bench/tok_vla_goal_probe.py --write-results`) are kept.
+    """
     lines = text.splitlines(keepends=True)
     start = next((i for i, ln in enumerate(lines) if ln.rstrip() == heading), None)
     if start is None:
         return text.rstrip("\n") + "\n\n" + section
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
+    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith(("## ", "### "))), len(lines))
     tail = "".join(lines[end:])
     return "".join(lines[:start]) + section + ("\n" + tail if tail else "")
 
