@@ -811,6 +811,12 @@ def multitask_text(report: dict, command: str) -> str:
             if s.get("early_weight", 1) != 1 and s.get("early_frames", 0) > 0
             else ""
         )
+        + (
+            f" (plus, in training only, {s['goal_aux_weight']:g} x an auxiliary MSE of a linear goal readout of the "
+            "image features; the head is dropped for evaluation)"
+            if s.get("goal_aux_weight", 0) > 0
+            else ""
+        )
         + f"; loss {report['loss_first20_last100'][0]:.2f} -> "
         f"{report['loss_first20_last100'][1]:.2f}, token accuracy {report['token_accuracy_last100']:.2f}. Evaluated "
         f"through LeRobot's `rollout` (the lerobot-eval loop; the instruction arrives as the env's task description) "
