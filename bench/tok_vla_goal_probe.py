@@ -368,7 +368,8 @@ def ridge_fit_predict(
 
     Features and targets are standardized by their training mean / std; whole groups are held out together (fold of
     a frame: its group's rank mod `folds`). Returns (predict, alpha): predict maps features (M, D) to (M, 3) in
-    `y`'s units.
+    `y`'s units. Written out (a closed-form solve per alpha and fold) because scikit-learn's RidgeCV / GroupKFold
+    is not a dependency of the project and this is the only place that would use it.
     """
     xm, xs = x.mean(0), x.std(0).clamp_min(1e-6)
     ym, ys = y.mean(0), y.std(0).clamp_min(1e-6)
