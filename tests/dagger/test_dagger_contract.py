@@ -90,9 +90,13 @@ def test_cli_flags_parse_the_learner_and_delegate_presets():
     assert type(pol.get_optimizer_preset()) is type(pol.learner.get_optimizer_preset())
 
 
-def test_missing_or_recursive_learner_says_what_to_pass():
-    with pytest.raises(ValueError, match=r"--policy.learner.type="):
-        DaggerConfig()
+def test_default_learner_is_rh_diffusion_at_its_defaults_and_recursion_says_what_to_pass():
+    from lerobot.policies.factory import make_policy_config
+    from lerobot_policy_rh_diffusion import RhDiffusionConfig
+
+    for cfg in (DaggerConfig(), make_policy_config("dagger")):  # LeRobot's contract tests build it so
+        assert type(cfg.learner) is RhDiffusionConfig and cfg.learner_type == "rh_diffusion"
+        assert cfg.learner.horizon == RhDiffusionConfig().horizon
     with pytest.raises(ValueError, match="cannot be dagger"):
         DaggerConfig(learner=_config())
 

@@ -5,6 +5,9 @@
 Training, saving and ``select_action`` delegate to the learner (see :mod:`.modeling_dagger`), so a ``dagger``
 checkpoint is evaluated, pushed and loaded like any policy, and :meth:`DaggerPolicy.export_learner` writes the bare
 learner. Delta indices, optimizer and scheduler presets and feature validation are the learner's.
+
+Without ``--policy.learner.type`` the learner is ``rh_diffusion`` at its defaults (:data:`DEFAULT_LEARNER`), so
+``DaggerConfig()`` and LeRobot's ``make_policy_config("dagger")`` build like every other policy type.
 """
 
 from __future__ import annotations
@@ -13,6 +16,10 @@ from dataclasses import dataclass, field
 
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import NormalizationMode
+
+# The learner type used when none is given: this suite's receding-horizon diffusion policy (its plugin,
+# lerobot_policy_rh_diffusion, registers it; LeRobot's scripts import installed plugins before parsing).
+DEFAULT_LEARNER = "rh_diffusion"
 
 
 class LearnerConfig:
@@ -42,7 +49,24 @@ class LearnerConfig:
 
     @classmethod
     def default_choice_name(cls) -> str | None:
-        return None
+        """:data:`DEFAULT_LEARNER` when it is registered (``--policy.learner.<field>=`` then configures it)."""
+        return DEFAULT_LEARNER if DEFAULT_LEARNER in cls.get_known_choices() else None
+
+
+def default_learner() -> PreTrainedConfig:
+    """The learner of a ``dagger`` config given none: :data:`DEFAULT_LEARNER` at its defaults.
+
+    Raises:
+        ValueError: when that type is not registered (its plugin is not installed or not imported yet).
+    """
+    known = LearnerConfig.get_known_choices()
+    if DEFAULT_LEARNER not in known:
+        raise ValueError(
+            f"`--policy.type=dagger` without a learner trains {DEFAULT_LEARNER}, which is not registered "
+            f"(registered: {', '.join(sorted(known))}). Install and import lerobot_policy_{DEFAULT_LEARNER}, "
+            "or add --policy.learner.type=<type>."
+        )
+    return known[DEFAULT_LEARNER]()
 
 
 @PreTrainedConfig.register_subclass("dagger")
@@ -51,6 +75,7 @@ class DaggerConfig(PreTrainedConfig):
     """The ``dagger`` wrapper: ``learner`` is the wrapped policy's config (any registered type but dagger)."""
 
     # The wrapped learner: --policy.learner.type=<any registered policy type> --policy.learner.<field>=...
+    # Default (None here, filled in at init): rh_diffusion with its defaults.
     learner: LearnerConfig = None  # type: ignore[assignment]  (draccus needs the bare choice type)
     # Unused by the wrapper itself (the learner's processors normalize); kept because LeRobot's defaults read it.
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=dict)
@@ -60,10 +85,7 @@ class DaggerConfig(PreTrainedConfig):
     def __post_init__(self):
         super().__post_init__()
         if self.learner is None:
-            raise ValueError(
-                "`--policy.type=dagger` needs a learner: add --policy.learner.type=<type> "
-                "(e.g. rh_diffusion, diffusion, act; `lerobot info` lists the registered types)."
-            )
+            self.learner = default_learner()
         if isinstance(self.learner, DaggerConfig):
             raise ValueError(
                 "`policy.learner.type` cannot be dagger itself; pick the policy DAgger should train."

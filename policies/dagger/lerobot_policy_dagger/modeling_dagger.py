@@ -4,8 +4,8 @@ Data contract (the learner's): ``select_action(batch) -> (B, A)``, ``predict_act
 ``forward(batch) -> (loss, dict | None)``. Weights are saved under the ``learner.`` prefix in one safetensors file.
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: LeRobot's contract test reads the `config` annotation of `__init__`
+# as a class (`issubclass(cfg_cls, annotation)`).
 from pathlib import Path
 
 import torch

@@ -11,8 +11,8 @@ Pieces, top to bottom:
     parallel decoding, receding-horizon execution, save / load with the tokenizer and the VLM processor.
 """
 
-from __future__ import annotations
-
+# No `from __future__ import annotations`: LeRobot's contract test reads the `config` annotation of `__init__`
+# as a class (`issubclass(cfg_cls, annotation)`).
 import math
 import os
 from collections import deque
@@ -291,7 +291,7 @@ class TokVLAPolicy(PreTrainedPolicy):
         revision: str | None = None,
         strict: bool = True,
         **kwargs,
-    ) -> TokVLAPolicy:
+    ) -> "TokVLAPolicy":
         """Load a saved tok_vla (a local folder or a Hub id in the cache), its tokenizer and VLM processor included."""
         kwargs.pop("dataset_stats", None)
         kwargs.pop("dataset_meta", None)
