@@ -32,7 +32,7 @@ commands:
   compare        a paired, seeded A/B evaluation of two policies with a report
   push           push a trained policy to the Hub-style local cache (from_pretrained("org/name") offline)
   pull           resolve / copy a pushed policy (--revision R, --to DIR)
-  hub            ls [org/name] | rm org/name [--revision R]
+  hub            ls [org/name] | rm org/name [--revision R] | verify [org/name]
   tokenizer      action tokenizers: fit | report (uniform, quantile, rvq, fast)
   dagger         DAgger rounds around any LeRobot policy with a scripted expert
   experiment     compounding | multimodality | ensembling | randomization: a report with a plot each
@@ -172,6 +172,10 @@ def cmd_eval(tokens: list[str]) -> int:
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
         _check_types(flags)
+        from lerobot_embodied.hub import verify_cached_policy
+
+        # a corrupt cached blob is an error, not other weights
+        verify_cached_policy(flag_value(flags, "policy.path"))
     code = _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
     if code != 0 or not rerun:
         return code
@@ -200,6 +204,10 @@ def cmd_compare(tokens: list[str]) -> int:
             rerun_dir = tok.split("=", 1)[1]
         else:
             rest.append(tok)
+            if tok.startswith(("policy_a=", "policy_b=")):  # a corrupt cached blob: an error
+                from lerobot_embodied.hub import verify_cached_policy
+
+                verify_cached_policy(tok.split("=", 1)[1])
     code = _lazy("lerobot_embodied_eval.compare:compare_main")(rest)
     if rerun_dir is None or code not in (0, 1):
         return code

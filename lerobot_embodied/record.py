@@ -30,6 +30,8 @@ import numpy as np
 from lerobot.envs.configs import EnvConfig
 
 from lerobot_embodied.args import CliError, flag_value, translate_args
+from lerobot_embodied.hub import validate_repo_id
+from lerobot_embodied.outputs import check_replaceable
 
 
 @dataclass
@@ -51,7 +53,8 @@ class RecordDemosConfig:
     action_noise: float = 0.0
     # Store camera frames as MP4 video (true) or as images in the parquet files (false).
     video: bool = False
-    # Replace an existing dataset at root (the old one is kept until the new one is complete).
+    # Replace an existing dataset at root (the old one is kept until the new one is complete); a folder that is
+    # not a LeRobotDataset is refused, never deleted.
     overwrite: bool = False
 
 
@@ -133,8 +136,8 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         ``seeds`` and ``successes``.
 
     Raises:
-        CliError: on bad options (episodes < 1, negative noise, an existing root without overwrite=true, an env
-            without ``expert_action()``).
+        CliError: on bad options (an invalid ``repo_id``, episodes < 1, negative noise, an existing root without
+            overwrite=true, overwrite=true on a root that is not a dataset, an env without ``expert_action()``).
     """
     import gymnasium as gym
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -149,9 +152,12 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         raise CliError(f"episodes must be >= 1, got {cfg.episodes}.")
     if not cfg.action_noise >= 0:
         raise CliError(f"action_noise must be >= 0 (std of executed-action noise), got {cfg.action_noise}.")
+    validate_repo_id(cfg.repo_id)  # also keeps the default root inside $HF_LEROBOT_HOME
     root = Path(cfg.root) if cfg.root else Path(HF_LEROBOT_HOME) / cfg.repo_id
     if root.exists() and not cfg.overwrite:
         raise CliError(f"root {str(root)!r} already exists; choose another root or pass overwrite=true.")
+    if cfg.overwrite:
+        check_replaceable(root, "dataset")  # before any work: only a dataset (or an empty folder) is replaced
     root.parent.mkdir(parents=True, exist_ok=True)
     partial = root.parent / f".{root.name}.partial-{uuid.uuid4().hex[:8]}"
 
@@ -215,6 +221,11 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
     env.close()
 
     if root.exists():  # overwrite=true: swap in the complete new dataset, then drop the old one
+        try:
+            check_replaceable(root, "dataset")  # again: it may have changed while recording
+        except CliError:
+            shutil.rmtree(partial, ignore_errors=True)  # our own unfinished copy
+            raise
         old = root.parent / f".{root.name}.old-{uuid.uuid4().hex[:8]}"
         os.replace(root, old)
         os.replace(partial, root)
