@@ -42,6 +42,7 @@ from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
 from lerobot_embodied.args import CliError
+from lerobot_embodied.outputs import mark_run, safe_remove_output
 
 #: The embedded default task every step runs on.
 DEFAULT_TASK = "FetchPush-v4"
@@ -68,7 +69,7 @@ class DemoConfig:
     seed: int = 0
     # Shrink every setting to a smoke test (explicit options win).
     tiny: bool = False
-    # Delete an existing, non-empty `out` first.
+    # Delete an existing, non-empty `out` first (only one an earlier `lerobot demo` wrote: it carries a marker).
     overwrite: bool = False
     # The Fetch task.
     task: str = DEFAULT_TASK
@@ -656,8 +657,8 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             raise CliError(
                 f"{out} exists and is not empty; pass overwrite=true to replace it or out=NEW_DIR."
             )
-        shutil.rmtree(out)
-    out.mkdir(parents=True, exist_ok=True)
+        safe_remove_output(out, "run")  # only a folder an earlier `lerobot demo` marked as its own
+    mark_run(out, "demo")
     # Wall time counts from here (main: from the command's start).
     t0 = time.perf_counter() if t0 is None else t0
     sampler = LoadSampler()
