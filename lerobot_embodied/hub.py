@@ -9,6 +9,10 @@ writes the cache layout the Hub client reads (``$HF_HOME/hub``, or ``$HF_HUB_CAC
         refs/main                         the 40-hex commit of the newest revision, no trailing newline
         .lerobot_embodied/<commit>.json   our revision log: parent, message, time, files, size (not part of any snapshot)
 
+Integrity: every blob is checked against its sha256 name on push (a bad existing blob is rewritten), on pull and
+before ``lerobot eval`` / ``lerobot compare`` load a cached id (a mismatch is an error naming the file and the fix);
+``lerobot hub verify [ID]`` checks the whole cache.
+
 Crash safety: blobs are written to a temporary name and renamed; a snapshot is assembled in a hidden folder and
 renamed into ``snapshots/`` when complete; ``refs/main`` is replaced atomically last. A push killed at any point
 leaves the previous revision intact and ``refs/main`` pointing at it. Two concurrent pushes each land as their own
@@ -215,7 +219,7 @@ def push_folder(
             digests[rel] = digest
             size += src.stat().st_size
             blob = folder / "blobs" / digest
-            if not blob.exists():
+            if not blob.is_file() or _sha256(blob) != digest:  # absent, or corrupt/truncated: (re)write it
                 tmp = staging / f"blob-{digest}"
                 shutil.copyfile(src, tmp)
                 os.replace(tmp, blob)
@@ -288,6 +292,104 @@ def resolve_revision(repo_id: str, revision: str | None = None, repo_type: str =
     if not _COMMIT_RE.match(commit) or not (folder / "snapshots" / commit).is_dir():
         raise HubError(f"Revision {revision!r} of {repo_id!r} points at a missing snapshot {commit!r}.")
     return folder / "snapshots" / commit
+
+
+def verify_snapshot(snapshot: Path, expected: dict[str, str] | None = None) -> list[str]:
+    """Check every file of a snapshot folder against its sha256 name; returns the problems (empty: all good).
+
+    A file's expected digest is ``expected[path]`` (the revision log) when given, else the name of the blob its
+    symlink points at. Problems read ``"<path>: <what>"`` (a missing blob or link, content that hashes to another
+    digest: a flipped byte or a truncated write).
+    """
+    problems = []
+    present = {p.relative_to(snapshot).as_posix(): p for p in snapshot.rglob("*") if not p.is_dir()}
+    for rel in sorted(set(present) | set(expected or {})):
+        path = present.get(rel)
+        digest = (expected or {}).get(rel)
+        if path is None:
+            problems.append(f"{rel}: missing from the snapshot")
+            continue
+        if digest is None and path.is_symlink():
+            digest = Path(os.readlink(path)).name
+        if not path.exists():
+            problems.append(f"{rel}: its blob {digest[:12] if digest else '?'} is missing")
+            continue
+        if digest is None or not re.fullmatch(r"[0-9a-f]{64}", digest):
+            continue  # not content-addressed (written by another tool): nothing to check against
+        actual = _sha256(path)
+        if actual != digest:
+            problems.append(
+                f"{rel}: content hashes to {actual[:12]}, not to its blob name {digest[:12]} "
+                f"(corrupt or truncated, {path.stat().st_size} bytes)"
+            )
+    return problems
+
+
+def verify_revision(repo_id: str, revision: str | None = None, repo_type: str = "model") -> list[str]:
+    """The problems of one revision of ``repo_id`` (see :func:`verify_snapshot`); empty when every blob matches."""
+    snap = resolve_revision(repo_id, revision, repo_type)
+    log = repo_folder(repo_id, repo_type) / ".lerobot_embodied" / f"{snap.name}.json"
+    expected = None
+    if log.is_file():
+        try:
+            expected = json.loads(log.read_text())["files"]
+        except (ValueError, KeyError, TypeError):
+            expected = None  # an unreadable log: fall back to the blob names
+    return verify_snapshot(snap, expected)
+
+
+def ensure_verified(repo_id: str, revision: str | None = None, repo_type: str = "model") -> Path:
+    """The snapshot folder of ``revision`` after checking its content; raises a one-line :class:`HubError` naming
+    the first bad file and the fix when a blob does not match its sha256 name."""
+    snap = resolve_revision(repo_id, revision, repo_type)
+    problems = verify_revision(repo_id, snap.name, repo_type)
+    if problems:
+        more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+        raise HubError(
+            f"{repo_type} {repo_id!r} revision {snap.name[:10]} is corrupt: {problems[0]}{more}. Push the same "
+            f"files again (`lerobot push SRC {repo_id}` rewrites a bad blob) or remove it "
+            f"(`lerobot hub rm {repo_id} --revision {snap.name[:10]}`); `lerobot hub verify` checks the whole cache."
+        )
+    return snap
+
+
+def verify_cached_policy(spec: str | Path | None) -> None:
+    """Before loading ``spec`` (a policy folder or a Hub id): when it names a model of the local cache, check its
+    ``main`` revision with :func:`ensure_verified`. A local folder, or an id not in the cache, is left to the loader."""
+    if spec is None or Path(spec).exists():
+        return
+    try:
+        folder = repo_folder(str(spec), "model")
+    except HubError:  # not a repo id: the loader reports it
+        return
+    if folder.is_dir() and (folder / "refs" / "main").is_file():
+        ensure_verified(str(spec), None, "model")
+
+
+def verify_cache(
+    repo_id: str | None = None, repo_type: str | None = None
+) -> list[tuple[str, str, str, list[str]]]:
+    """Check every revision of ``repo_id`` (or of every repo in both caches); ``(repo_type, repo_id, commit,
+    problems)`` per revision, oldest first within a repo."""
+    types = (repo_type,) if repo_type else REPO_TYPES
+    if repo_id is not None:
+        targets = [(t, repo_id) for t in types if repo_folder(repo_id, t).is_dir()]
+        if not targets:
+            raise HubError(f"{repo_id!r} is not in the local cache {hub_cache()}; `lerobot hub ls` lists it.")
+    else:
+        targets = []
+        for t in types:
+            cache = cache_for(t)
+            if cache.is_dir():
+                for d in sorted(cache.iterdir()):
+                    prefix = f"{t}s--"
+                    if d.is_dir() and d.name.startswith(prefix) and d.name.count("--") == 2:
+                        targets.append((t, "/".join(d.name[len(prefix) :].split("--"))))
+    out = []
+    for t, rid in targets:
+        for rev in revisions(rid, t):
+            out.append((t, rid, rev.commit, verify_revision(rid, rev.commit, t)))
+    return out
 
 
 def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") -> None:

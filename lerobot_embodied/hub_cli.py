@@ -6,6 +6,10 @@ Usage::
     lerobot pull org/name [--revision R] [--to DIR]
     lerobot hub ls [org/name]
     lerobot hub rm org/name [--revision R]
+    lerobot hub verify [org/name] [--repo-type model|dataset]
+
+Every pull checks the snapshot's files against their sha256 blob names first (a mismatch is an error naming the
+file); ``hub verify`` checks every revision in the cache and exits 1 when one is corrupt.
 """
 
 from __future__ import annotations
@@ -67,10 +71,14 @@ def push_tokenizer(src: str | Path, repo_id: str, *, message: str = "") -> str:
 def pull(
     repo_id: str, *, revision: str | None = None, to: str | Path | None = None, repo_type: str = "model"
 ) -> Path:
-    """Resolve ``repo_id`` at ``revision`` through ``huggingface_hub`` offline; copy it to ``to`` when given."""
+    """Resolve ``repo_id`` at ``revision`` through ``huggingface_hub`` offline; copy it to ``to`` when given.
+
+    Raises:
+        HubError: an unknown repo or revision, or a file whose content does not match its sha256 blob name.
+    """
     from huggingface_hub import snapshot_download
 
-    snap = hub.resolve_revision(repo_id, revision, repo_type)
+    snap = hub.ensure_verified(repo_id, revision, repo_type)
     path = Path(
         snapshot_download(
             repo_id,
@@ -120,11 +128,16 @@ def _parser() -> argparse.ArgumentParser:
     rm.add_argument("repo_id")
     rm.add_argument("--revision", default=None)
     rm.add_argument("--repo-type", default="model", choices=hub.REPO_TYPES)
+    vf = sub.add_parser(
+        "verify", help="check every blob of a repo (or of the whole cache) against its sha256"
+    )
+    vf.add_argument("repo_id", nargs="?")
+    vf.add_argument("--repo-type", default=None, choices=hub.REPO_TYPES, help="default: both")
     return p
 
 
 def run(argv: list[str]) -> int:
-    """Run ``push``/``pull``/``ls``/``rm`` with argv such as ``["push", "OUT", "org/name"]``."""
+    """Run ``push``/``pull``/``ls``/``rm``/``verify`` with argv such as ``["push", "OUT", "org/name"]``."""
     args = _parser().parse_args(argv)
     if args.cmd == "push":
         if (Path(args.src) / "meta" / "info.json").is_file():
@@ -153,7 +166,30 @@ def run(argv: list[str]) -> int:
     elif args.cmd == "rm":
         hub.remove(args.repo_id, args.revision, args.repo_type)
         print(f"Removed {args.repo_id}" + (f" revision {args.revision}" if args.revision else ""))
+    elif args.cmd == "verify":
+        return _verify(args.repo_id, args.repo_type)
     return 0
+
+
+def _verify(repo_id: str | None, repo_type: str | None) -> int:
+    """Print one line per revision (``ok`` or ``CORRUPT`` with its problems); 1 when any revision is corrupt."""
+    results = hub.verify_cache(repo_id, repo_type)
+    bad = 0
+    for rtype, rid, commit, problems in results:
+        if problems:
+            bad += 1
+            print(f"CORRUPT  {rtype:8s} {rid} {commit[:10]}: " + "; ".join(problems))
+        else:
+            print(f"ok       {rtype:8s} {rid} {commit[:10]}")
+    print(
+        f"{len(results)} revisions checked, {bad} corrupt"
+        + (
+            ": push the same files again to rewrite a bad blob, or `lerobot hub rm ID --revision R`."
+            if bad
+            else "."
+        )
+    )
+    return 1 if bad else 0
 
 
 def push_main(tokens: list[str]) -> int:
@@ -167,7 +203,7 @@ def pull_main(tokens: list[str]) -> int:
 
 
 def hub_main(tokens: list[str]) -> int:
-    """``lerobot hub ls|rm ...``."""
-    if not tokens or tokens[0] not in ("ls", "rm"):
-        raise hub.HubError(f"`lerobot hub` takes ls or rm, got {tokens[:1]}; e.g. `lerobot hub ls`.")
+    """``lerobot hub ls|rm|verify ...``."""
+    if not tokens or tokens[0] not in ("ls", "rm", "verify"):
+        raise hub.HubError(f"`lerobot hub` takes ls, rm or verify, got {tokens[:1]}; e.g. `lerobot hub ls`.")
     return run(tokens)
