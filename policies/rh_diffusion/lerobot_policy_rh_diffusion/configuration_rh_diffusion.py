@@ -102,7 +102,8 @@ class RhDiffusionConfig(PreTrainedConfig):
     sampler: str = "ddim"
     # Denoising steps at inference (<= num_train_timesteps).
     num_inference_steps: int = 10
-    # Seed of the sampling generator created at `reset()` when no seed is passed; None draws a fresh seed.
+    # Seed of the sampling generator created at `reset()` when no seed is passed; None: drawn from torch's global
+    # RNG at `reset()`, so LeRobot's `--seed` / `set_seed(seed)` makes rollouts reproducible.
     inference_seed: int | None = None
 
     # Execution at inference.

@@ -434,15 +434,17 @@ class RhDiffusionPolicy(PreTrainedPolicy):
     def reset(self, seed: int | None = None) -> None:
         """Start an episode: clear the observation history and plans, reseed the sampling generator.
 
+        The same seed gives the same rollout. LeRobot's `set_seed(seed)` before the episode (lerobot-eval,
+        `lerobot compare`, DAgger's evaluation) fixes it when no seed is configured.
+
         Args:
-            seed: seed of the sampling generator; defaults to `config.inference_seed`, else a fresh one.
+            seed: seed of the sampling generator; defaults to `config.inference_seed`; when both are None, one
+                draw from torch's global RNG (the only use of global state: it reads LeRobot's seed).
         """
         seed = self.config.inference_seed if seed is None else seed
-        self._generator = torch.Generator()
         if seed is None:
-            self._generator.seed()
-        else:
-            self._generator.manual_seed(seed)
+            seed = int(torch.randint(2**62, ()))  # from torch's global RNG, i.e. LeRobot's set_seed
+        self._generator = torch.Generator().manual_seed(seed)
         self._history: dict[str, deque[Tensor]] = {}
         self._chunk: Tensor | None = None  # (B, H, A) current plan
         self._pos = 0  # index in _chunk of the next action to run

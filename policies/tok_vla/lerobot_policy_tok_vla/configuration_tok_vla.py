@@ -112,8 +112,9 @@ class TokVLAConfig(PreTrainedConfig):
     decoding: str = "autoregressive"
     # 0 = greedy; > 0 samples from softmax(logits / temperature) with the policy's seeded generator.
     temperature: float = 0.0
-    # Seed of the sampling generator created at `reset()` when no seed is passed; None draws a fresh seed.
-    inference_seed: int | None = 0
+    # Seed of the sampling generator created at `reset()` when no seed is passed; None: drawn from torch's global
+    # RNG at `reset()`, so LeRobot's `--seed` / `set_seed(seed)` makes rollouts reproducible.
+    inference_seed: int | None = None
 
     # Fine-tuning.
     # Freeze the vision tower (full fine-tuning of the rest).
