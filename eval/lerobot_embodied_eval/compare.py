@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from . import report as report_mod
+from .identity import describe_differences, differing_keys
 from .sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
 
 ARMS = ("a", "b")
@@ -369,9 +370,11 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
     cfg_path = out / "compare_config.json"
     if cfg_path.exists():
         old = json.loads(cfg_path.read_text())
-        if old.get("identity") != json.loads(json.dumps(args.identity())):
+        recorded = old.get("identity") or {}
+        if differing_keys(recorded, args.identity()):
             raise CompareError(
-                f"{out} holds a different comparison ({old.get('identity')}); pass a new out=DIR or delete it."
+                f"{out} holds a different comparison ({describe_differences(recorded, args.identity())}); "
+                "pass a new out=DIR or the recorded values."
             )
     else:
         cfg_path.write_text(

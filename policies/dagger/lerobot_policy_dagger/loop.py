@@ -16,7 +16,10 @@ alone on fixed seeds. Outputs under ``out``:
     out/learning_curve.png                success (Wilson interval) against expert labels spent
 
 ``resume=true`` continues a killed run: finished rounds are skipped, a round whose episodes are partly in the
-dataset collects only the missing ones (same seeds), an unfinished training restarts.
+dataset collects only the missing ones (same seeds), an unfinished training restarts. A resume must describe the
+same run: ``rounds.json`` records the run-defining arguments when the run starts (``config``, never rewritten) and
+a resume whose arguments differ (beta, episodes_per_round, seed, env.task, the learner, ...; see
+:func:`run_identity`) is refused, naming the keys. ``rounds`` may grow: a resume can add rounds.
 """
 
 from __future__ import annotations
@@ -148,7 +151,8 @@ class RoundRecord:
     expert_labels_total: int  # expert labels in the dataset after this round (the budget spent so far)
     expert_executed: int  # frames this round where the expert's action was executed
     takeovers: int  # HG-DAgger takeovers / risk-gated expert requests this round (0 for dagger)
-    rollout_success_rate: float  # success of the collection rollouts (mixture) this round
+    rollout_success_rate: float | None  # success of the collection rollouts (mixture) this round; None when a
+    # resume found every episode of the round already collected (their outcomes were not recorded)
     success_rate: float  # evaluation success of the learner trained after this round
     ci_low: float
     ci_high: float
@@ -238,9 +242,21 @@ def _paths(cfg: DaggerRunConfig) -> dict[str, Path]:
     }
 
 
+def _finite(obj):
+    """``obj`` with every non-finite float (NaN, inf) replaced by None, so it is valid JSON."""
+    if isinstance(obj, float):
+        return obj if np.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite(v) for v in obj]
+    return obj
+
+
 def _atomic_write_json(path: Path, obj) -> None:
+    """Write ``obj`` as strict JSON (non-finite numbers as null) through a hidden sibling and a rename."""
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
+    tmp.write_text(json.dumps(_finite(obj), indent=2, allow_nan=False))
     os.replace(tmp, path)
 
 
@@ -511,6 +527,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
     _validate(cfg)
     p = _paths(cfg)
     records = read_rounds(p["out"])
+    recorded = check_resume(cfg, p["rounds"]) if cfg.resume else None
     started = p["rounds"].exists() or p["root"].exists() or p["ckpt"].exists()
     if started and not cfg.resume:
         raise DaggerRunError(
@@ -518,8 +535,9 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
             f"to continue it from its last completed round, or choose another out= (and root=)."
         )
     p["out"].mkdir(parents=True, exist_ok=True)
+    run_config = recorded if recorded is not None else _config_summary(cfg)  # round 0's, kept verbatim
     if not p["rounds"].exists():
-        _atomic_write_json(p["rounds"], {"rounds": []})
+        _atomic_write_json(p["rounds"], {"config": run_config, "rounds": []})
     schedule = parse_schedule(cfg.beta, rounds=cfg.rounds)
     writer = AggregateWriter(
         root=p["root"],
@@ -583,7 +601,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
                 expert_labels_total=total_labels,
                 expert_executed=stored["expert_executed"],
                 takeovers=acc["takeovers"],
-                rollout_success_rate=float(np.mean(acc["successes"])) if acc["successes"] else float("nan"),
+                rollout_success_rate=float(np.mean(acc["successes"])) if acc["successes"] else None,
                 success_rate=ci.estimate,
                 ci_low=ci.low,
                 ci_high=ci.high,
@@ -601,7 +619,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
                 },
             )
             records.append(asdict(rec))
-            _atomic_write_json(p["rounds"], {"config": _config_summary(cfg), "rounds": records})
+            _atomic_write_json(p["rounds"], {"config": run_config, "rounds": records})
             plot_learning_curve(records, p["curve"], title=f"DAgger on {cfg.env.type}/{cfg.env.task}")
             log.info(
                 "round %d: beta=%.3f labels=%d success=%.3f [%.3f, %.3f]",
@@ -615,6 +633,68 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
         if owns_teleop:
             human.close()
     return records
+
+
+#: Learner config fields that do not define the run (where it runs, where it would be pushed).
+_NOT_RUN_DEFINING = frozenset(
+    {"device", "push_to_hub", "pretrained_path", "repo_id", "private", "tags", "license", "use_amp",
+     "input_features", "output_features"}
+)  # fmt: skip
+
+
+def _learner_config(cfg: DaggerRunConfig) -> dict:
+    """The learner's config fields as JSON values, without those in :data:`_NOT_RUN_DEFINING`."""
+    learner = getattr(cfg.policy, "learner", None) or cfg.policy
+    fields = asdict(learner) if is_dataclass(learner) else {}
+    fields = {k: v for k, v in fields.items() if k not in _NOT_RUN_DEFINING}
+    return json.loads(json.dumps(fields, default=str))
+
+
+def run_identity(config: dict) -> dict:
+    """The run-defining part of a ``rounds.json`` ``config``: everything but ``rounds`` (a resume may add rounds)."""
+    return {k: v for k, v in config.items() if k != "rounds"}
+
+
+def check_resume(cfg: DaggerRunConfig, rounds_path: Path) -> dict | None:
+    """Refuse a ``resume=true`` whose run-defining arguments differ from the run recorded at ``rounds_path``.
+
+    Returns the recorded ``config`` (None when there is no ``rounds.json`` or it predates recorded configs). Keys
+    the recorded config lacks (written by an older version) are not compared.
+
+    Raises:
+        DaggerRunError: naming every differing key with its recorded and current value, or a recorded round whose
+            beta the current schedule would change, or an unreadable ``rounds.json``.
+    """
+    from lerobot_embodied_eval.identity import describe_differences, differing_keys
+
+    if not rounds_path.is_file():
+        return None
+    try:
+        data = json.loads(rounds_path.read_text())
+        recorded, rounds = data.get("config"), data["rounds"]
+    except (ValueError, KeyError, TypeError, AttributeError) as e:
+        raise DaggerRunError(
+            f"{str(rounds_path)!r} is not a readable rounds.json ({e}); it cannot be resumed: choose a new out=."
+        ) from None
+    if not isinstance(recorded, dict):
+        return None
+    old = run_identity(recorded)
+    new = {k: v for k, v in run_identity(_config_summary(cfg)).items() if k in old}
+    if differing_keys(old, new):
+        raise DaggerRunError(
+            f"resume=true: {str(rounds_path.parent)!r} holds a different DAgger run ({describe_differences(old, new)}); "
+            "pass the recorded values to continue it, or a new out= (and root=) for a new run."
+        )
+    schedule = parse_schedule(cfg.beta, rounds=cfg.rounds)
+    for rec in rounds:
+        r, beta = int(rec["round"]), rec.get("beta")
+        if r <= cfg.rounds and beta is not None and not np.isclose(schedule(r), beta):
+            raise DaggerRunError(
+                f"resume=true: beta={cfg.beta!r} with rounds={cfg.rounds} gives round {r} beta {schedule(r):.4g}, "
+                f"but it ran with {beta:.4g}; keep rounds={recorded.get('rounds')} or use a schedule that does not "
+                "depend on the number of rounds (constant:C, exp:D or a list)."
+            )
+    return recorded
 
 
 def _config_summary(cfg: DaggerRunConfig) -> dict:
@@ -646,5 +726,9 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "steps_per_round": cfg.steps_per_round,
         "warm_start": cfg.warm_start,
         "eval_episodes": cfg.eval_episodes,
+        "eval_seed": cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed,
+        "batch_size": cfg.batch_size,
+        "lr": cfg.lr,
+        "learner": _learner_config(cfg),
         "seed": cfg.seed,
     }

@@ -1,0 +1,328 @@
+"""The bad-input table (issue 19): each row a ``lerobot`` command run in-process, its exit code and a phrase its
+message must contain; data-loss rows also assert that the user's files are still there.
+
+Rows are tiny (no row records more than one FetchReach episode, trains or rolls out anything) so the module runs in
+seconds. API rows below the table check the pieces the commands share (the overwrite rule, Hub verification,
+DAgger's resume identity) where a command would have to run a whole job to reach them.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from lerobot_embodied import hub
+from lerobot_embodied.cli import main
+from lerobot_embodied.outputs import RUN_MARKER, mark_run, safe_remove_output
+
+TINY_DAGGER = [
+    "env=fetch",
+    "env.task=FetchReach-v4",
+    "policy.learner.type=rh_diffusion",
+    "policy.learner.horizon=8",
+    "policy.learner.n_action_steps=4",
+    "policy.learner.down_dims=[32,64]",
+    "rounds=1",
+    "episodes_per_round=2",
+    "beta=constant:0.5",
+    "steps_per_round=3",
+    "batch_size=8",
+    "eval_episodes=2",
+    "n_envs=1",
+    "seed=0",
+    "repo_id=local/dagger_bad_inputs",
+]
+
+
+@pytest.fixture(autouse=True)
+def _hub_cache(tmp_path, monkeypatch):
+    """Every row gets its own Hub cache and LeRobot home (nothing outside ``tmp_path`` is touched)."""
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hub"))
+    monkeypatch.setenv("HF_LEROBOT_HOME", str(tmp_path / "lerobot_home"))
+
+
+def _user_folder(tmp: Path) -> Path:
+    """A user's folder with a file in it (what overwrite=true must never delete)."""
+    u = tmp / "u"
+    u.mkdir()
+    (u / "thesis.txt").write_text("x")
+    return u
+
+
+def _fake_dataset(root: Path, *extra: str) -> Path:
+    """A folder LeRobot would recognise as a dataset (meta/info.json), plus ``extra`` foreign files."""
+    (root / "meta").mkdir(parents=True)
+    (root / "meta" / "info.json").write_text(json.dumps({"codebase_version": "v3.0", "features": {}}))
+    for name in extra:
+        (root / name).write_text("mine")
+    return root
+
+
+def _push_tiny_policy(tmp: Path, repo_id: str = "org/tiny") -> dict[str, Path]:
+    """Push a tiny config.json + model.safetensors to the row's Hub cache; returns the pushed files."""
+    import torch
+    from safetensors.torch import save_file
+
+    src = tmp / "src"
+    src.mkdir(exist_ok=True)
+    save_file({"w": torch.arange(64, dtype=torch.float32)}, str(src / "model.safetensors"))
+    (src / "config.json").write_text(json.dumps({"type": "act", "value": 1}))
+    files = {p.name: p for p in src.iterdir()}
+    hub.push_folder(files, repo_id, message="tiny")
+    return files
+
+
+def _blob_of(repo_id: str, name: str) -> Path:
+    snap = hub.resolve_revision(repo_id)
+    return (snap / name).resolve()
+
+
+def _corrupt(repo_id: str, name: str, *, truncate: bool = False) -> None:
+    blob = _blob_of(repo_id, name)
+    data = bytearray(blob.read_bytes())
+    blob.chmod(0o644)
+    if truncate:
+        blob.write_bytes(bytes(data[: len(data) // 2]))
+    else:
+        data[len(data) // 2] ^= 0x01  # one flipped bit
+        blob.write_bytes(bytes(data))
+
+
+@functools.cache
+def _tiny_dagger_config():
+    """The DaggerRunConfig of :data:`TINY_DAGGER` (draccus builds its parser in seconds: parse once)."""
+    from lerobot_policy_dagger.cli import parse_config
+
+    return parse_config([*TINY_DAGGER, "out=unused"])
+
+
+def _dagger_run_on_disk(tmp: Path) -> Path:
+    """``out/rounds.json`` as a run of :data:`TINY_DAGGER` leaves it after round 0 (no training needed)."""
+    from lerobot_policy_dagger.loop import _config_summary
+
+    out = tmp / "dagger_run"
+    out.mkdir()
+    record = {"round": 0, "beta": 1.0, "episodes": 2, "success_rate": 0.5}
+    config = _config_summary(_tiny_dagger_config())
+    (out / "rounds.json").write_text(json.dumps({"config": config, "rounds": [record]}))
+    return out
+
+
+def _with(tokens: list[str], **changes: str) -> list[str]:
+    """``tokens`` with ``key=value`` replaced (or added) for each change (``env_task`` means ``env.task``)."""
+    changes = {k.replace("env_", "env."): v for k, v in changes.items()}
+    kept = [t for t in tokens if t.split("=", 1)[0] not in changes]
+    return kept + [f"{k}={v}" for k, v in changes.items()]
+
+
+@dataclass
+class Row:
+    """One bad input: ``argv(tmp_path)`` builds the command after setting up its files."""
+
+    name: str
+    argv: Callable[[Path], list[str]]
+    code: int
+    phrase: str
+    keep: list[str] = field(default_factory=list)  # paths under tmp_path that must still exist afterwards
+    absent: list[str] = field(default_factory=list)  # paths under tmp_path that must not exist afterwards
+
+
+def _rec(*extra: str) -> list[str]:
+    return ["record-demos", "env=fetch", "env.task=FetchReach-v4", "episodes=1", *extra]
+
+
+def _dagger_resume(**changes: str) -> Callable[[Path], list[str]]:
+    def argv(tmp: Path) -> list[str]:
+        out = _dagger_run_on_disk(tmp)
+        return ["dagger", *_with(TINY_DAGGER, **changes), f"out={out}", "resume=true"]
+
+    return argv
+
+
+def _hub_row(command: Callable[[Path], list[str]], *, truncate: bool = False) -> Callable[[Path], list[str]]:
+    def argv(tmp: Path) -> list[str]:
+        _push_tiny_policy(tmp)
+        _corrupt("org/tiny", "model.safetensors", truncate=truncate)
+        return command(tmp)
+
+    return argv
+
+
+ROWS = [
+    # 1. overwrite=true deletes only what the suite wrote.
+    Row("record overwrite of a user folder", lambda t: _rec(f"root={_user_folder(t)}", "overwrite=true"),
+        2, "not a LeRobotDataset", keep=["u/thesis.txt"]),
+    Row("record overwrite of a dataset with the user's files beside it",
+        lambda t: _rec(f"root={_fake_dataset(t / 'u', 'thesis.txt')}", "overwrite=true"),
+        2, "not part of the dataset (thesis.txt)", keep=["u/thesis.txt", "u/meta/info.json"]),
+    Row("record overwrite of a file", lambda t: _rec(f"root={_user_folder(t) / 'thesis.txt'}", "overwrite=true"),
+        2, "is a file", keep=["u/thesis.txt"]),
+    Row("demo overwrite of a user folder", lambda t: ["demo", f"out={_user_folder(t)}", "overwrite=true"],
+        2, f"no {RUN_MARKER} marker", keep=["u/thesis.txt"]),
+    # 2. record-demos validates repo_id like the hub commands.
+    Row("record repo_id escaping the dataset home", lambda t: _rec("repo_id=../../victim"),
+        2, "Invalid repo id '../../victim'", absent=["victim", "lerobot_home/victim"]),
+    Row("record repo_id with three parts", lambda t: _rec("repo_id=a/b/c"), 2, "use the form org/name"),
+    # 3. Hub blobs are checked against their sha256 names.
+    Row("pull of a flipped byte", _hub_row(lambda t: ["pull", "org/tiny"]),
+        2, "model.safetensors: content hashes to"),
+    Row("pull --to of a truncated blob", _hub_row(lambda t: ["pull", "org/tiny", "--to", str(t / "copy")],
+                                                  truncate=True),
+        2, "corrupt or truncated", absent=["copy"]),
+    Row("hub verify finds a flipped byte", _hub_row(lambda t: ["hub", "verify"]), 1, "1 corrupt"),
+    Row("hub verify ID finds a truncated blob", _hub_row(lambda t: ["hub", "verify", "org/tiny"], truncate=True),
+        1, "CORRUPT  model    org/tiny"),
+    Row("eval of a corrupt cached policy", _hub_row(lambda t: ["eval", "policy.path=org/tiny", "env=fetch"]),
+        2, "lerobot push SRC org/tiny"),
+    Row("compare of a corrupt cached policy",
+        _hub_row(lambda t: ["compare", "policy_a=org/tiny", "policy_b=org/tiny", "env=fetch", f"out={t / 'c'}"]),
+        2, "is corrupt"),
+    Row("hub verify of an id not in the cache", lambda t: ["hub", "verify", "org/none"], 2, "not in the local cache"),
+    # 4. A DAgger resume with different run-defining arguments is refused, naming the keys.
+    Row("dagger resume with another beta", _dagger_resume(beta="constant:0.3"),
+        2, "beta: 'constant:0.5' recorded, 'constant:0.3' now", keep=["dagger_run/rounds.json"]),
+    Row("dagger resume with another task", _dagger_resume(env_task="FetchPush-v4"),
+        2, "env.task: 'FetchReach-v4' recorded, 'FetchPush-v4' now"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("row", ROWS, ids=[r.name for r in ROWS])
+def test_bad_input_row(row: Row, tmp_path, capsys, monkeypatch):
+    """The command exits with the row's code, its output names the problem, and no user file is lost."""
+    monkeypatch.chdir(tmp_path)
+    argv = row.argv(tmp_path)
+    code = main(argv)
+    out, err = capsys.readouterr()
+    message = out + err
+    assert code == row.code, f"{argv}: exit {code}, output:\n{message}"
+    assert row.phrase in message, f"{argv}: {row.phrase!r} not in:\n{message}"
+    assert "Traceback" not in message
+    if code == 2:  # a usage error is one line
+        assert len(err.strip().splitlines()) == 1, err
+    for rel in row.keep:
+        assert (tmp_path / rel).exists(), f"{rel} was deleted"
+    for rel in row.absent:
+        assert not (tmp_path / rel).exists(), f"{rel} was written"
+    assert not list(tmp_path.glob("**/.*.partial-*")), "a half-written dataset was left behind"
+
+
+# ----------------------------------------------------------------------------------------------------------------
+# API rows: the shared pieces, where the command would have to run a whole job first.
+
+
+def test_record_overwrite_replaces_a_dataset_it_wrote(tmp_path, capsys):
+    """overwrite=true still replaces what record-demos wrote (the refusal is not a blanket one)."""
+    root = tmp_path / "demos"
+    assert main(_rec(f"root={root}", "repo_id=local/demos")) == 0
+    first = json.loads((root / "meta" / "info.json").read_text())["total_episodes"]
+    assert main(_rec(f"root={root}", "repo_id=local/demos", "overwrite=true", "episodes=2")) == 0
+    assert (first, json.loads((root / "meta" / "info.json").read_text())["total_episodes"]) == (1, 2)
+    assert not list(tmp_path.glob(".demos.*")), "the previous dataset's copy was left behind"
+    capsys.readouterr()
+
+
+def test_safe_remove_output_removes_a_marked_run_and_refuses_the_rest(tmp_path):
+    run = tmp_path / "run"
+    mark_run(run, "demo")
+    (run / "report.md").write_text("r")
+    safe_remove_output(run, "run")
+    assert not run.exists() and not list(tmp_path.iterdir())
+
+    user = _user_folder(tmp_path)
+    link = tmp_path / "link"
+    link.symlink_to(user)
+    for path, kind, reason in [
+        (user, "run", "no .lerobot_embodied_run.json marker"),
+        (user, "dataset", "not a LeRobotDataset"),
+        (link, "dataset", "is a symlink"),
+    ]:
+        with pytest.raises(ValueError, match=reason):
+            safe_remove_output(path, kind)
+    assert (user / "thesis.txt").read_text() == "x"
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    safe_remove_output(empty, "dataset")  # nothing to lose
+    assert not empty.exists()
+
+
+def test_push_rewrites_a_corrupt_blob_and_verify_then_passes(tmp_path, capsys):
+    files = _push_tiny_policy(tmp_path)
+    _corrupt("org/tiny", "model.safetensors")
+    assert hub.verify_revision("org/tiny")
+    hub.push_folder(files, "org/tiny", message="again")  # same content: the bad blob is rewritten
+    assert all(not problems for *_, problems in hub.verify_cache())
+    assert main(["hub", "verify"]) == 0
+    assert "2 revisions checked, 0 corrupt" in capsys.readouterr().out
+    assert main(["pull", "org/tiny"]) == 0
+
+
+def _changed(**changes):
+    """The tiny DAgger config with fields changed (``task`` is the env's, ``horizon`` the learner's)."""
+    import copy
+    import dataclasses
+
+    cfg = copy.deepcopy(_tiny_dagger_config())
+    if "task" in changes:
+        cfg.env = dataclasses.replace(cfg.env, task=changes.pop("task"))
+    if "horizon" in changes:
+        cfg.policy.learner.horizon = changes.pop("horizon")
+    return dataclasses.replace(cfg, **changes)
+
+
+@pytest.mark.parametrize(
+    ("changes", "phrase"),
+    [
+        ({"episodes_per_round": 3}, "episodes_per_round: 2 recorded, 3 now"),
+        ({"seed": 1}, "seed: 0 recorded, 1 now"),
+        ({"seed": 1, "beta": "exp:0.5"}, "beta: 'constant:0.5' recorded, 'exp:0.5' now; eval_seed: 1000000"),
+        ({"eval_episodes": 5}, "eval_episodes: 2 recorded, 5 now"),
+        ({"task": "FetchPush-v4"}, "env.task: 'FetchReach-v4' recorded, 'FetchPush-v4' now"),
+        ({"horizon": 16}, "learner.horizon: 8 recorded, 16 now"),
+    ],
+)
+def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_path):
+    from lerobot_policy_dagger.loop import DaggerRunError, check_resume
+
+    out = _dagger_run_on_disk(tmp_path)
+    before = (out / "rounds.json").read_text()
+    with pytest.raises(DaggerRunError, match="holds a different DAgger run") as err:
+        check_resume(_changed(**changes), out / "rounds.json")
+    assert phrase in str(err.value) and "\n" not in str(err.value)
+    assert (out / "rounds.json").read_text() == before  # round 0's config is never rewritten
+
+
+def test_dagger_resume_identity_accepts_the_same_run_and_more_rounds(tmp_path):
+    from lerobot_policy_dagger.loop import DaggerRunError, check_resume
+
+    out = _dagger_run_on_disk(tmp_path)
+    recorded = json.loads((out / "rounds.json").read_text())["config"]
+    for cfg in (_changed(), _changed(rounds=3), _changed(device="cpu", n_envs=2, num_workers=1)):
+        assert check_resume(cfg, out / "rounds.json") == recorded
+    (out / "rounds.json").write_text(
+        json.dumps({"config": {**recorded, "beta": "linear"}, "rounds": [{"round": 0, "beta": 1.0},
+                                                                          {"round": 1, "beta": 0.0}]})
+    )  # fmt: skip
+    with pytest.raises(DaggerRunError, match=r"gives round 1 beta 0\.5, but it ran with 0"):
+        check_resume(_changed(beta="linear", rounds=2), out / "rounds.json")
+    (out / "rounds.json").write_text('{"rounds": [')  # torn
+    with pytest.raises(DaggerRunError, match=r"not a readable rounds\.json"):
+        check_resume(_changed(), out / "rounds.json")
+
+
+def test_rounds_json_stays_strict_json(tmp_path):
+    """A non-finite number (a round with no new rollouts) is written as null, never as NaN."""
+    from lerobot_policy_dagger.loop import _atomic_write_json
+
+    path = tmp_path / "rounds.json"
+    _atomic_write_json(path, {"rounds": [{"rollout_success_rate": float("nan"), "x": [float("inf"), 1.0]}]})
+
+    def refuse(token):
+        raise AssertionError(f"non-JSON constant {token} in rounds.json")
+
+    data = json.loads(path.read_text(), parse_constant=refuse)
+    assert data == {"rounds": [{"rollout_success_rate": None, "x": [None, 1.0]}]}
