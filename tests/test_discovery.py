@@ -9,6 +9,7 @@ PLUGIN_DISTRIBUTIONS = {
     "lerobot_policy_rh_diffusion": "policy",
     "lerobot_policy_dagger": "policy",
     "lerobot_policy_tok_vla": "policy",
+    "lerobot_policy_mlp": "policy",
 }
 
 
@@ -32,5 +33,5 @@ register_third_party_plugins()
 print(sorted(set(PreTrainedConfig.get_known_choices()) | set(EnvConfig.get_known_choices())))
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    for name in ("fetch", "obstacle", "rh_diffusion", "dagger"):
+    for name in ("fetch", "obstacle", "rh_diffusion", "dagger", "mlp"):
         assert f"'{name}'" in out

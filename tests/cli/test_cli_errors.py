@@ -44,3 +44,4 @@ def test_info_lists_plugin_types_with_distribution(capsys):
     assert ("env", "obstacle", "lerobot_env_embodied") in rows
     assert ("policy", "rh_diffusion", "lerobot_policy_rh_diffusion") in rows
     assert ("policy", "dagger", "lerobot_policy_dagger") in rows
+    assert ("policy", "mlp", "lerobot_policy_mlp") in rows
