@@ -188,6 +188,19 @@ ROWS = [
         2, "beta: 'constant:0.5' recorded, 'constant:0.3' now", keep=["dagger_run/rounds.json"]),
     Row("dagger resume with another task", _dagger_resume(env_task="FetchPush-v4"),
         2, "env.task: 'FetchReach-v4' recorded, 'FetchPush-v4' now"),
+    # 9. A failed start does not claim the output folder.
+    Row("compare with a missing policy leaves no compare_config.json",
+        lambda t: ["compare", f"policy_a={t / 'missing'}", f"policy_b={t / 'missing'}", "env=fetch",
+                   "env.task=FetchReach-v4", "trials=2", f"out={t / 'c'}"],
+        2, "Cannot load policy", absent=["c/compare_config.json"]),
+    Row("dagger root=EXISTING says the root is not a run",
+        lambda t: ["dagger", *TINY_DAGGER, f"out={t / 'run'}", f"root={_user_folder(t)}"],
+        2, "no DAgger run in", keep=["u/thesis.txt"], absent=["run/rounds.json"]),
+    # 8. Nothing silently accepted.
+    Row("stats plan with negative trials", lambda t: ["stats", "plan", "--p1", "0.8", "--p2", "0.5", "--trials", "-5"],
+        2, "`--trials` must be a whole number >= 1 (trials per arm). Got -5."),
+    Row("stats plan with p1 = 0 names the user's values",
+        lambda t: ["stats", "plan", "--p1", "0", "--p2", "0.5"], 2, "`p1` = 0 and `p2` = 0.5"),
 ]  # fmt: skip
 
 
@@ -201,9 +214,10 @@ def test_bad_input_row(row: Row, tmp_path, capsys, monkeypatch):
     message = out + err
     assert code == row.code, f"{argv}: exit {code}, output:\n{message}"
     assert row.phrase in message, f"{argv}: {row.phrase!r} not in:\n{message}"
-    assert "Traceback" not in message
-    if code == 2:  # a usage error is one line
-        assert len(err.strip().splitlines()) == 1, err
+    assert "Traceback" not in message and "theta1" not in message
+    if code == 2:  # a usage error is one line of ours (libraries may warn on their own lines)
+        ours = [line for line in err.splitlines() if line.startswith("lerobot ")]
+        assert len(ours) == 1 and row.phrase in ours[0], err
     for rel in row.keep:
         assert (tmp_path / rel).exists(), f"{rel} was deleted"
     for rel in row.absent:

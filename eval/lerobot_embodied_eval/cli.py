@@ -157,6 +157,8 @@ def _cmd_compare(a) -> int:
 
 
 def _cmd_plan(a) -> int:
+    if a.trials is not None and a.trials < 1:
+        raise ValueError(f"`--trials` must be a whole number >= 1 (trials per arm). Got {a.trials}.")
     out: dict = {
         "p1": a.p1,
         "p2": a.p2,

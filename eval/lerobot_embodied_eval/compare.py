@@ -363,11 +363,19 @@ def run_episode(env, bundle: dict, seed: int) -> dict:
     }
 
 
+def _atomic_write_json(path: Path, obj) -> None:
+    """Write ``obj`` as JSON through a hidden sibling and a rename (a crash leaves no torn file)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(obj, indent=2))
+    os.replace(tmp, path)
+
+
 def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, SequentialTest | None, Path]:
     """Run (or resume) the comparison and write the report; returns the analysis, the test and ``out``."""
     out = Path(args.out or f"outputs/compare/{time.strftime('%Y%m%d_%H%M%S')}")
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "compare_config.json"
+    identity = {"identity": args.identity(), "sequential": args.sequential}
     if cfg_path.exists():
         old = json.loads(cfg_path.read_text())
         recorded = old.get("identity") or {}
@@ -376,10 +384,6 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
                 f"{out} holds a different comparison ({describe_differences(recorded, args.identity())}); "
                 "pass a new out=DIR or the recorded values."
             )
-    else:
-        cfg_path.write_text(
-            json.dumps({"identity": args.identity(), "sequential": args.sequential}, indent=2)
-        )
     ep_path = out / "episodes.jsonl"
     records = read_episodes(ep_path)
     if ep_path.exists():  # drop a torn last line (interrupted write) so appends start on a fresh line
@@ -401,6 +405,8 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
         try:
             bundles = {arm: _load_policy(spec, env_cfg, args.device)
                        for arm, spec in (("a", args.policy_a), ("b", args.policy_b))}  # fmt: skip
+            if not cfg_path.exists():  # only now: a typo in env or a policy must not claim the folder
+                _atomic_write_json(cfg_path, identity)
             with open(ep_path, "a") as f:
                 for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed)):
                     if (block, arm) in done_keys:
@@ -422,6 +428,8 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
                             break
         finally:
             env.close()
+    if not cfg_path.exists():
+        _atomic_write_json(cfg_path, identity)
     if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
         test.finish()
     an = analyse_records(records, args, test)

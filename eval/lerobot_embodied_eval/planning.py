@@ -197,6 +197,11 @@ def plan_sequential(
     q1 = p10 + p01
     theta = p10 / q1
     theta1 = theta if theta > 0.5 else 1.0 - theta
+    if not theta1 < 1.0:
+        raise ValueError(
+            f"`p1` = {p1:g} and `p2` = {p2:g}: one arm never wins a discordant pair, so the sequential test cannot "
+            "be sized (it needs both kinds of disagreement); plan with rates strictly between 0 and 1, e.g. 0.01."
+        )
     if p_discordant is None:
         pbar = (p1 + p2) / 2.0
         q0 = 2 * pbar * (1 - pbar)

@@ -528,11 +528,16 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
     p = _paths(cfg)
     records = read_rounds(p["out"])
     recorded = check_resume(cfg, p["rounds"]) if cfg.resume else None
-    started = p["rounds"].exists() or p["root"].exists() or p["ckpt"].exists()
+    started = p["rounds"].exists() or p["ckpt"].exists()
     if started and not cfg.resume:
         raise DaggerRunError(
-            f"{str(p['out'])!r} already holds a DAgger run (rounds.json / dataset / checkpoints); pass resume=true "
+            f"{str(p['out'])!r} already holds a DAgger run (rounds.json / checkpoints); pass resume=true "
             f"to continue it from its last completed round, or choose another out= (and root=)."
+        )
+    if not started and p["root"].exists() and not cfg.resume:
+        raise DaggerRunError(
+            f"root {str(p['root'])!r} already exists and no DAgger run in {str(p['out'])!r} wrote it (no rounds.json); "
+            "DAgger builds its own aggregate dataset: choose a new root= (or leave it out), or move that folder away."
         )
     p["out"].mkdir(parents=True, exist_ok=True)
     run_config = recorded if recorded is not None else _config_summary(cfg)  # round 0's, kept verbatim
