@@ -7,7 +7,9 @@ Entity layout (one timeline ``frame`` in steps, one ``time`` in seconds)::
     observation/environment_state/...  environment state
     action/<name>                      the recorded label (datasets) or the executed action (rollouts)
     executed_action/<name>             the executed action when it differs from the label (noisy demos, DAgger)
-    policy/plan/chunk_<t>/<name>       a rollout's planned chunk made at step t, drawn ahead of the executed action
+    policy/plan/chunk_<t>/<name>       a rollout's planned chunk whose first action is for step t, drawn ahead of
+                                       the executed action (any policy with ``planned_actions()``, act, diffusion)
+    policy/plan/tokens                 the action tokens decoded for each plan (TextLog at its step t; tok_vla)
     success, reward                    scalars
     task                               the task text (TextDocument at frame 0, TextLog when it changes)
 
@@ -138,11 +140,12 @@ def view_dataset(
 
 
 def planned_chunk(policy) -> np.ndarray | None:
-    """The actions a policy has planned but not yet executed, (H', A) in the policy's normalized space, or None.
+    """The actions a policy has planned but not yet executed, (H', A) in the space of its ``select_action``
+    outputs (before the postprocessor), batch row 0, or None.
 
-    Reads the chunk queue the policy keeps between ``select_action`` calls: ``planned_actions()`` when the policy
-    offers it (the suite's policies do), else LeRobot's queues (``_action_queue`` for act, ``_queues["action"]``
-    for diffusion).
+    Reads the chunk the policy keeps between ``select_action`` calls: ``planned_actions()`` -> (B, H', A) or None
+    when the policy offers it (rh_diffusion, tok_vla, dagger delegating to its learner), else LeRobot's queues
+    (``_action_queue`` for act, ``_queues["action"]`` for diffusion).
     """
     import torch
 
@@ -155,6 +158,17 @@ def planned_chunk(policy) -> np.ndarray | None:
     if not queue:
         return None
     return torch.stack([torch.as_tensor(a)[0] for a in queue]).detach().cpu().numpy()
+
+
+def planned_tokens(policy) -> np.ndarray | None:
+    """The action tokens (K,) int64 of the policy's current plan, batch row 0, or None.
+
+    From ``planned_tokens()`` -> (B, K) or None when the policy offers it (tok_vla, dagger around tok_vla).
+    """
+    import torch
+
+    tokens = policy.planned_tokens() if hasattr(policy, "planned_tokens") else None
+    return None if tokens is None else torch.as_tensor(tokens)[0].detach().cpu().numpy()
 
 
 @dataclass
@@ -174,6 +188,7 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     one) as series ahead of the executed action. Uses LeRobot's own ``rollout`` and its
     ``predicted_latents_callback`` hook.
     """
+    import rerun as rr
     import torch
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.factory import make_env, make_env_pre_post_processors
@@ -191,6 +206,7 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
 
     plans: list[tuple[int, np.ndarray]] = []
+    tokens: list[tuple[int, np.ndarray]] = []  # (first step of the plan, its K action tokens)
     state = {"t": 0, "prev": 0}
 
     def on_action(pol) -> None:
@@ -202,6 +218,9 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
         n = 0 if chunk is None else len(chunk)
         if n > 0 and n >= state["prev"]:
             plans.append((t + 1, post(torch.as_tensor(chunk)).detach().cpu().numpy()))  # (H', A) unnormalized
+            codes = planned_tokens(pol)
+            if codes is not None:
+                tokens.append((t + 1, codes))  # (K,)
         state["prev"] = n
 
     with torch.no_grad():
@@ -232,6 +251,13 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
                 break
             set_frame(rec, t0 + k, fps)
             log_vector(rec, entity, a)
+    for t0, codes in tokens:
+        if t0 < steps:
+            set_frame(rec, t0, fps)
+            rec.log(
+                "policy/plan/tokens",
+                rr.TextLog(f"chunk_{t0:04d} K={len(codes)}: {' '.join(map(str, codes))}"),
+            )
     rec.flush()
     if save is not None:
         rec.disconnect()

@@ -47,6 +47,19 @@ class DaggerPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict[str, Tensor], *args, **kwargs) -> Tensor:
         return self.learner.predict_action_chunk(batch, *args, **kwargs)  # (B, T, A)
 
+    def planned_actions(self) -> Tensor | None:
+        """The learner's current plan ahead, (B, H', A) (its ``planned_actions()``), or None.
+
+        None too when the learner offers no ``planned_actions()`` (LeRobot's built-in policies do not).
+        """
+        planned = getattr(self.learner, "planned_actions", None)
+        return planned() if callable(planned) else None
+
+    def planned_tokens(self) -> Tensor | None:
+        """The learner's action tokens of the current plan, (B, K) (its ``planned_tokens()``), or None."""
+        planned = getattr(self.learner, "planned_tokens", None)
+        return planned() if callable(planned) else None
+
     def update(self) -> None:
         """Forward LeRobot's post-optimizer-step hook (e.g. EMA) to the learner when it has one."""
         update = getattr(self.learner, "update", None)

@@ -451,6 +451,18 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         self._end = 0  # index in _chunk where this plan's executed actions end
         self._ensembler = TemporalEnsembler(self.config.horizon, self.config.temporal_ensemble_coeff)
 
+    def planned_actions(self) -> Tensor | None:
+        """The current plan's actions from the next step on, (B, H - executed, A), or None (no plan yet).
+
+        The unexecuted remainder of the chunk `select_action` is following, in the space of its outputs
+        (normalized): with receding horizon / inpainting the last sampled chunk after the actions already returned
+        (those past the Ta window included: the next re-plan replaces them), with temporal ensembling the tail of
+        this step's chunk. Read by the Rerun rollout overlay (`lerobot_embodied.viz.planned_chunk`).
+        """
+        if self._chunk is None or self._pos >= self._chunk.shape[1]:
+            return None
+        return self._chunk[:, self._pos :]  # (B, H - pos, A)
+
     # -- Training --------------------------------------------------------------------------------------------
 
     def forward(
@@ -668,7 +680,8 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         g = generator or self._generator
         c = self.config
         if c.execution_mode == "temporal_ensemble":
-            return self._ensembler.push(self.sample(obs, g))  # (B, A)
+            self._chunk, self._pos = self.sample(obs, g), 1  # (B, H, A), kept for planned_actions()
+            return self._ensembler.push(self._chunk)  # (B, A)
         d, ta = c.inference_delay, c.n_action_steps
         if self._chunk is None:
             self._chunk, self._pos, self._end = self.sample(obs, g), 0, ta

@@ -266,6 +266,25 @@ class TokVLAPolicy(PreTrainedPolicy):
             seed = int(torch.randint(2**62, ()))  # from torch's global RNG, i.e. LeRobot's set_seed
         self._generator = torch.Generator().manual_seed(seed)
         self._queue: deque[Tensor] = deque()
+        self._codes: Tensor | None = None  # (B, K) action codes of the last decoded chunk
+        self._plan: Tensor | None = None  # (B, H, A) the chunk select_action is following
+        self._plan_codes: Tensor | None = None  # (B, K) its action codes
+        self._plan_pos = 0  # index in _plan of the next action to return
+
+    def planned_actions(self) -> Tensor | None:
+        """The current plan's actions from the next step on, (B, H - executed, A), or None (no plan yet).
+
+        The unexecuted remainder of the chunk `select_action` is following, in the space of its outputs (those
+        past the Ta window included: the next re-plan replaces them). Read by the Rerun rollout overlay
+        (`lerobot_embodied.viz.planned_chunk`).
+        """
+        if self._plan is None or self._plan_pos >= self._plan.shape[1]:
+            return None
+        return self._plan[:, self._plan_pos :]  # (B, H - pos, A)
+
+    def planned_tokens(self) -> Tensor | None:
+        """The K action codes (B, K) int64 decoded for the current plan (each in `[0, V)`), or None (no plan yet)."""
+        return self._plan_codes
 
     # -- Persistence -----------------------------------------------------------------------------------------
 
@@ -568,6 +587,7 @@ class TokVLAPolicy(PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict, generator: torch.Generator | None = None, **kwargs) -> Tensor:
         """Decode one chunk (B, H, A) starting at the current step (constrained, exactly K tokens)."""
         codes = self.generate_codes(batch, generator)
+        self._codes = codes  # (B, K), for select_action's plan (planned_tokens)
         return self.decode_actions(codes).to(self.device)  # (B, H, A)
 
     @torch.no_grad()
@@ -575,5 +595,7 @@ class TokVLAPolicy(PreTrainedPolicy):
         """One action (B, A) for the current step: re-plans H actions every Ta = n_action_steps steps."""
         if not self._queue:
             chunk = self.predict_action_chunk(batch, generator)  # (B, H, A)
+            self._plan, self._plan_codes, self._plan_pos = chunk, self._codes, 0
             self._queue.extend(chunk[:, : self.config.n_action_steps].transpose(0, 1))  # Ta x (B, A)
+        self._plan_pos += 1
         return self._queue.popleft()
