@@ -293,8 +293,8 @@ def test_view_dataset_episode_in_rerun(tmp_path):
     rows = _rrd_rows(rrd)
     assert rows["/observation.image"] == 50
     assert (
-        rows["/observation/state/state_0"] == 50
-        and rows["/observation/environment_state/environment_state_0"] == 50
+        rows["/observation/state/gripper_x"] == 50  # the env's own entry names (Fetch's observation layout)
+        and rows["/observation/environment_state/goal_minus_gripper_x"] == 50
     )
     assert rows["/action/action_0"] == 50 and rows["/executed_action/action_0"] == 50
     assert rows["/task"] == 1

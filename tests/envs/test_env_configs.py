@@ -14,7 +14,7 @@ from lerobot.envs.factory import make_env_config
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
 EXPECTED_DIMS = {  # task -> (Ds, De, A)
-    "FetchReach-v4": (10, 3, 4),
+    "FetchReach-v4": (10, 6, 4),  # relative layout (world: 3)
     "FetchPush-v4": (10, 15, 4),
     "FetchPickAndPlace-v4": (10, 15, 4),
     "Obstacle-v0": (4, 2, 2),
@@ -130,7 +130,7 @@ def test_draccus_command_line():
     assert cli.env.randomize.friction == [0.5, 1.5] and cli.env.randomize.mass_scale == [0.8, 1.2]
     assert cli.env.randomize.damping_scale is None
     assert cli.env.features["pixels"].shape == (96, 96, 3)
-    assert cli.env.features["environment_state"].shape == (3,)
+    assert cli.env.features["environment_state"].shape == (6,)
     cli = draccus.parse(Cli, args=["--env.type=obstacle"])
     assert isinstance(cli.env, le.ObstacleEnv)
 

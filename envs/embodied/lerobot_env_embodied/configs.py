@@ -7,10 +7,13 @@ carries ``agent_pos`` (Ds,) and ``environment_state`` (De,); ``obs_type="pixels_
 
 | type     | task                 | Ds | De | A | fps | episode_length |
 |----------|----------------------|----|----|---|-----|----------------|
-| fetch    | FetchReach-v4        | 10 |  3 | 4 | 25  | 50             |
+| fetch    | FetchReach-v4        | 10 |  6 | 4 | 25  | 50             |
 | fetch    | FetchPush-v4         | 10 | 15 | 4 | 25  | 50             |
 | fetch    | FetchPickAndPlace-v4 | 10 | 15 | 4 | 25  | 50             |
 | obstacle | Obstacle-v0          |  4 |  2 | 2 | 20  | 100            |
+
+Fetch's ``De`` is for the default ``--env.obs_layout=relative``; ``world`` (the older layout) has De 3 for Reach.
+``feature_names`` names every entry of each vector feature (recorded datasets carry these names).
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ TASKS: dict[str, tuple[str, ...]] = {
     "obstacle": _obstacle.OBSTACLE_TASKS,
 }
 
-# task -> (Ds, De, A)
+# task -> (Ds, De, A), Fetch's De in the default observation layout
 TASK_DIMS: dict[str, tuple[int, int, int]] = {
     **{
         t: (_fetch.AGENT_POS_DIM, _fetch.fetch_env_state_dim(t), _fetch.ACTION_DIM)
@@ -98,7 +101,7 @@ class _EmbodiedEnvMixin:
             raise ValueError(f"`render_mode` must be 'rgb_array'. Got {self.render_mode!r}.")
         if isinstance(self.randomize, dict):
             self.randomize = RandomizationConfig(**self.randomize)
-        ds, de, a = TASK_DIMS[self.task]
+        ds, de, a = self._task_dims()
         self.features = {
             ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(a,)),
             "agent_pos": PolicyFeature(type=FeatureType.STATE, shape=(ds,)),
@@ -108,6 +111,14 @@ class _EmbodiedEnvMixin:
             self.features["pixels"] = PolicyFeature(
                 type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
             )
+
+    def _task_dims(self) -> tuple[int, int, int]:
+        return TASK_DIMS[self.task]
+
+    @property
+    def feature_names(self) -> dict[str, list[str]]:
+        """Raw env key -> the name of every entry of that vector feature (``{}`` where none are defined)."""
+        return {}
 
     @property
     def package_name(self) -> str:
@@ -168,6 +179,29 @@ class FetchEnv(_EmbodiedEnvConfig):
     fps: int = _fetch.FPS
     # Steps per episode (gymnasium-robotics' own limit is 50).
     episode_length: int = _fetch.DEFAULT_EPISODE_LENGTH
+    # environment_state layout: "relative" (block - gripper, goal - block, ...; default) or "world" (the older
+    # absolute layout with block Euler angles). A checkpoint runs only on the layout it was trained on.
+    obs_layout: str = _fetch.DEFAULT_OBS_LAYOUT
+
+    def __post_init__(self):
+        _fetch.check_obs_layout(self.obs_layout)
+        super().__post_init__()
+
+    def _task_dims(self) -> tuple[int, int, int]:
+        ds, _, a = TASK_DIMS[self.task]
+        return ds, _fetch.fetch_env_state_dim(self.task, self.obs_layout), a
+
+    @property
+    def feature_names(self) -> dict[str, list[str]]:
+        """``agent_pos`` and ``environment_state`` entry names in this config's layout."""
+        return {
+            "agent_pos": list(_fetch.AGENT_POS_NAMES),
+            "environment_state": _fetch.fetch_env_state_names(self.task, self.obs_layout),
+        }
+
+    @property
+    def gym_kwargs(self) -> dict:
+        return {**super().gym_kwargs, "obs_layout": self.obs_layout}
 
 
 @EnvConfig.register_subclass("obstacle")

@@ -5,9 +5,19 @@ Observation split of gymnasium-robotics' Dict observation (``Ds`` = 10 for every
 - ``agent_pos`` (10,): gripper position (3), gripper linear velocity * dt (3), finger joint positions (2), finger
   joint velocities * dt (2); the finger entries are exactly 0 in Reach and Push, whose gripper is blocked (their raw
   readings are 1e-4-level physics noise).
-- ``environment_state``: ``FetchReach-v4`` -> the goal (3,); tasks with a block -> block position (3), block
-  rotation as Euler angles (3), block linear velocity * dt relative to the gripper (3), block angular
-  velocity * dt (3), goal (3) = (15,).
+- ``environment_state``, in one of two layouts (``obs_layout``; the env config's ``--env.obs_layout``):
+
+  - ``"relative"`` (default): ``FetchReach-v4`` -> goal (3), goal - gripper (3) = (6,); tasks with a block ->
+    block position (3), block - gripper (3), goal - block (3), block linear velocity * dt (3, in the world frame),
+    goal (3) = (15,). The differences a policy needs are given directly, and nothing wraps: the block's rotation
+    (Euler angles, which wrap at +-pi) and angular velocity are left out.
+  - ``"world"`` (the layout before 2026-12-16): Reach -> the goal (3,); with a block -> block position (3), block
+    rotation as Euler angles (3), block linear velocity * dt relative to the gripper (3), block angular
+    velocity * dt (3), goal (3) = (15,). Same key and, with a block, the same size as ``"relative"``, but other
+    meanings: a checkpoint trained on one layout must not be run on the other (the front door checks).
+
+  Both layouts keep the block position at 0:3 and the goal at the last three entries, which is all the scripted
+  expert reads. ``FETCH_ENV_STATE_NAMES[layout][task]`` names every entry (recorded datasets carry these names).
 - ``pixels`` (H, W, 3) uint8 when ``obs_type="pixels_agent_pos"``.
 
 Action (4,) float32 in [-1, 1]: gripper displacement (dx, dy, dz) in units of 5 cm, and the finger command
@@ -73,32 +83,91 @@ def fetch_gripper_blocked(task: str) -> bool:
     return task.startswith(BLOCKED_GRIPPER_TASKS)
 
 
-def fetch_env_state_dim(task: str) -> int:
-    """``De`` of ``environment_state`` for a Fetch task: 3 for Reach, 15 with a block."""
-    return 15 if fetch_has_object(task) else 3
+OBS_LAYOUTS: tuple[str, ...] = ("relative", "world")
+DEFAULT_OBS_LAYOUT = "relative"
 
 
-def split_fetch_obs(task: str, obs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+def _xyz(stem: str) -> list[str]:
+    return [f"{stem}_{axis}" for axis in "xyz"]
+
+
+# layout -> {"reach" | "block": the name of every environment_state entry}
+_ENV_STATE_NAMES: dict[str, dict[str, list[str]]] = {
+    "relative": {
+        "reach": _xyz("goal") + _xyz("goal_minus_gripper"),
+        "block": _xyz("block") + _xyz("block_minus_gripper") + _xyz("goal_minus_block") + _xyz("block_vel_dt")
+        + _xyz("goal"),
+    },
+    "world": {
+        "reach": _xyz("goal"),
+        "block": _xyz("block") + _xyz("block_euler") + _xyz("block_vel_rel_gripper_dt") + _xyz("block_angvel_dt")
+        + _xyz("goal"),
+    },
+}  # fmt: skip
+
+AGENT_POS_NAMES: list[str] = (
+    _xyz("gripper") + _xyz("gripper_vel_dt") + ["finger_r", "finger_l", "finger_r_vel_dt", "finger_l_vel_dt"]
+)
+
+
+def check_obs_layout(layout: str) -> str:
+    """``layout`` if it is a known Fetch observation layout, else a ValueError naming the choices."""
+    if layout not in OBS_LAYOUTS:
+        raise ValueError(
+            f"Unknown Fetch observation layout {layout!r}. Valid layouts: {list(OBS_LAYOUTS)}; "
+            f"pass e.g. --env.obs_layout={DEFAULT_OBS_LAYOUT}."
+        )
+    return layout
+
+
+def fetch_env_state_names(task: str, layout: str = DEFAULT_OBS_LAYOUT) -> list[str]:
+    """The name of every ``environment_state`` entry of ``task`` in ``layout`` (see the module docstring)."""
+    return list(_ENV_STATE_NAMES[check_obs_layout(layout)]["block" if fetch_has_object(task) else "reach"])
+
+
+def fetch_layout_of(names: list[str] | None) -> str | None:
+    """The Fetch observation layout whose ``environment_state`` entry names are ``names``, or None."""
+    for layout, by_kind in _ENV_STATE_NAMES.items():
+        if names is not None and list(names) in by_kind.values():
+            return layout
+    return None
+
+
+def fetch_env_state_dim(task: str, layout: str = DEFAULT_OBS_LAYOUT) -> int:
+    """``De`` of ``environment_state`` for a Fetch task: relative 6 (Reach) or 15; world 3 (Reach) or 15."""
+    return len(fetch_env_state_names(task, layout))
+
+
+def split_fetch_obs(
+    task: str, obs: dict[str, np.ndarray], layout: str = DEFAULT_OBS_LAYOUT
+) -> tuple[np.ndarray, np.ndarray]:
     """Split gymnasium-robotics' Dict observation into ``agent_pos`` and ``environment_state``.
 
     Args:
         task: a Fetch task id.
         obs: ``{"observation": (10,) or (25,), "achieved_goal": (3,), "desired_goal": (3,)}``.
+        layout: ``"relative"`` (default) or ``"world"`` (see the module docstring).
 
     Returns:
-        ``agent_pos`` float32 (10,), ``environment_state`` float32 (3,) for Reach or (15,) with a block.
+        ``agent_pos`` float32 (10,), ``environment_state`` float32 (De,): relative (6,) for Reach or (15,) with a
+        block; world (3,) or (15,).
     """
+    check_obs_layout(layout)
     o = obs["observation"]
-    goal = obs["desired_goal"]
+    goal = np.asarray(obs["desired_goal"])
     if fetch_has_object(task):
         # grip_pos 0:3, object_pos 3:6, object_rel_pos 6:9, gripper_state 9:11, object_rot 11:14,
-        # object_velp 14:17, object_velr 17:20, grip_velp 20:23, gripper_vel 23:25
+        # object_velp 14:17 (relative to the gripper), object_velr 17:20, grip_velp 20:23, gripper_vel 23:25
         agent = np.concatenate([o[0:3], o[20:23], o[9:11], o[23:25]])
-        env_state = np.concatenate([o[3:6], o[11:14], o[14:17], o[17:20], goal])
+        if layout == "relative":
+            block_vel = o[14:17] + o[20:23]  # back to the world frame: block velocity * dt
+            env_state = np.concatenate([o[3:6], o[6:9], goal - o[3:6], block_vel, goal])
+        else:
+            env_state = np.concatenate([o[3:6], o[11:14], o[14:17], o[17:20], goal])
     else:
         # grip_pos 0:3, gripper_state 3:5, grip_velp 5:8, gripper_vel 8:10
         agent = np.concatenate([o[0:3], o[5:8], o[3:5], o[8:10]])
-        env_state = np.asarray(goal)
+        env_state = np.concatenate([goal, goal - o[0:3]]) if layout == "relative" else goal
     agent = agent.astype(np.float32)
     if fetch_gripper_blocked(task):
         # Report a blocked gripper's finger state (agent_pos 6..9) as exactly 0: its readings are noise, and
@@ -120,7 +189,7 @@ def fetch_expert_action(task: str, agent_pos: np.ndarray, environment_state: np.
     Args:
         task: a Fetch task id (see ``FETCH_TASKS``).
         agent_pos: (10,) as built by :func:`split_fetch_obs`.
-        environment_state: (3,) for Reach, (15,) with a block.
+        environment_state: (De,) in either layout; only the block (0:3) and the goal (last 3) are read.
 
     Returns:
         action float32 (4,) in [-1, 1].
@@ -132,9 +201,9 @@ def fetch_expert_action(task: str, agent_pos: np.ndarray, environment_state: np.
     if task == "FetchReach-v4":
         action[:3] = _to_target(grip, env_state[0:3])
     elif task == "FetchPush-v4":
-        action[:3] = _push_expert(grip, env_state[0:3], env_state[12:15])
+        action[:3] = _push_expert(grip, env_state[0:3], env_state[-3:])
     elif task == "FetchPickAndPlace-v4":
-        action[:] = _pick_place_expert(grip, agent_pos[6:8], env_state[0:3], env_state[12:15])
+        action[:] = _pick_place_expert(grip, agent_pos[6:8], env_state[0:3], env_state[-3:])
     else:
         raise ValueError(f"No expert for task {task!r}. Tasks with an expert: {list(FETCH_TASKS)}.")
     return np.clip(action, -1.0, 1.0).astype(np.float32)
@@ -204,6 +273,7 @@ class FetchTaskEnv(gym.Env):
         observation_height / observation_width: rendered image size.
         render_mode: "rgb_array".
         randomize: ``RandomizationConfig``, a dict or None (off).
+        obs_layout: ``environment_state`` layout, "relative" (default) or "world" (see the module docstring).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
@@ -216,12 +286,14 @@ class FetchTaskEnv(gym.Env):
         observation_width: int = 96,
         render_mode: str | None = "rgb_array",
         randomize: Any = None,
+        obs_layout: str = DEFAULT_OBS_LAYOUT,
     ):
         if task not in _ENTRY_POINTS:
             raise ValueError(f"Unknown Fetch task {task!r}. Valid tasks: {list(FETCH_TASKS)}.")
         if obs_type not in ("state", "pixels_agent_pos"):
             raise ValueError(f"obs_type must be 'state' or 'pixels_agent_pos'. Got {obs_type!r}.")
         self.task = task
+        self.obs_layout = check_obs_layout(obs_layout)
         self.task_description = FETCH_TASK_DESCRIPTIONS.get(task, task)
         self.obs_type = obs_type
         self.render_mode = render_mode
@@ -242,7 +314,7 @@ class FetchTaskEnv(gym.Env):
         m.vis.global_.offheight = observation_height
         self._has_object = fetch_has_object(task)
 
-        de = fetch_env_state_dim(task)
+        de = fetch_env_state_dim(task, self.obs_layout)
         spaces: dict[str, gym.Space] = {
             "agent_pos": gym.spaces.Box(-np.inf, np.inf, (AGENT_POS_DIM,), np.float32),
             "environment_state": gym.spaces.Box(-np.inf, np.inf, (de,), np.float32),
@@ -312,7 +384,7 @@ class FetchTaskEnv(gym.Env):
     # -- expert ----------------------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
         """The clean scripted expert's action (4,) float32 for the current simulator state."""
-        agent, env_state = split_fetch_obs(self.task, self._raw._get_obs())
+        agent, env_state = split_fetch_obs(self.task, self._raw._get_obs(), self.obs_layout)
         return fetch_expert_action(self.task, agent, env_state)
 
     # -- helpers ---------------------------------------------------------------------------------------------
@@ -320,7 +392,7 @@ class FetchTaskEnv(gym.Env):
         return bool(self._raw._is_success(raw_obs["achieved_goal"], raw_obs["desired_goal"]))
 
     def _convert(self, raw_obs: dict) -> dict[str, np.ndarray]:
-        agent, env_state = split_fetch_obs(self.task, raw_obs)
+        agent, env_state = split_fetch_obs(self.task, raw_obs, self.obs_layout)
         obs = {"agent_pos": agent, "environment_state": env_state}
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self.render()

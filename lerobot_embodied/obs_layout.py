@@ -1,0 +1,123 @@
+"""Refuse to run a checkpoint on observations it was not trained on (e.g. Fetch's ``world`` vs ``relative``).
+
+A Fetch ``environment_state`` has 15 entries in both layouts, so a layout mismatch gives no shape error: the policy
+would silently read block Euler angles as block-to-gripper offsets. The entry names settle it. They come from:
+
+- the env config (``feature_names``, for the env a command is about to build);
+- a recorded dataset (``meta/info.json`` ``features[key]["names"]``; datasets recorded before the layouts were
+  named carry generic ``environment_state_<i>`` names, which say nothing);
+- a checkpoint's ``train_config.json``: its dataset's names when that dataset is on disk, else its ``env`` section
+  (a Fetch env section written before ``obs_layout`` existed means the ``world`` layout).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from lerobot_embodied.args import CliError
+
+# Raw env keys whose entry names are compared, and their LeRobot keys.
+_VECTOR_KEYS = {"agent_pos": "observation.state", "environment_state": "observation.environment_state"}
+
+
+def _generic(names: list[str] | None) -> bool:
+    return not names or all(n.rsplit("_", 1)[-1].isdigit() for n in names)
+
+
+def env_names(env_cfg) -> dict[str, list[str]]:
+    """LeRobot key -> entry names of the env config's vector observations (empty when the env names none)."""
+    names = getattr(env_cfg, "feature_names", {}) or {}
+    return {_VECTOR_KEYS[k]: list(v) for k, v in names.items() if k in _VECTOR_KEYS}
+
+
+def dataset_names(root: str | Path) -> dict[str, list[str]]:
+    """LeRobot key -> entry names recorded in the dataset at ``root`` (generic names left out)."""
+    info = Path(root) / "meta" / "info.json"
+    try:
+        feats = json.loads(info.read_text())["features"]
+    except (OSError, ValueError, KeyError):
+        return {}
+    out = {}
+    for key in _VECTOR_KEYS.values():
+        names = (feats.get(key) or {}).get("names")
+        if isinstance(names, list) and not _generic(names):
+            out[key] = [str(n) for n in names]
+    return out
+
+
+def checkpoint_names(policy_dir: str | Path) -> tuple[dict[str, list[str]], str]:
+    """The entry names a checkpoint was trained on, and where they came from ("" when nothing says)."""
+    cfg_path = Path(policy_dir) / "train_config.json"
+    try:
+        train_cfg = json.loads(cfg_path.read_text())
+    except (OSError, ValueError):
+        return {}, ""
+    root = (train_cfg.get("dataset") or {}).get("root")
+    if root:
+        names = dataset_names(root)
+        if names:
+            return names, f"its training dataset {root}"
+    env = train_cfg.get("env") or {}
+    if env.get("type") == "fetch" and env.get("task"):
+        from lerobot_env_embodied.configs import FetchEnv
+
+        layout = env.get("obs_layout", "world")  # written before obs_layout existed: the world layout
+        try:
+            cfg = FetchEnv(task=env["task"], obs_layout=layout)
+        except ValueError:
+            return {}, ""
+        return env_names(cfg), f"its train_config.json (env.obs_layout={layout})"
+    return {}, ""
+
+
+def _describe(key: str, names: list[str]) -> str:
+    if key == "observation.environment_state":
+        from lerobot_env_embodied.fetch import fetch_layout_of
+
+        layout = fetch_layout_of(names)
+        if layout is not None:
+            return f"the Fetch {layout!r} layout"
+    shown = ", ".join(names[:6]) + (", ..." if len(names) > 6 else "")
+    return f"[{shown}] ({len(names)} entries)"
+
+
+def check_same_observations(
+    first: dict[str, list[str]], first_is: str, second: dict[str, list[str]], second_is: str, fix: str
+) -> None:
+    """Raise a CliError naming both layouts when a key both sides name has different entry names.
+
+    ``first_is`` / ``second_is`` are phrases such as "the policy (trained on X) expects"; ``fix`` says what to do.
+    """
+    for key in sorted(set(first) & set(second)):
+        if first[key] != second[key]:
+            raise CliError(
+                f"{key} layout mismatch: {first_is} {_describe(key, first[key])}, but {second_is} "
+                f"{_describe(key, second[key])}. {fix}"
+            )
+
+
+def check_policy_on_env(policy_dir: str | Path | None, env_cfg) -> None:
+    """Refuse a local checkpoint whose training observations differ from ``env_cfg``'s (no-op when unknown)."""
+    if policy_dir is None or not Path(policy_dir).is_dir():
+        return
+    trained, source = checkpoint_names(policy_dir)
+    if trained:
+        check_same_observations(
+            trained, f"the policy {policy_dir} (from {source}) expects", env_names(env_cfg),
+            f"the env {env_cfg.type}/{env_cfg.task} gives",
+            "Evaluate it on the layout it was trained on (e.g. env.obs_layout=world), or retrain on this one.",
+        )  # fmt: skip
+
+
+def check_dataset_on_env(root: str | Path | None, env_cfg) -> None:
+    """Refuse training on a dataset whose observation layout differs from the env the run names."""
+    if root is None:
+        return
+    recorded = dataset_names(root)
+    if recorded:
+        check_same_observations(
+            recorded, f"the dataset {root} holds", env_names(env_cfg),
+            f"the env {env_cfg.type}/{env_cfg.task} gives",
+            "Pass the dataset's layout (e.g. env.obs_layout=world), or record the demos again in this one.",
+        )  # fmt: skip
