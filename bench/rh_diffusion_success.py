@@ -15,35 +15,15 @@ import argparse
 import datetime
 import json
 import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
-BIN = Path(sys.executable).parent
-POLICIES = {
-    "rh_diffusion": ["policy=rh_diffusion"],
-    "diffusion down_dims=[64,128,256]": [
-        "policy=diffusion", "policy.down_dims=[64,128,256]", "policy.n_obs_steps=2", "policy.horizon=16",
-        "policy.n_action_steps=8", "policy.num_inference_steps=10", "policy.noise_scheduler_type=DDIM",
-    ],
-}  # fmt: skip
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import DIFFUSION_SMALL, evaluate, train  # the bench folder (not a package)
 
-
-def _train(
-    flags: list[str], root: Path, out: Path, steps: int, threads: int, log_freq: int = 100
-) -> tuple[float, str]:
-    cmd = [str(BIN / "lerobot"), "train", *flags, "policy.device=cpu", "dataset.repo_id=local/bench_push",
-           f"dataset.root={root}", f"steps={steps}", "batch_size=64", "num_workers=0", "seed=0",
-           f"save_freq={steps}", f"log_freq={log_freq}", f"output_dir={out}"]  # fmt: skip
-    t0 = time.perf_counter()
-    proc = subprocess.run(
-        cmd, env={**os.environ, "OMP_NUM_THREADS": str(threads)}, capture_output=True, text=True
-    )
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
-    return time.perf_counter() - t0, proc.stdout + proc.stderr
+POLICIES = {"rh_diffusion": ["policy=rh_diffusion"], "diffusion down_dims=[64,128,256]": DIFFUSION_SMALL}
+ENV = ["env=fetch", "env.task=FetchPush-v4"]
 
 
 def _step_seconds(log: str) -> float:
@@ -55,16 +35,6 @@ def _step_seconds(log: str) -> float:
     if not upd:
         raise RuntimeError("no training log line with updt_s found")
     return float(upd[-1]) + float(data[-1])
-
-
-def _eval(ckpt: Path, out: Path, n: int) -> list[bool]:
-    cmd = [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
-           f"eval.n_episodes={n}", "eval.batch_size=10", "seed=1000", f"output_dir={out}"]  # fmt: skip
-    proc = subprocess.run(cmd, capture_output=True, text=True)
-    if proc.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
-    info = json.loads((out / "eval_info.json").read_text())
-    return [bool(s) for s in info["per_task"][0]["metrics"]["successes"]]
 
 
 def main() -> None:
@@ -92,14 +62,15 @@ def main() -> None:
     rows = {}
     for name, flags in POLICIES.items():
         # Calibrate: LeRobot's own per-step timing (update + data) averaged over steps 41..80 of a short run.
-        _, log = _train(flags, root, work / f"{name}_c", 80, args.threads, log_freq=40)
-        step_s = _step_seconds(log)
+        run = train(
+            flags, root, "local/bench_push", work / f"{name}_c", 80, threads=args.threads, log_freq=40
+        )
+        step_s = _step_seconds(run.log)
         steps = max(int(args.budget / step_s), 1)
         out = work / f"{name}_train"
-        _train(flags, root, out, steps, args.threads)
-        successes = _eval(
-            out / "checkpoints" / "last" / "pretrained_model", work / f"{name}_eval", args.eval_episodes
-        )
+        train(flags, root, "local/bench_push", out, steps, threads=args.threads)
+        successes = evaluate(out / "checkpoints" / "last" / "pretrained_model", ENV, work / f"{name}_eval",
+                             args.eval_episodes, threads=args.threads)  # fmt: skip
         rows[name] = (steps, step_s, successes)
         ci = proportion_ci(sum(successes), len(successes))
         print(f"{name}: {steps} steps ({step_s * 1000:.0f} ms/step), success {sum(successes)}/{len(successes)} "

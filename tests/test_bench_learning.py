@@ -1,0 +1,125 @@
+"""``bench/learning.py``: the pure helpers against hand-computed answers, and ``--quick`` end to end."""
+
+import json
+
+import pytest
+
+# --------------------------------------------------------------------------------------------------------------------
+# Pure helpers.
+
+
+def test_beyond_floor_counts_only_the_seeds_the_floor_leaves_unsolved(load_bench):
+    learning = load_bench("learning")
+    # seeds 0..4; the floor solves seed 0 only; the policy solves 0, 2, 3 -> 2 of the 4 unsolved seeds
+    assert learning.beyond_floor([1, 0, 1, 1, 0], [1, 0, 0, 0, 0]) == (2, 4)
+    # a policy that only "solves" what starts solved has nothing beyond the floor
+    assert learning.beyond_floor([1, 1, 0], [1, 1, 0]) == (0, 1)
+    assert learning.beyond_floor([1, 1], [1, 1]) == (0, 0)
+    with pytest.raises(ValueError, match="paired by seed"):
+        learning.beyond_floor([1, 0], [0])
+
+
+def test_nearest_by_seconds_and_ties_go_to_the_cheaper_checkpoint(load_bench):
+    learning = load_bench("learning")
+    assert learning.nearest_by_seconds([10.0, 25.0, 60.0], 40.0) == 1  # |.-40| = 30, 15, 20
+    assert learning.nearest_by_seconds([10.0, 25.0, 60.0], 45.0) == 2  # 35, 20, 15
+    assert learning.nearest_by_seconds([10.0, 30.0], 20.0) == 0  # a tie
+    with pytest.raises(ValueError):
+        learning.nearest_by_seconds([], 1.0)
+
+
+def test_one_save_freq_lands_on_every_budget(load_bench):
+    learning = load_bench("learning")
+    assert learning.save_freq([1000, 2500, 5000]) == 500
+    assert learning.save_freq([20, 40]) == 20
+    assert learning.save_freq([300]) == 300
+
+
+def test_pairing_uses_the_reference_checkpoint_closest_in_wall_clock(load_bench):
+    learning = load_bench("learning")
+    rh = [1, 1, 1, 1, 1, 0]
+    rows = [
+        {"policy": "rh_diffusion", "steps": 100, "train_s": 10.0, "outcomes": [0] * 6},
+        {"policy": "rh_diffusion", "steps": 500, "train_s": 50.0, "outcomes": rh},
+        {"policy": "mlp", "steps": 1000, "train_s": 45.0, "outcomes": [0] * 6},
+        {"policy": "mlp", "steps": 100, "train_s": 12.0, "outcomes": [0] * 6},
+    ]
+    learning.pair_with_reference(rows)
+    assert [r["mcnemar_p"] for r in rows[:2]] == [None, None]
+    assert (rows[2]["vs_steps"], rows[2]["vs_train_s"]) == (500, 50.0)
+    # 5 discordant pairs, all one way: two-sided exact p = 2 * 0.5**5
+    assert rows[2]["mcnemar_p"] == pytest.approx(0.0625)
+    # against the 10 s checkpoint: no discordant pair, p = 1
+    assert rows[3]["vs_steps"] == 100 and rows[3]["mcnemar_p"] == pytest.approx(1.0)
+    alone = [{"policy": "mlp", "steps": 1, "train_s": 1.0, "outcomes": [1]}]
+    learning.pair_with_reference(alone)
+    assert alone[0]["mcnemar_p"] is None
+
+
+def test_results_section_is_appended_then_replaced_and_the_rest_kept(load_bench):
+    learning = load_bench("learning")
+    common = learning.sys.modules["_common"]
+    section = "{b}\nrun {n}\n{e}\n"
+    b, e = common.begin_marker("learning", "cmd"), common.end_marker("learning")
+    history = "# Benchmark results\n\n## rh_diffusion\n\nhand-written\n"
+    first = common.write_marked_section(history, "learning", section.format(b=b, e=e, n="one"))
+    assert first.startswith(history.rstrip("\n")) and first.rstrip().endswith(e)
+    second = common.write_marked_section(
+        first + "\n## later\n", "learning", section.format(b=b, e=e, n="two")
+    )
+    assert "run two" in second and "run one" not in second and second.count(b) == 1
+    assert second.count("hand-written") == 1 and second.rstrip().endswith("## later")
+
+
+def test_quick_fills_in_only_what_was_not_given_and_bad_budgets_are_refused(load_bench):
+    learning = load_bench("learning")
+    args = learning.parse_args(["--quick", "--eval-episodes", "3"])
+    assert args.tasks == ["FetchReach-v4"] and args.budgets == [20, 40] and args.eval_episodes == 3
+    assert learning.parse_args([]).tasks == learning.DEFAULT_TASKS
+    with pytest.raises(SystemExit):
+        learning.parse_args(["--budgets", "0", "10"])
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# --quick end to end: record, floor, lerobot train x policies, lerobot eval x budgets, JSON + PNG.
+
+
+@pytest.fixture(scope="module")
+def quick(tmp_path_factory):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "bench" / "learning.py"
+    spec = importlib.util.spec_from_file_location("bench_learning_quick", path)
+    learning = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(learning)
+    tmp = tmp_path_factory.mktemp("learning")
+    js = tmp / "out" / "learning.json"
+    assert learning.main(["--quick", "--work", str(tmp / "work"), "--json", str(js)]) == 0
+    return learning, json.loads(js.read_text()), js
+
+
+def test_quick_rows_are_complete_and_consistent(quick):
+    learning, doc, js = quick
+    expected = [p for p in learning.QUICK["policies"] if p not in doc["skipped"]]
+    assert "rh_diffusion" in expected
+    assert [(r["policy"], r["steps"]) for r in doc["rows"]] == [(p, s) for p in expected for s in (20, 40)]
+    floor = doc["floors"]["FetchReach-v4"]
+    assert len(floor) == 5 and doc["demos"] == {"FetchReach-v4": 5}
+    for r in doc["rows"]:
+        assert r["task"] == "FetchReach-v4" and r["trials"] == 5 == len(r["outcomes"])
+        assert 0 <= r["successes"] <= r["trials"] and r["successes"] == sum(r["outcomes"])
+        assert r["floor"] == sum(floor) and r["beyond_n"] == r["trials"] - r["floor"]
+        assert r["beyond_k"] == sum(o for o, f in zip(r["outcomes"], floor, strict=True) if not f)
+        assert r["train_s"] > 0
+        if r["policy"] == "rh_diffusion":
+            assert r["mcnemar_p"] is None
+        else:
+            assert 0.0 <= r["mcnemar_p"] <= 1.0 and r["vs_steps"] in (20, 40)
+    for p in expected:  # one training run: the 40-step checkpoint is written after the 20-step one
+        s20, s40 = (r["train_s"] for r in doc["rows"] if r["policy"] == p)
+        assert s40 > s20
+    assert js.with_suffix(".png").stat().st_size > 0
+    # every printed row carries its interval and the floor
+    line = learning.describe(doc["rows"][0])
+    assert "[" in line and "floor" in line and "beyond floor" in line
