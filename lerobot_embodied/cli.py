@@ -72,13 +72,58 @@ def _run_lerobot_script(prog: str, module: str, flags: list[str]) -> int:
     return 0
 
 
+# The suite's small policies (well under 10 M parameters): on a CPU one torch thread is fastest for them, since
+# intra-op threads buy nothing at their sizes and lose most of the time to synchronisation whenever another process
+# competes for the cores (400 steps: 40 s with 2 threads under load, 7 s with 1); and LeRobot's default batch of 8
+# gives them too few samples per step, so `lerobot train` uses SMALL_POLICY_BATCH unless batch_size= is given.
+SMALL_POLICIES = frozenset({"rh_diffusion", "mlp"})
+SMALL_POLICY_BATCH = 64
+
+
+def _split_threads(tokens: list[str]) -> tuple[list[str], int | None]:
+    """Take ``threads=N`` (torch intra-op threads of the training process) out of the tokens."""
+    rest, threads = [], None
+    for tok in tokens:
+        if tok.lstrip("-").startswith("threads="):
+            value = tok.split("=", 1)[1]
+            if not value.isdigit() or int(value) < 1:
+                raise CliError(
+                    f"threads must be a positive integer (torch threads); got {value!r}. E.g. threads=1."
+                )
+            threads = int(value)
+        else:
+            rest.append(tok)
+    return rest, threads
+
+
+def train_threads(flags: list[str], threads: int | None) -> int | None:
+    """Torch threads for a training run: ``threads=``, else 1 for a small policy on CPU, else torch's default.
+
+    ``OMP_NUM_THREADS`` in the environment counts as a choice the user made (None: leave torch as it is).
+    """
+    import os
+
+    if threads is not None:
+        return threads
+    if os.environ.get("OMP_NUM_THREADS"):
+        return None
+    small = flag_value(flags, "policy.type") in SMALL_POLICIES
+    on_cpu = flag_value(flags, "policy.device") in (None, "cpu")
+    return 1 if small and on_cpu else None
+
+
 def train_flags(tokens: list[str]) -> list[str]:
-    """The lerobot-train flags for ``lerobot train`` tokens, with offline-friendly defaults added."""
+    """The lerobot-train flags for ``lerobot train`` tokens, with offline-friendly defaults added.
+
+    For the suite's small policies (``SMALL_POLICIES``) the batch defaults to ``SMALL_POLICY_BATCH``.
+    """
     flags = translate_args(tokens)
     if (has_flag(flags, "policy.type") or has_flag(flags, "policy.path")) and not has_flag(
         flags, "policy.push_to_hub"
     ):
         flags.append("--policy.push_to_hub=false")
+    if flag_value(flags, "policy.type") in SMALL_POLICIES and not has_flag(flags, "batch_size"):
+        flags.append(f"--batch_size={SMALL_POLICY_BATCH}")
     if not has_flag(flags, "wandb.enable"):
         flags.append("--wandb.enable=false")
     return flags
@@ -130,11 +175,26 @@ def cmd_train(tokens: list[str]) -> int:
     from lerobot_embodied.plugins import register_plugins
 
     tokens, fast = _split_fast_data(tokens)
+    tokens, threads = _split_threads(tokens)
     flags = train_flags(tokens)
     register_plugins()
     helping = any(f in ("-h", "--help") for f in flags)
     if not helping:
         _check_types(flags)
+        steps = flag_value(flags, "steps")
+        if steps is not None and (not steps.isdigit() or int(steps) < 1):
+            raise CliError(
+                f"steps must be a positive integer (training steps); got {steps!r}. E.g. steps=5000."
+            )
+        if flag_value(flags, "env.type") is not None:
+            from lerobot_embodied.obs_layout import check_dataset_on_env
+
+            check_dataset_on_env(flag_value(flags, "dataset.root"), _env_config_from_flags(flags))
+        n = train_threads(flags, threads)
+        if n is not None:
+            import torch
+
+            torch.set_num_threads(n)
     if not helping and fast != "false":
         use_fast = fast == "true" or _dataset_is_low_dimensional(flags)
         if use_fast:
@@ -172,6 +232,10 @@ def cmd_eval(tokens: list[str]) -> int:
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
         _check_types(flags)
+        if flag_value(flags, "env.type") is not None:
+            from lerobot_embodied.obs_layout import check_policy_on_env
+
+            check_policy_on_env(flag_value(flags, "policy.path"), _env_config_from_flags(flags))
         from lerobot_embodied.hub import verify_cached_policy
 
         # a corrupt cached blob is an error, not other weights

@@ -128,8 +128,11 @@ def fast_path_blockers(cfg) -> list[str]:
         reasons.append("a streaming dataset")
     if cfg.peft is not None:
         reasons.append("PEFT")
-    if cfg.env is not None and cfg.env_eval_freq > 0:
-        reasons.append("in-training env evaluation (env_eval_freq > 0 with env set)")
+    # lerobot-train evaluates at steps that are multiples of env_eval_freq: none happens when it exceeds `steps`
+    if cfg.env is not None and 0 < cfg.env_eval_freq <= cfg.steps:
+        reasons.append(
+            f"in-training env evaluation (env_eval_freq={cfg.env_eval_freq} <= steps with env set)"
+        )
     if cfg.wandb.enable:
         reasons.append("wandb logging")
     if getattr(cfg, "sample_weighting", None) is not None:

@@ -85,7 +85,9 @@ def dataset_features(env_cfg) -> dict[str, dict]:
         else:
             stem = key.split(".")[-1]
             # the env's own entry names (e.g. Fetch's observation layout), else generic ones
-            names = getattr(env_cfg, "feature_names", {}).get(raw_key) or [f"{stem}_{i}" for i in range(shape[0])]
+            names = getattr(env_cfg, "feature_names", {}).get(raw_key) or [
+                f"{stem}_{i}" for i in range(shape[0])
+            ]
             feats[key] = {"dtype": "float32", "shape": shape, "names": list(names)}
     if ACTION not in feats:
         raise CliError(f"env {env_cfg.type!r} declares no {ACTION!r} feature; cannot record demonstrations.")
