@@ -15,6 +15,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils.random_utils import set_seed
 from lerobot_env_embodied import FetchEnv
 from lerobot_policy_dagger import DaggerConfig
+from lerobot_policy_mlp import MlpConfig
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
 from lerobot_policy_tok_vla import TokVLAConfig
 
@@ -38,6 +39,9 @@ def _case(policy_type: str):
     """(policy config, env config, H, Ta) of one tiny case."""
     if policy_type == "rh_diffusion":
         return RhDiffusionConfig(**TINY_RH), FetchEnv(task="FetchReach-v4"), 8, 4
+    if policy_type == "mlp":  # keeps only the Ta executed actions of a prediction: H = Ta here
+        mlp = MlpConfig(horizon=4, n_action_steps=4, hidden_dims=(32,), device="cpu", push_to_hub=False)
+        return mlp, FetchEnv(task="FetchReach-v4"), 4, 4
     if policy_type == "dagger":
         return (
             DaggerConfig(learner=RhDiffusionConfig(**TINY_RH), device="cpu"),
@@ -88,7 +92,7 @@ def rrd_rows(path) -> dict[str, int]:
     return rows
 
 
-@pytest.mark.parametrize("policy_type", ["rh_diffusion", "tok_vla", "dagger"])
+@pytest.mark.parametrize("policy_type", ["rh_diffusion", "tok_vla", "dagger", "mlp"])
 def test_rollout_recording_holds_the_planned_chunks(policy_type, tmp_path):
     cfg, env_cfg, horizon, ta = _case(policy_type)
     ckpt = save_untrained(cfg, env_cfg, tmp_path / "pretrained_model")
@@ -109,7 +113,7 @@ def test_rollout_recording_holds_the_planned_chunks(policy_type, tmp_path):
         assert "/policy/plan/tokens" not in rows
 
 
-@pytest.mark.parametrize("policy_type", ["rh_diffusion", "tok_vla", "dagger"])
+@pytest.mark.parametrize("policy_type", ["rh_diffusion", "tok_vla", "dagger", "mlp"])
 def test_planned_actions_are_the_unexecuted_remainder_of_the_chunk(policy_type, tmp_path):
     from lerobot.envs.factory import make_env
     from lerobot.envs.utils import preprocess_observation
@@ -130,10 +134,13 @@ def test_planned_actions_are_the_unexecuted_remainder_of_the_chunk(policy_type, 
         taken.append(policy.select_action(obs))
         plan = planned_chunk(policy)  # (H', A)
         k = step % ta + 1  # actions of the current chunk already returned
+        if k == horizon:  # mlp with H = Ta: the chunk is used up
+            assert plan is None
+            continue
         assert plan.shape == (horizon - k, taken[-1].shape[-1])
         if step == 0:
             first = plan
-        if step == ta - 1:  # same chunk, Ta - 1 steps later: its tail, unchanged
+        if step == ta - 1:  # same chunk, Ta - 1 steps later: its tail, unchanged (H > Ta)
             torch.testing.assert_close(
                 torch.as_tensor(plan), torch.as_tensor(first[ta - 1 :]), rtol=0, atol=0
             )
