@@ -259,6 +259,24 @@ def cmd_eval(tokens: list[str]) -> int:
     return 0
 
 
+def _check_compare_layouts(tokens: list[str]) -> None:
+    """Refuse a compare arm trained on another observation layout than the env, before any rollout."""
+    from lerobot.envs.configs import EnvConfig
+    from lerobot_embodied_eval.compare import parse_args
+
+    from lerobot_embodied.obs_layout import check_policy_on_env
+    from lerobot_embodied.plugins import register_plugins
+
+    try:
+        args = parse_args(tokens)
+        register_plugins()
+        env_cfg = EnvConfig.get_choice_class(args.env)(**args.env_kwargs)
+    except (Exception, SystemExit):  # malformed arguments: compare itself reports them, with its own message
+        return
+    for arm in (args.policy_a, args.policy_b):
+        check_policy_on_env(arm, env_cfg)
+
+
 def cmd_compare(tokens: list[str]) -> int:
     """``lerobot compare ...`` (the eval harness); ``rerun=DIR`` also logs one seeded rollout of each arm."""
     rerun_dir = None
@@ -272,6 +290,7 @@ def cmd_compare(tokens: list[str]) -> int:
                 from lerobot_embodied.hub import verify_cached_policy
 
                 verify_cached_policy(tok.split("=", 1)[1])
+    _check_compare_layouts(rest)
     code = _lazy("lerobot_embodied_eval.compare:compare_main")(rest)
     if rerun_dir is None or code not in (0, 1):
         return code

@@ -98,7 +98,9 @@ def test_checkpoint_from_the_other_layout_fails_naming_both(tmp_path):
     ckpt = tmp_path / "ckpt"
     ckpt.mkdir()
     (ckpt / "train_config.json").write_text(json.dumps({"dataset": {"root": str(data)}}))
-    with pytest.raises(CliError, match=r"trained.*'world' layout.*gives the Fetch 'relative' layout"):
+    with pytest.raises(
+        CliError, match=r"policy .* expects the Fetch 'world' layout.*gives the Fetch 'relative' layout"
+    ):
         check_policy_on_env(ckpt, le.FetchEnv(task="FetchPush-v4"))
     check_policy_on_env(ckpt, le.FetchEnv(task="FetchPush-v4", obs_layout="world"))  # same layout: fine
 
@@ -116,3 +118,21 @@ def test_training_on_a_dataset_of_the_other_layout_is_refused(tmp_path):
     with pytest.raises(CliError, match=r"dataset .* holds the Fetch 'relative' layout.*'world' layout"):
         check_dataset_on_env(data, le.FetchEnv(task="FetchPush-v4", obs_layout="world"))
     check_dataset_on_env(data, le.FetchEnv(task="FetchPush-v4"))
+
+
+@pytest.mark.parametrize("command", ["eval", "compare"])
+def test_front_door_refuses_a_checkpoint_of_the_other_layout_before_any_rollout(command, tmp_path, capsys):
+    from lerobot_embodied.cli import main
+
+    (tmp_path / "train_config.json").write_text(
+        json.dumps({"env": {"type": "fetch", "task": "FetchPush-v4"}})
+    )
+    argv = {
+        "eval": ["eval", f"policy.path={tmp_path}", "env=fetch", "env.task=FetchPush-v4", "eval.n_episodes=1"],
+        "compare": ["compare", f"policy_a={tmp_path}", f"policy_b={tmp_path}", "env=fetch", "trials=2",
+                    f"out={tmp_path / 'cmp'}"],
+    }[command]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "expects the Fetch 'world' layout" in err and "gives the Fetch 'relative' layout" in err
+    assert not (tmp_path / "cmp").exists()

@@ -47,9 +47,9 @@ class RhDiffusionConfig(PreTrainedConfig):
     # Observation steps To fed to the policy (the current one and To - 1 before it).
     n_obs_steps: int = 2
     # Prediction horizon H: actions sampled per chunk, starting at the current step.
-    horizon: int = 16
-    # Executed steps Ta per chunk before re-planning.
-    n_action_steps: int = 8
+    horizon: int = 8
+    # Executed steps Ta per chunk before re-planning (1: re-plan every step, closed loop; see bench/RESULTS.md).
+    n_action_steps: int = 1
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -93,8 +93,8 @@ class RhDiffusionConfig(PreTrainedConfig):
     num_train_timesteps: int = 100
     # diffusers beta schedule of the training schedule.
     beta_schedule: str = "squaredcos_cap_v2"
-    # What the denoiser predicts: "epsilon" (the noise) or "sample" (the clean chunk).
-    prediction_type: str = "epsilon"
+    # What the denoiser predicts: "sample" (the clean chunk) or "epsilon" (the noise).
+    prediction_type: str = "sample"
     # Clip the predicted clean chunk to [-clip_sample_range, clip_sample_range] (normalized actions).
     clip_sample: bool = True
     clip_sample_range: float = 1.0
@@ -128,12 +128,12 @@ class RhDiffusionConfig(PreTrainedConfig):
     # Training.
     # Mask the loss on actions padded past the episode end.
     do_mask_loss_for_padding: bool = False
-    optimizer_lr: float = 3e-4
+    optimizer_lr: float = 1e-3
     optimizer_betas: tuple[float, float] = (0.95, 0.999)
     optimizer_eps: float = 1e-8
     optimizer_weight_decay: float = 1e-6
     scheduler_name: str = "cosine"
-    scheduler_warmup_steps: int = 500
+    scheduler_warmup_steps: int = 100
 
     def __post_init__(self):
         super().__post_init__()
