@@ -315,12 +315,46 @@ def render(doc: dict, command: str) -> str:
                      f"| {_rate(r['beyond_k'], r['beyond_n'])} | {vs} | {p} |")  # fmt: skip
     for name, why in doc["skipped"].items():
         lines.append(f"\n{name}: not run ({why}).")
+    for name, why in doc["failed"].items():
+        lines.append(
+            f"\n{name}: FAILED (`{why.strip().splitlines()[-1] if why.strip() else '?'}`; log in the JSON)."
+        )
     lines += ["", end_marker(SECTION)]
     return "\n".join(lines) + "\n"
 
 
 # --------------------------------------------------------------------------------------------------------------------
 # The run.
+
+
+def train_and_evaluate(
+    task: str,
+    policy: str,
+    flags: list[str],
+    root: Path,
+    floor: list[bool],
+    out: Path,
+    args: argparse.Namespace,
+) -> list[dict]:
+    """One ``lerobot train`` run to the largest budget, then ``lerobot eval`` of its checkpoint at every budget.
+
+    Returns:
+        One row per budget (``pair_with_reference`` fills in the McNemar columns later).
+    """
+    slug = task.lower().replace("-", "_")
+    tr = train(flags, root, f"local/learning_{slug}", out / "train", max(args.budgets), threads=args.threads,
+               seed=args.seed, save_freq=save_freq(args.budgets), log_freq=max(save_freq(args.budgets) // 2, 1))  # fmt: skip
+    rows = []
+    for steps in sorted(args.budgets):
+        ckpt = checkpoint_dir(out / "train", steps)
+        outcomes = evaluate(ckpt, list(TASKS[task].env_flags), out / f"eval_{steps}", args.eval_episodes,
+                            threads=args.threads, seed=EVAL_SEED)  # fmt: skip
+        k_b, n_b = beyond_floor(outcomes, floor)
+        rows.append({"task": task, "policy": policy, "steps": steps,
+                     "train_s": round(checkpoint_seconds(tr, ckpt), 2),
+                     "successes": sum(outcomes), "trials": len(outcomes), "floor": sum(floor),
+                     "beyond_k": k_b, "beyond_n": n_b, "outcomes": [int(o) for o in outcomes]})  # fmt: skip
+    return rows
 
 
 def run(args: argparse.Namespace, work: Path) -> dict:
@@ -339,8 +373,7 @@ def run(args: argparse.Namespace, work: Path) -> dict:
     for p, why in skipped.items():
         print(f"skipping {p}: {why}", flush=True)
     seeds = list(range(EVAL_SEED, EVAL_SEED + args.eval_episodes))
-    freq, top = save_freq(args.budgets), max(args.budgets)
-    doc: dict = {"rows": [], "floors": {}, "demos": {}, "skipped": skipped}
+    doc: dict = {"rows": [], "floors": {}, "demos": {}, "skipped": skipped, "failed": {}}
     bar = tqdm(total=len(args.tasks) * len(policies), desc="learning (task, policy)", unit="run")
     for name in args.tasks:
         task = TASKS[name]
@@ -358,19 +391,13 @@ def run(args: argparse.Namespace, work: Path) -> dict:
         for policy in policies:
             bar.set_postfix_str(f"{name} {policy}")
             flags = [*POLICIES[policy], *(PIXEL_FLAGS.get(policy, []) if task.pixels else []), *extra,
-                     *task.env_flags, "eval_freq=0"]  # fmt: skip
+                     *task.env_flags, "env_eval_freq=0"]  # fmt: skip
             out = work / slug / policy
-            tr = train(flags, Path(root), f"local/learning_{slug}", out / "train", top, threads=args.threads,
-                       seed=args.seed, save_freq=freq, log_freq=max(freq // 2, 1))  # fmt: skip
-            for steps in sorted(args.budgets):
-                ckpt = checkpoint_dir(out / "train", steps)
-                outcomes = evaluate(ckpt, list(task.env_flags), out / f"eval_{steps}", args.eval_episodes,
-                                    threads=args.threads, seed=EVAL_SEED)  # fmt: skip
-                k_b, n_b = beyond_floor(outcomes, floor)
-                rows.append({"task": name, "policy": policy, "steps": steps,
-                             "train_s": round(checkpoint_seconds(tr, ckpt), 2),
-                             "successes": sum(outcomes), "trials": len(outcomes), "floor": sum(floor),
-                             "beyond_k": k_b, "beyond_n": n_b, "outcomes": [int(o) for o in outcomes]})  # fmt: skip
+            try:
+                rows += train_and_evaluate(name, policy, flags, Path(root), floor, out, args)
+            except (RuntimeError, FileNotFoundError) as e:  # one failed run does not end a run of hours
+                doc["failed"][f"{name} {policy}"] = str(e)[-2000:]
+                print(f"FAILED {name} {policy}: {str(e)[-2000:]}", file=sys.stderr, flush=True)
             bar.update(1)
         pair_with_reference(rows)
         for r in rows:
@@ -437,7 +464,7 @@ def main(argv: list[str] | None = None) -> int:
         RESULTS.write_text(write_marked_section(RESULTS.read_text() if RESULTS.exists() else "", SECTION,
                                                 render(doc, command.strip())))  # fmt: skip
         print(f"wrote the {SECTION} section of {RESULTS}")
-    return 0
+    return 1 if doc["failed"] else 0
 
 
 if __name__ == "__main__":

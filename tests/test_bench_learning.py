@@ -102,7 +102,7 @@ def quick(tmp_path_factory):
 def test_quick_rows_are_complete_and_consistent(quick):
     learning, doc, js = quick
     expected = [p for p in learning.QUICK["policies"] if p not in doc["skipped"]]
-    assert "rh_diffusion" in expected
+    assert "rh_diffusion" in expected and doc["failed"] == {}
     assert [(r["policy"], r["steps"]) for r in doc["rows"]] == [(p, s) for p in expected for s in (20, 40)]
     floor = doc["floors"]["FetchReach-v4"]
     assert len(floor) == 5 and doc["demos"] == {"FetchReach-v4": 5}
