@@ -16,6 +16,7 @@ the installed plugins; ``key=value`` arguments are translated by :func:`lerobot_
 from __future__ import annotations
 
 import importlib
+import logging
 import sys
 from collections.abc import Callable
 
@@ -361,9 +362,40 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
 }
 
 
+class VideoBackendNotice(logging.Filter):
+    """Collapse LeRobot's torchcodec warnings (a ~30-line FFmpeg loading traceback, repeated for every dataset and
+    config built) into one line, said once per process: without FFmpeg, LeRobot decodes video with pyav, and the
+    suite's state datasets decode no video at all. A user reads the traceback as a crash."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.said = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if "torchcodec" not in str(record.msg):
+            return True
+        if self.said:
+            return False
+        self.said = True
+        record.msg = (
+            "torchcodec cannot load FFmpeg on this machine: LeRobot decodes videos with pyav instead "
+            "(state datasets decode none; install FFmpeg 4-8 to use torchcodec)"
+        )
+        record.args = ()
+        return True
+
+
+def quiet_video_backend_warnings() -> None:
+    """Install :class:`VideoBackendNotice` on LeRobot's import-utils logger (idempotent)."""
+    logger = logging.getLogger("lerobot.utils.import_utils")
+    if not any(isinstance(f, VideoBackendNotice) for f in logger.filters):
+        logger.addFilter(VideoBackendNotice())
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``lerobot`` command; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
+    quiet_video_backend_warnings()
     if not argv or argv[0] in ("-h", "--help", "help"):
         print(USAGE)
         return 0 if argv else 2

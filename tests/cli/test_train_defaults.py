@@ -56,3 +56,22 @@ def test_train_refuses_steps_that_train_nothing(steps, capsys):
 
     assert main(["train", "policy=mlp", f"steps={steps}", "dataset.repo_id=local/x"]) == 2
     assert "steps must be a positive integer" in capsys.readouterr().err
+
+
+def test_torchcodec_warnings_become_one_line_said_once():
+    import logging
+
+    from lerobot_embodied.cli import VideoBackendNotice
+
+    notice = VideoBackendNotice()
+
+    def record(msg: str) -> logging.LogRecord:
+        return logging.LogRecord("lerobot.utils.import_utils", logging.WARNING, "x", 1, msg, None, None)
+
+    first = record(
+        "Could not load libtorchcodec. Likely causes:\n 1. FFmpeg ...\n[start of libtorchcodec loading"
+    )
+    assert notice.filter(first) and "\n" not in first.getMessage() and "pyav" in first.getMessage()
+    assert not notice.filter(record("'torchcodec' is installed but cannot be loaded (see the error above)."))
+    other = record("something else")
+    assert notice.filter(other) and other.getMessage() == "something else"
