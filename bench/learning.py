@@ -255,7 +255,8 @@ def plot(doc: dict, path: Path) -> None:
     from lerobot_embodied_eval.intervals import proportion_ci
 
     tasks = list(dict.fromkeys(r["task"] for r in doc["rows"]))
-    fig, axes = plt.subplots(1, max(len(tasks), 1), figsize=(4.2 * max(len(tasks), 1), 3.4), squeeze=False)
+    n = max(len(tasks), 1)
+    fig, axes = plt.subplots(1, n, figsize=(max(4.2 * n, 6.0), 3.6), squeeze=False)
     for ax, task in zip(axes[0], tasks, strict=False):
         rows = [r for r in doc["rows"] if r["task"] == task]
         for policy in dict.fromkeys(r["policy"] for r in rows):
