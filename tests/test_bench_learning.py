@@ -99,6 +99,7 @@ def quick(tmp_path_factory):
     return learning, json.loads(js.read_text()), js
 
 
+@pytest.mark.slow  # seven lerobot subprocesses (~4 min on 2 quiet cores); the pure helpers above are the fast tier
 def test_quick_rows_are_complete_and_consistent(quick):
     learning, doc, js = quick
     expected = [p for p in learning.QUICK["policies"] if p not in doc["skipped"]]
