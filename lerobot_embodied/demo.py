@@ -335,6 +335,8 @@ def compare_summary(report_json: Path, names: dict[str, str]) -> dict:
 
     ``names`` maps the policy paths the comparison used to short names (``bc``, ``dagger``).
     """
+    from lerobot_embodied_eval import report as report_mod
+
     rep = json.loads(report_json.read_text())
     arms = {names.get(a["policy"], a["policy"]): a for a in rep["arms"]}
     cmp = rep["comparisons"][0]
@@ -355,12 +357,16 @@ def compare_summary(report_json: Path, names: dict[str, str]) -> dict:
         "difference_low": cmp["difference_low"],
         "difference_high": cmp["difference_high"],
         "primary_test": cmp["primary_test"],
-        "p": cmp.get("p_holm", cmp["p_primary"]),
-        "significant": cmp.get("p_holm", cmp["p_primary"]) <= 1.0 - rep["level"],
         "level": rep["level"],
         "sequential": None,
     }
     seq = rep.get("sequential")
+    # The valid test for the design that ran: the sequential decision after early stopping, else fixed-n Holm.
+    dec = report_mod.decide(cmp, rep["level"], seq.get("test", {}) if seq else None)
+    out["p"] = dec["p"]
+    out["significant"] = dec["significant"]
+    out["better"] = names.get(dec["better"], dec["better"]) if dec["better"] is not None else None
+    out["basis"] = dec["basis"]
     if seq:
         test = seq.get("test", {})
         out["sequential"] = {
@@ -455,6 +461,8 @@ def verdict_lines(
         f"{dname} = {d:+.2f} [{summary['difference_low']:+.2f}, {summary['difference_high']:+.2f}], "
         f"exact {summary['primary_test']} p = {summary['p']:.3g}"
     )
+    if summary.get("basis") == "sequential":  # the sequential decision decides; fixed-n p for reference
+        stats += " (fixed-n, ignores the early stopping: reference only)"
     seq = summary["sequential"]
     seq_txt = ""
     if seq:
@@ -469,7 +477,7 @@ def verdict_lines(
             f"; sequential test: {decision} after {seq['n_pairs']} pairs ({seq['discordant']} discordant)"
         )
     if summary["significant"]:
-        winner = label[summary["policy_a"] if d > 0 else summary["policy_b"]]
+        winner = label[summary.get("better") or (summary["policy_a"] if d > 0 else summary["policy_b"])]
         line2 = f"{winner} is significantly better: {stats}{seq_txt}."
     else:
         line2 = f"No significant difference at the 5% level: {stats}{seq_txt}."

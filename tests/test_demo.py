@@ -131,6 +131,27 @@ def test_verdict_names_the_winner_only_when_significant(tmp_path):
     assert "(significantly better)" in lines[2]
 
 
+def test_verdict_follows_the_sequential_decision_not_the_fixed_n_p(tmp_path):
+    # Issue 18 item 3: the fixed-n p (0.01) would call DAgger better, but the comparison ran sequentially and the
+    # sequential test, the valid one after early stopping, found no difference: the verdict must say so.
+    summary = compare_summary(
+        _report(tmp_path, (30, 50), (18, 50), 0.01, "no_difference"), {"policy_a": "dagger", "policy_b": "bc"}
+    )
+    assert not summary["significant"] and summary["basis"] == "sequential"
+    lines = verdict_lines(DemoConfig(), summary, "dagger", (25, 50), {"bc": 1500, "dagger": 1500})
+    assert lines[1].startswith("No significant difference")
+    assert "sequential test: no difference" in lines[1] and "reference only" in lines[1]
+    assert "not significant" in lines[2]
+    # And the other way: a sequential win with a fixed-n p above 0.05 is a win.
+    summary = compare_summary(
+        _report(tmp_path, (30, 50), (18, 50), 0.08, "a_better"), {"policy_a": "dagger", "policy_b": "bc"}
+    )
+    assert summary["significant"] and summary["better"] == "dagger"
+    assert verdict_lines(DemoConfig(), summary, "dagger", (25, 50), {"bc": 1, "dagger": 1})[1].startswith(
+        "DAgger is significantly better"
+    )
+
+
 def test_tie_keeps_dagger_and_says_so(tmp_path):
     summary = compare_summary(
         _report(tmp_path, (5, 20), (5, 20), 1.0, "no_difference"), {"policy_a": "dagger", "policy_b": "bc"}

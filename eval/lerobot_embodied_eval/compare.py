@@ -456,8 +456,8 @@ def compare_main(argv: list[str]) -> int:
             test.decision, test.decision
         )
         print(f"sequential verdict after {pairs} pairs: {word} (S={test.s:+d}, {test.discordant} discordant)")
-    for c in an.comparisons:
-        print(report_mod.verdict(c, an.level))
+    for c in an.comparisons:  # the sequential decision is the valid one when the test ran
+        print(report_mod.verdict(c, an.level, test.to_dict() if test is not None else None))
     print(f"report: {out / 'report.md'}")
     if args.fail_if_worse and a_is_worse(an, test, args.alpha):
         print("policy_a is significantly worse than policy_b (--fail-if-worse)", file=sys.stderr)

@@ -285,14 +285,54 @@ def analyze(
     return an
 
 
-def verdict(comparison: dict, level: float) -> str:
-    """One sentence: which arm is better at the Holm-adjusted level, or that the data cannot tell."""
+def decide(comparison: dict, level: float, sequential: dict | None = None) -> dict:
+    """Whether a comparison is significant, by the valid test for the design that ran.
+
+    ``comparison``: one entry of :attr:`Analysis.comparisons`; ``sequential``: the sequential test's state
+    (``Analysis.sequential["test"]``, with ``decision``) when the comparison ran as a group-sequential design.
+    After early stopping only the sequential decision is valid (the fixed-n p-values ignore the optional
+    stopping), so it decides; otherwise the Holm-adjusted primary p-value at ``1 - level`` does.
+
+    Returns ``{"significant": bool, "better": policy name or None, "basis": "sequential" | "fixed_n", "p": float}``
+    (``p`` is the Holm-adjusted fixed-n p-value, for reference under a sequential design).
+    """
+    a, b = comparison["policy_a"], comparison["policy_b"]
+    p = float(comparison.get("p_holm", comparison["p_primary"]))
+    if sequential is not None:
+        decision = sequential.get("decision")
+        better = {"a_better": a, "b_better": b}.get(decision)
+        return {"significant": better is not None, "better": better, "basis": "sequential", "p": p}
+    if p <= 1.0 - level:
+        return {
+            "significant": True,
+            "better": a if comparison["difference"] > 0 else b,
+            "basis": "fixed_n",
+            "p": p,
+        }
+    return {"significant": False, "better": None, "basis": "fixed_n", "p": p}
+
+
+def verdict(comparison: dict, level: float, sequential: dict | None = None) -> str:
+    """One sentence: which arm is better, or that the data cannot tell, by :func:`decide`'s valid test.
+
+    ``sequential``: the sequential test's state (``Analysis.sequential["test"]``) when the comparison ran
+    sequentially; then its decision decides and the fixed-n p-value is quoted for reference only.
+    """
     a, b = comparison["policy_a"], comparison["policy_b"]
     d, lo, hi = comparison["difference"], comparison["difference_low"], comparison["difference_high"]
-    p = comparison.get("p_holm", comparison["p_primary"])
-    span = f"difference {d:+.3f} [{lo:+.3f}, {hi:+.3f}], p={p:.4g} ({comparison['primary_test']})"
-    if p <= 1.0 - level:
-        better, worse = (a, b) if d > 0 else (b, a)
+    dec = decide(comparison, level, sequential)
+    p = dec["p"]
+    span = f"difference {d:+.3f} [{lo:+.3f}, {hi:+.3f}]"
+    if dec["basis"] == "sequential":
+        span += (
+            f", sequential test: {sequential.get('decision')} after {sequential.get('n_pairs')} pairs "
+            f"(fixed-n p={p:.4g} ({comparison['primary_test']}) ignores the early stopping, for reference only)"
+        )
+    else:
+        span += f", p={p:.4g} ({comparison['primary_test']})"
+    if dec["significant"]:
+        better = dec["better"]
+        worse = b if better == a else a
         return f"{better} is better than {worse}: {span}."
     return f"No significant difference between {a} and {b}: {span}."
 
@@ -354,7 +394,11 @@ def write_report(
                   f"{c['p_primary']:.4g}", f"{c['p_holm']:.4g}", f"{c['p_bh']:.4g}"] for c in analysis.comparisons],
             )
         )  # fmt: skip
-        md += ["", "### Verdicts", ""] + [f"- {verdict(c, analysis.level)}" for c in analysis.comparisons]
+        seq_test = analysis.sequential["test"] if analysis.sequential is not None else None
+        md += ["", "### Verdicts", ""] + [
+            f"- {verdict(c, analysis.level, seq_test if len(analysis.comparisons) == 1 else None)}"
+            for c in analysis.comparisons
+        ]
         md += ["", "All p-values of each comparison:", ""]
         for c in analysis.comparisons:
             ps = ", ".join(
