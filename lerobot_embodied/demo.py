@@ -734,6 +734,8 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             "compare",
             f"policy_a={dagger_model}",
             f"policy_b={bc_model}",
+            "name_a=dagger",
+            "name_b=bc",
             "env=fetch",
             f"env.task={task}",
             f"trials={cfg.trials}",
@@ -753,8 +755,8 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
         )
         steps.append(run_step(s, index=i, total=total, t0=t0, watch=watch))
 
-    # lerobot compare names its arms policy_a / policy_b (full paths in episodes.jsonl).
-    names = {"policy_a": "dagger", "policy_b": "bc", str(dagger_model): "dagger", str(bc_model): "bc"}
+    # lerobot compare names its arms name_a / name_b in the report (full paths in episodes.jsonl).
+    names = {"dagger": "dagger", "bc": "bc", str(dagger_model): "dagger", str(bc_model): "bc"}
     summary = compare_summary(out / "compare" / "report.json", names)
     best = better_arm(summary)
     best_model = dagger_model if best == "dagger" else bc_model

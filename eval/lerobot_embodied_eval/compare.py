@@ -2,7 +2,8 @@
 
     lerobot compare policy_a=PATH_OR_ID policy_b=PATH_OR_ID env=fetch env.task=FetchPush-v4 trials=100
                     [sequential=true] [out=DIR] [seed=1000] [device=cpu] [level=0.95] [alpha=0.05] [power=0.8]
-                    [max_discordant=N] [fail_if_worse=true | --fail-if-worse] [env.<field>=VALUE ...]
+                    [max_discordant=N] [fail_if_worse=true | --fail-if-worse] [name_a=NAME] [name_b=NAME]
+                    [env.<field>=VALUE ...]
 
 Protocol:
 
@@ -16,6 +17,8 @@ Protocol:
   there (resume) after checking ``out/compare_config.json`` describes the same comparison.
 * ``sequential=true`` feeds each completed pair to :class:`~lerobot_embodied_eval.sequential.SequentialTest`
   (at most ``max_discordant`` discordant pairs, default ``trials``) and stops as soon as it decides.
+* Reports and plots name the arms ``name_a``/``name_b`` when given, else by the checkpoint's policy type and
+  path (:func:`arm_label`).
 * The report (``report.md``, ``report.json``, ``forest.png``, ``difference.png``, ``sequential.png``) analyses the
   complete pairs; the exit code is 1 with ``fail_if_worse`` when policy_a is significantly worse than policy_b.
 
@@ -68,6 +71,8 @@ class CompareArgs:
     power: float = 0.8
     max_discordant: int | None = None
     fail_if_worse: bool = False
+    name_a: str | None = None
+    name_b: str | None = None
 
     def identity(self) -> dict:
         """What must match for a resume: the arms, env, seeds and trial budget."""
@@ -129,7 +134,7 @@ def parse_args(argv: list[str]) -> CompareArgs:
         else:
             opts[key] = value
     known = {"policy_a", "policy_b", "env", "trials", "sequential", "out", "seed", "device", "level", "alpha",
-             "power", "max_discordant", "fail_if_worse"}  # fmt: skip
+             "power", "max_discordant", "fail_if_worse", "name_a", "name_b"}  # fmt: skip
     unknown = sorted(set(opts) - known)
     if unknown:
         raise CompareError(f"Unknown option(s) {unknown}. Valid: {sorted(known)} and env.<field>=VALUE.")
@@ -157,6 +162,8 @@ def parse_args(argv: list[str]) -> CompareArgs:
         out=opts.get("out"),
         seed=num("seed", int, 1000),
         device=opts.get("device"),
+        name_a=opts.get("name_a") or None,
+        name_b=opts.get("name_b") or None,
         level=num("level", float, 0.95),
         alpha=num("alpha", float, 0.05),
         power=num("power", float, 0.8),
@@ -229,6 +236,26 @@ def replay_sequential(design: SequentialDesign, records: list[dict], trials: int
     return test
 
 
+def arm_label(spec: str, name: str | None = None) -> str:
+    """The name an arm goes by in reports and plots: ``name`` when the user gave one (``name_a=``/``name_b=``),
+    else the checkpoint's policy type (``config.json``'s ``type``) and its path, the path shortened from the left
+    to 48 characters."""
+    if name:
+        return name
+    path = spec if len(spec) <= 48 else "..." + spec[-45:]
+    try:
+        ptype = json.loads((Path(spec) / "config.json").read_text()).get("type")
+    except (OSError, ValueError, AttributeError):
+        ptype = None
+    return f"{ptype} {path}" if ptype else path
+
+
+def arm_labels(args: CompareArgs) -> tuple[str, str]:
+    """``(label of policy_a, label of policy_b)`` by :func:`arm_label`, made distinct when they coincide."""
+    a, b = arm_label(args.policy_a, args.name_a), arm_label(args.policy_b, args.name_b)
+    return (a, b) if a != b else (f"{a} (a)", f"{b} (b)")
+
+
 def analyse_records(
     records: list[dict], args: CompareArgs, test: SequentialTest | None
 ) -> report_mod.Analysis:
@@ -237,7 +264,7 @@ def analyse_records(
     if test is not None and test.stopped:
         pairs = dict(list(pairs.items())[: test.n_pairs])
     trials = []
-    for arm, name in (("a", "policy_a"), ("b", "policy_b")):
+    for arm, name in zip(("a", "b"), arm_labels(args)):
         recs = [p[arm] for p in pairs.values()]
         trials.append(
             report_mod.Trials(

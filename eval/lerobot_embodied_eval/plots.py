@@ -25,10 +25,13 @@ def forest_plot(
     title: str = "Success rate with confidence intervals",
     xlabel: str = "success rate",
     reference: float | None = None,
+    floors: Sequence[float | None] | None = None,
 ) -> str:
     """Forest plot: one row per label, point estimate with a horizontal interval bar.
 
-    Data contract: four equal-length sequences (K,); ``reference`` draws a vertical line (0 for differences).
+    Data contract: four equal-length sequences (K,); ``reference`` draws a vertical line (0 for differences);
+    ``floors`` (K,), optional: each row's do-nothing success floor, drawn as a gray line across that row where it is
+    known (``None`` where it is not).
     """
     if not (len(labels) == len(estimates) == len(lows) == len(highs)) or not labels:
         raise ValueError("forest_plot needs equal, non-empty sequences of labels, estimates, lows and highs.")
@@ -41,6 +44,17 @@ def forest_plot(
         ax.plot([e], [y], "o", color="tab:blue")
     if reference is not None:
         ax.axvline(reference, color="gray", ls="--", lw=1)
+    if floors is not None:
+        if len(floors) != k:
+            raise ValueError(f"forest_plot: floors needs one entry per label ({k}). Got {len(floors)}.")
+        drawn = False
+        for y, f in zip(ys, floors):
+            if f is not None:
+                ax.plot([f, f], [y - 0.4, y + 0.4], color="dimgray", lw=2, ls=":",
+                        label=None if drawn else "do-nothing floor")  # fmt: skip
+                drawn = True
+        if drawn:
+            ax.legend(loc="best", fontsize="small")
     ax.set_yticks(ys)
     ax.set_yticklabels(list(labels))
     ax.set_xlabel(xlabel)

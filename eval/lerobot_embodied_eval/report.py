@@ -202,6 +202,8 @@ class Analysis:
     sources: list[str] = field(default_factory=list)
     sequential: dict | None = None
     notes: list[str] = field(default_factory=list)
+    floors: dict[str, dict] = field(default_factory=dict)
+    """task -> ``{"solved": f, "trials": N, "rate": f / N}``: seeds that a do-nothing policy solves, where known."""
 
     def to_dict(self) -> dict:
         return {
@@ -212,6 +214,7 @@ class Analysis:
             "comparisons": self.comparisons,
             "sequential": self.sequential,
             "notes": self.notes,
+            "floors": self.floors,
         }
 
 
@@ -269,7 +272,7 @@ def analyze(
                 primary = "mcnemar"
             else:
                 cmp = compare_independent(a.k, a.n, b.k, b.n, level=level, method=method).to_dict()
-                primary = "boschloo"
+                primary = "boschloo" if "p_boschloo" in cmp else "fisher"  # above the exact-test size cap
             cmp.pop("a")
             cmp.pop("b")
             an.comparisons.append(
@@ -359,6 +362,7 @@ def write_report(
             labels, [a["estimate"] for a in analysis.arms], [a["low"] for a in analysis.arms],
             [a["high"] for a in analysis.arms], out / "forest.png",
             title=f"Success rate, {lvl} {analysis.method} intervals",
+            floors=[analysis.floors.get(a["task"], {}).get("rate") for a in analysis.arms],
         )  # fmt: skip
     if analysis.comparisons:
         cs = analysis.comparisons
