@@ -261,14 +261,21 @@ def revisions(repo_id: str, repo_type: str = "model") -> list[Revision]:
     return sorted(out, key=lambda r: r.created)
 
 
+def main_revision(repo_id: str, repo_type: str = "model") -> Revision | None:
+    """The complete revision ``refs/main`` points at (``None`` when it points at none): not always the newest."""
+    commit = _current_ref(repo_folder(repo_id, repo_type))
+    return next((r for r in revisions(repo_id, repo_type) if r.commit == commit), None)
+
+
 def list_repos() -> list[tuple[str, str]]:
-    """``(repo_type, repo_id)`` of every repo in the cache."""
-    cache = hub_cache()
+    """``(repo_type, repo_id)`` of every repo in both caches: models (and tokenizers) in the Hub cache, datasets in
+    LeRobot's (:func:`cache_for`; ``push_dataset`` writes there), models first, each sorted by folder name."""
     out = []
-    if cache.is_dir():
-        for d in sorted(cache.iterdir()):
-            for repo_type in REPO_TYPES:
-                prefix = f"{repo_type}s--"
+    for repo_type in REPO_TYPES:
+        cache = cache_for(repo_type)
+        prefix = f"{repo_type}s--"
+        if cache.is_dir():
+            for d in sorted(cache.iterdir()):
                 if d.is_dir() and d.name.startswith(prefix) and d.name.count("--") == 2:
                     out.append((repo_type, "/".join(d.name[len(prefix) :].split("--"))))
     return out

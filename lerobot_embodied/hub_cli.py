@@ -156,8 +156,9 @@ def run(argv: list[str]) -> int:
         if args.repo_id is None:
             for repo_type, repo_id in hub.list_repos():
                 revs = hub.revisions(repo_id, repo_type)
-                size = sum(r.size for r in revs[-1:])
-                print(f"{repo_type:8s} {repo_id:40s} {len(revs):3d} revisions  main {_human(size)}")
+                main = hub.main_revision(repo_id, repo_type)  # refs/main's revision, not the newest one
+                size = f"main {_human(main.size)}" if main is not None else "no main"
+                print(f"{repo_type:8s} {repo_id:40s} {len(revs):3d} revisions  {size}")
         else:
             main_commit = hub.resolve_revision(args.repo_id, None, args.repo_type).name
             for r in hub.revisions(args.repo_id, args.repo_type):
