@@ -25,3 +25,8 @@ def test_hg_dagger_labels_only_takeovers(tmp_path):
     ep_lengths = np.unique(prov["episode_index"][m], return_counts=True)[1]
     assert (ep_lengths >= 2).all()
     assert r1["expert_labels_total"] == 100 + r1["expert_labels"]
+    # Spent labels (issue 18 item 7): every takeover frame was queried; a one-frame takeover is discarded from the
+    # dataset but its label was spent, so spent - stored is exactly the number of discarded (one-frame) takeovers.
+    assert r0["expert_labels_spent"] == r0["expert_labels"] == 100
+    assert r1["expert_labels_spent"] - r1["expert_labels"] == r1["takeovers"] - n_segments
+    assert r1["expert_labels_spent_total"] == 100 + r1["expert_labels_spent"]

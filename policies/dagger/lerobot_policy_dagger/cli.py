@@ -78,7 +78,8 @@ def parse_config(tokens: list[str]):
 def _print_round(rec: dict) -> None:
     print(
         f"round {rec['round']}: beta={rec['beta']:.3f} episodes={rec['episodes']} "
-        f"expert_labels_total={rec['expert_labels_total']} success={rec['success_rate']:.3f} "
+        f"expert_labels_total={rec['expert_labels_total']} "
+        f"expert_labels_spent_total={rec.get('expert_labels_spent_total', rec['expert_labels_total'])} success={rec['success_rate']:.3f} "
         f"[{rec['ci_low']:.3f}, {rec['ci_high']:.3f}] ({rec['eval_episodes']} episodes) "
         f"collect {rec['seconds']['collect']:.1f}s train {rec['seconds']['train']:.1f}s "
         f"eval {rec['seconds']['eval']:.1f}s",

@@ -146,9 +146,13 @@ class RoundRecord:
     beta: float
     variant: str
     episodes: int  # episodes collected this round
-    frames: int  # frames aggregated this round
-    expert_labels: int  # expert labels aggregated this round
-    expert_labels_total: int  # expert labels in the dataset after this round (the budget spent so far)
+    frames: int  # frames aggregated (stored) this round
+    expert_labels: int  # expert labels stored this round (every stored frame carries one: == frames)
+    expert_labels_total: int  # expert labels in the dataset after this round (what the learner trains on)
+    # Expert labels queried this round, stored or not: a discarded one-frame takeover still cost a label (episodes
+    # collected before a resume count their stored frames: their queries were not recorded).
+    expert_labels_spent: int
+    expert_labels_spent_total: int  # expert labels queried up to and including this round (the budget spent)
     expert_executed: int  # frames this round where the expert's action was executed
     takeovers: int  # HG-DAgger takeovers / risk-gated expert requests this round (0 for dagger)
     rollout_success_rate: float | None  # success of the collection rollouts (mixture) this round; None when a
@@ -596,6 +600,12 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
 
             total_labels = int(read_provenance(p["root"])["round"].size)
             round_labels = stored["frames"]  # every stored frame carries an expert label
+            spent = (before["frames"] if before else 0) + acc["expert_labels"]  # queried, stored or not
+            spent_before = (
+                records[-1].get("expert_labels_spent_total", records[-1]["expert_labels_total"])
+                if records
+                else 0
+            )  # a rounds.json from before this field: its stored labels are the best known count
             rec = RoundRecord(
                 round=r,
                 beta=beta,
@@ -604,6 +614,8 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
                 frames=round_labels,
                 expert_labels=round_labels,
                 expert_labels_total=total_labels,
+                expert_labels_spent=spent,
+                expert_labels_spent_total=int(spent_before) + spent,
                 expert_executed=stored["expert_executed"],
                 takeovers=acc["takeovers"],
                 rollout_success_rate=float(np.mean(acc["successes"])) if acc["successes"] else None,

@@ -14,10 +14,11 @@ def plot_learning_curve(
     baseline: Sequence[dict] | None = None,
     baseline_label: str = "behaviour cloning",
 ) -> str:
-    """PNG of ``success_rate`` with ``[ci_low, ci_high]`` error bars against ``expert_labels_total``.
+    """PNG of ``success_rate`` with ``[ci_low, ci_high]`` error bars against the expert labels spent.
 
     Data contract: ``records`` (and ``baseline``) are ``rounds.json`` records (K,) with keys ``round``,
-    ``expert_labels_total``, ``success_rate``, ``ci_low``, ``ci_high``. Returns the path written.
+    ``expert_labels_spent_total`` (else ``expert_labels_total``: records without it, or a BC baseline, where
+    every label is stored), ``success_rate``, ``ci_low``, ``ci_high``. Returns the path written.
     """
     import matplotlib
 
@@ -31,7 +32,7 @@ def plot_learning_curve(
     if baseline:
         series.append((baseline, baseline_label, "tab:orange"))
     for recs, label, color in series:
-        x = [r["expert_labels_total"] for r in recs]
+        x = [r.get("expert_labels_spent_total", r["expert_labels_total"]) for r in recs]
         y = [r["success_rate"] for r in recs]
         lo = [r["success_rate"] - r["ci_low"] for r in recs]
         hi = [r["ci_high"] - r["success_rate"] for r in recs]
@@ -39,7 +40,7 @@ def plot_learning_curve(
         if label == "DAgger":
             for r, xi, yi in zip(recs, x, y):
                 ax.annotate(f"r{r['round']}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
-    ax.set_xlabel("expert labels spent (frames)")
+    ax.set_xlabel("expert labels spent (queried, stored or not)")
     ax.set_ylabel("success rate (95% Wilson interval)")
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(title)
