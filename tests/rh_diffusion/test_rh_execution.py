@@ -99,6 +99,25 @@ def test_rtc_interface_keeps_delay_prefix_and_ignores_padding():
     assert no_prev.shape == (1, 8, ACTION_DIM)
 
 
+def test_rtc_explicit_length_keeps_a_hold_still_tail():
+    # Issue 18 item 11: a real all-zero ("hold still") tail is guided when the caller says how long the leftover is.
+    policy = RhDiffusionPolicy(tiny_config(execution_mode="inpainting")).eval()
+    prev = torch.zeros(6, ACTION_DIM)
+    prev[:2] = torch.tensor([[0.3, -0.2], [0.1, 0.0]])  # two moves, then four real zero (hold) actions
+    known, w = policy._rtc_known(prev, delay=2, length=6)
+    assert torch.equal(known[0, :6], prev) and (w[2:6] > 0).all() and w[6:].sum() == 0
+    _, legacy_w = policy._rtc_known(prev, delay=2)  # no length: LeRobot's padded call, as before
+    assert legacy_w[2:].sum() == 0
+    out = policy.predict_action_chunk(
+        observation(1), inference_delay=2, prev_chunk_left_over=prev, prev_chunk_length=6
+    )
+    assert torch.equal(out[0, :2], prev[:2])
+    with pytest.raises(ValueError, match="prev_chunk_length"):
+        policy.predict_action_chunk(
+            observation(1), inference_delay=2, prev_chunk_left_over=prev, prev_chunk_length=7
+        )
+
+
 def _train_offset_model(steps: int = 250) -> RhDiffusionPolicy:
     """Tiny model on chunks a_k = c + 0.05 k with c ~ U(-0.8, 0.8) independent of the observation.
 

@@ -632,6 +632,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         noise: Tensor | None = None,
         inference_delay: int | None = None,
         prev_chunk_left_over: Tensor | None = None,
+        prev_chunk_length: int | None = None,
         **kwargs,
     ) -> Tensor:
         """Sample a chunk (B, H, A) starting at the current step.
@@ -645,21 +646,37 @@ class RhDiffusionPolicy(PreTrainedPolicy):
                 chunk is computed and are kept exactly.
             prev_chunk_left_over: (T, A) or (B, T, A) unexecuted actions of the previous chunk, aligned with
                 the new chunk's start (normalized). The rest of it beyond d is inpainted with the config's soft
-                decaying weight. Trailing all-zero rows are taken as RTC padding and ignored.
+                decaying weight.
+            prev_chunk_length: how many leading rows of `prev_chunk_left_over` are real actions (the rest is
+                padding). Pass it whenever it is known: every row up to it is guided, an all-zero "hold still"
+                tail included. Without it (LeRobot 0.6.1's RTC rollout passes only the tensor, zero-padded to its
+                execution horizon) trailing all-zero rows are taken as that padding and ignored, as before.
         """
         obs = self._observations_for_inference(batch)
         known = weights = None
         if prev_chunk_left_over is not None and prev_chunk_left_over.numel() > 0:
-            known, weights = self._rtc_known(prev_chunk_left_over, int(inference_delay or 0))
+            known, weights = self._rtc_known(
+                prev_chunk_left_over, int(inference_delay or 0), length=prev_chunk_length
+            )
         return self.sample(obs, generator or self._generator, noise, known, weights)  # (B, H, A)
 
-    def _rtc_known(self, prev: Tensor, delay: int) -> tuple[Tensor, Tensor]:
+    def _rtc_known(self, prev: Tensor, delay: int, length: int | None = None) -> tuple[Tensor, Tensor]:
+        """Known prefix (B, H, A) and inpainting weights (H,) from an RTC leftover (T, A) or (B, T, A).
+
+        ``length``: real rows of ``prev`` (explicit); ``None``: up to its last row that is not all zero.
+        """
         H = self.config.horizon  # noqa: N806
         if prev.ndim == 2:
             prev = prev[None]  # (1, T, A)
-        nonzero = prev.abs().sum(dim=(0, 2)) > 0  # (T,)
-        length = int(nonzero.nonzero().max()) + 1 if nonzero.any() else 0
-        length = min(length, H)
+        if length is None:  # LeRobot's call: zero padding to the execution horizon, no length given
+            nonzero = prev.abs().sum(dim=(0, 2)) > 0  # (T,)
+            length = int(nonzero.nonzero().max()) + 1 if nonzero.any() else 0
+        elif not 0 <= int(length) <= prev.shape[1]:
+            raise ValueError(
+                f"`prev_chunk_length` must be in [0, {prev.shape[1]}] (the rows of prev_chunk_left_over). "
+                f"Got {length}."
+            )
+        length = min(int(length), H)
         known = torch.zeros(prev.shape[0], H, prev.shape[2], dtype=prev.dtype, device=prev.device)
         known[:, :length] = prev[:, :length]
         c = self.config
