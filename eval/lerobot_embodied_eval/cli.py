@@ -153,6 +153,8 @@ def _cmd_compare(a) -> int:
     print(f"A - B: {d.estimate:+.3f}  [{d.low:+.3f}, {d.high:+.3f}]  ({d.level:.0%} {d.method})")
     for t in res.tests.values():
         print(f"  {t.method:<16} p = {t.pvalue:.4g}")
+    if res.skipped:
+        print(f"  ({res.skipped})")
     return 0
 
 

@@ -173,6 +173,15 @@ def parse_args(argv: list[str]) -> CompareArgs:
     )
     if args.trials < 1:
         raise CompareError(f"`trials` must be >= 1 (episodes per policy). Got {args.trials}.")
+    if args.seed < 0:
+        raise CompareError(
+            f"`seed` must be >= 0 (the first env seed; block i runs seed + i). Got {args.seed}."
+        )
+    if args.sequential and (args.max_discordant or 0) > SEQUENTIAL_MAX_LOOKS:
+        raise CompareError(
+            f"`max_discordant` must be <= {SEQUENTIAL_MAX_LOOKS} with sequential=true (the design's cost grows as "
+            f"its square). Got {args.max_discordant}."
+        )
     for key in ("level", "alpha", "power"):
         if not 0 < getattr(args, key) < 1:
             raise CompareError(f"`{key}` must be in (0, 1). Got {getattr(args, key)}.")
@@ -220,9 +229,24 @@ def _complete_pairs(records: list[dict]) -> dict[int, dict[str, dict]]:
     return {b: arms for b, arms in sorted(blocks.items()) if set(arms) == set(ARMS)}
 
 
-def make_design(args: CompareArgs) -> SequentialDesign:
-    """The sequential design for this comparison (M = ``max_discordant`` or ``trials``)."""
+#: Most looks (M, discordant pairs) of a sequential design: building one solves its boundaries by bisection at a cost
+#: that grows as M^2 (M = 1000: about 10 s on one core). ``trials`` above it, with no ``max_discordant``, designs for M =
+#: SEQUENTIAL_MAX_LOOKS (said in the output); an explicit ``max_discordant`` above it is refused.
+SEQUENTIAL_MAX_LOOKS = 1000
+
+
+def make_design(args: CompareArgs, *, log=print) -> SequentialDesign:
+    """The sequential design for this comparison (M = ``max_discordant`` or ``trials``, at most
+    :data:`SEQUENTIAL_MAX_LOOKS`); says when M was capped and that the design is being built."""
     m = args.max_discordant or args.trials
+    if m > SEQUENTIAL_MAX_LOOKS:
+        log(f"sequential design capped at M={SEQUENTIAL_MAX_LOOKS} discordant pairs (trials={m}); "
+            "pass max_discordant=N (at most that) to choose it")  # fmt: skip
+        m = SEQUENTIAL_MAX_LOOKS
+    if m > 100:
+        log(
+            f"building the sequential design for M={m} discordant pairs (about {max(1, m * m // 100_000)} s)..."
+        )
     return SequentialDesign.create(m, alpha=args.alpha, power=args.power)
 
 
@@ -420,7 +444,7 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
             tmp.write_text(clean)
             os.replace(tmp, ep_path)
     done_keys = {(int(r["block"]), r["arm"]) for r in records}
-    design = make_design(args) if args.sequential else None
+    design = make_design(args, log=log) if args.sequential else None
     test = replay_sequential(design, records, args.trials) if design else None
     if records:
         log(f"resuming: {len(records)} episodes already in {ep_path}")

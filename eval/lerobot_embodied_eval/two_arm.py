@@ -251,6 +251,7 @@ class Comparison:
         tests: test name -> :class:`TestResult` (``z``, ``fisher``, ``barnard``, ``boschloo`` for independent
             arms; ``mcnemar`` and the same independent tests, for reference, for paired ones).
         paired: the paired table, or None for independent arms.
+        skipped: which tests were left out and why (above :data:`EXACT_UNCONDITIONAL_MAX`), or None.
     """
 
     a: Interval
@@ -258,6 +259,7 @@ class Comparison:
     difference: DifferenceInterval
     tests: dict[str, TestResult]
     paired: PairedCounts | None = None
+    skipped: str | None = None  # why tests were left out (size cap), or None
 
     def to_dict(self) -> dict:
         """JSON form with the documented flat keys (``p_z``, ``p_fisher``, ..., ``difference_low``)."""
@@ -275,7 +277,26 @@ class Comparison:
             out[f"p_{name}"] = res.pvalue
         if self.paired is not None:
             out["paired_counts"] = self.paired.to_dict()
+        if self.skipped:
+            out["tests_skipped"] = self.skipped
         return out
+
+
+#: Largest ``n_a * n_b`` for which Barnard's and Boschloo's exact unconditional tests run: SciPy evaluates every
+#: (n_a + 1) x (n_b + 1) table at each nuisance grid point, so the cost grows as n_a * n_b (150 x 150 trials per
+#: arm: about 3 s on a loaded core). Above it they are skipped and said so (``Comparison.skipped``); Fisher's exact test
+#: (linear in n) and the z test, which agree with them closely at such sizes, are still reported.
+EXACT_UNCONDITIONAL_MAX = 150 * 150
+
+
+def _unconditional_tests(k_a: int, n_a: int, k_b: int, n_b: int) -> tuple[dict[str, TestResult], str | None]:
+    """Barnard and Boschloo when ``n_a * n_b <= EXACT_UNCONDITIONAL_MAX``; else none and the reason."""
+    if n_a * n_b > EXACT_UNCONDITIONAL_MAX:
+        return {}, (
+            f"Barnard and Boschloo exact tests skipped: {n_a} x {n_b} trials is above the exact-test size cap "
+            f"(n_a * n_b <= {EXACT_UNCONDITIONAL_MAX}); Fisher exact is the exact test reported"
+        )
+    return {"barnard": barnard_test(k_a, n_a, k_b, n_b), "boschloo": boschloo_test(k_a, n_a, k_b, n_b)}, None
 
 
 def compare_independent(
@@ -289,16 +310,13 @@ def compare_independent(
         method: the per-arm interval method (:func:`~lerobot_embodied_eval.intervals.proportion_ci`).
     """
     k_a, n_a, k_b, n_b = _check_two(k_a, n_a, k_b, n_b)
+    exact, skipped = _unconditional_tests(k_a, n_a, k_b, n_b)
     return Comparison(
         a=proportion_ci(k_a, n_a, method=method, level=level),
         b=proportion_ci(k_b, n_b, method=method, level=level),
         difference=newcombe_difference(k_a, n_a, k_b, n_b, level=level),
-        tests={
-            "z": z_test(k_a, n_a, k_b, n_b),
-            "fisher": fisher_test(k_a, n_a, k_b, n_b),
-            "barnard": barnard_test(k_a, n_a, k_b, n_b),
-            "boschloo": boschloo_test(k_a, n_a, k_b, n_b),
-        },
+        tests={"z": z_test(k_a, n_a, k_b, n_b), "fisher": fisher_test(k_a, n_a, k_b, n_b), **exact},
+        skipped=skipped,
     )
 
 
@@ -310,6 +328,7 @@ def compare_paired(counts: PairedCounts, *, level: float = 0.95, method: str = "
     """
     n = counts.n
     k_a, k_b = counts.both + counts.a_only, counts.both + counts.b_only
+    exact, skipped = _unconditional_tests(k_a, n, k_b, n)
     return Comparison(
         a=proportion_ci(k_a, n, method=method, level=level),
         b=proportion_ci(k_b, n, method=method, level=level),
@@ -318,8 +337,8 @@ def compare_paired(counts: PairedCounts, *, level: float = 0.95, method: str = "
             "mcnemar": mcnemar_exact(counts),
             "z": z_test(k_a, n, k_b, n),
             "fisher": fisher_test(k_a, n, k_b, n),
-            "barnard": barnard_test(k_a, n, k_b, n),
-            "boschloo": boschloo_test(k_a, n, k_b, n),
+            **exact,
         },
         paired=counts,
+        skipped=skipped,
     )
