@@ -102,6 +102,8 @@ def _evaluate(policy, pre, post, n: int) -> dict:
     return out
 
 
+# per-step re-planning (the default Ta = 1): 40 episodes x up to 100 denoiser calls; ~12 min at a load of 5
+@pytest.mark.timeout(2400)
 def test_rh_diffusion_solves_bimodal_obstacle_and_mse_does_not(obstacle_data):
     from lerobot.policies.factory import make_policy
 
