@@ -16,7 +16,9 @@ before ``lerobot eval`` / ``lerobot compare`` load a cached id (a mismatch is an
 Crash safety: blobs are written to a temporary name and renamed; a snapshot is assembled in a hidden folder and
 renamed into ``snapshots/`` when complete; ``refs/main`` is replaced atomically last. A push killed at any point
 leaves the previous revision intact and ``refs/main`` pointing at it. Two concurrent pushes each land as their own
-revision; the one that moves ``refs/main`` last is ``main``.
+revision; the one that moves ``refs/main`` last is ``main``. What a killed push leaves (its ``.staging-<pid>-*``
+folder, a snapshot with no revision record, blobs no revision uses) is never listed or resolved as a revision and is
+removed by the next push of the same repo or by ``lerobot hub gc`` (:func:`gc`), never while its writer is alive.
 
 Only safetensors, JSON and Markdown are written for models (plus Parquet/MP4/PNG/JSONL for datasets); anything
 else, pickles included, is refused. Loading goes through ``huggingface_hub`` and LeRobot's own loaders, which read
@@ -38,6 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_embodied.args import CliError
+from lerobot_embodied.leftovers import abandoned, live_writers, remove_abandoned, work_name
 
 REPO_TYPES = ("model", "dataset")
 MODEL_SUFFIXES = frozenset({".json", ".safetensors", ".md"})
@@ -204,7 +207,8 @@ def push_folder(
     folder = repo_folder(repo_id, repo_type)
     (folder / "blobs").mkdir(parents=True, exist_ok=True)
     (folder / "snapshots").mkdir(exist_ok=True)
-    staging = Path(tempfile.mkdtemp(dir=folder, prefix=".staging-"))
+    gc_repo(folder)  # what a killed push of this repo left behind
+    staging = Path(tempfile.mkdtemp(dir=folder, prefix="." + work_name("staging")))
     try:
         sources: dict[str, Path] = dict(files)
         for rel, text in (extra or {}).items():
@@ -250,6 +254,62 @@ def push_folder(
         shutil.rmtree(staging, ignore_errors=True)
 
 
+def orphan_snapshots(folder: Path) -> list[str]:
+    """Commits under ``folder/snapshots`` with no revision record: a push killed between renaming its snapshot
+    into place and writing its record (never a revision: ``refs`` never pointed at it)."""
+    snaps = folder / "snapshots"
+    if not snaps.is_dir():
+        return []
+    return sorted(
+        p.name
+        for p in snaps.iterdir()
+        if _COMMIT_RE.match(p.name) and not (folder / ".lerobot_embodied" / f"{p.name}.json").is_file()
+    )
+
+
+def gc_repo(folder: Path) -> list[Path]:
+    """Remove what killed pushes left in one repo folder; returns the removed paths.
+
+    ``.staging-*`` and ``.trash-*`` folders with no live writer go always. Orphan snapshots and the blobs no
+    revision uses go only while no push of this repo is in flight (its staging folder alive): an in-flight push's
+    new blobs and snapshot are unreferenced until it writes its record.
+    """
+    removed = remove_abandoned(folder, ".staging-") + remove_abandoned(folder, ".trash-")
+    if not (folder / "snapshots").is_dir() or live_writers(folder, ".staging-"):
+        return removed
+    for commit in orphan_snapshots(folder):
+        snap = folder / "snapshots" / commit
+        if abandoned(snap, ""):  # older than this process
+            shutil.rmtree(snap, ignore_errors=True)
+            removed.append(snap)
+    used = {d for meta in (folder / ".lerobot_embodied").glob("*.json") for d in _record_files(meta)}
+    for blob in sorted((folder / "blobs").iterdir()) if (folder / "blobs").is_dir() else []:
+        if blob.name not in used and abandoned(blob, ""):
+            blob.unlink(missing_ok=True)
+            removed.append(blob)
+    return removed
+
+
+def _record_files(meta: Path) -> list[str]:
+    try:
+        return list(json.loads(meta.read_text()).get("files", {}).values())
+    except (ValueError, OSError):  # an unreadable record: keep every blob (nothing is deleted on a guess)
+        return [p.name for p in (meta.parent.parent / "blobs").iterdir()]
+
+
+def gc(repo_type: str | None = None) -> list[Path]:
+    """Remove the leftovers of killed pushes (see :func:`gc_repo`) in every repo of the cache, and repo folders a
+    killed ``hub rm`` left (``.trash-*``); returns the removed paths."""
+    removed = []
+    for kind in REPO_TYPES:
+        if repo_type in (None, kind):
+            removed += remove_abandoned(cache_for(kind), ".trash-")
+    for kind, repo_id in list_repos():
+        if repo_type in (None, kind):
+            removed += gc_repo(repo_folder(repo_id, kind))
+    return removed
+
+
 def revisions(repo_id: str, repo_type: str = "model") -> list[Revision]:
     """Every complete revision of ``repo_id``, oldest first."""
     folder = repo_folder(repo_id, repo_type)
@@ -291,7 +351,12 @@ def resolve_revision(repo_id: str, revision: str | None = None, repo_type: str =
     revision = revision or "main"
     commit = _current_ref(folder, revision) if re.fullmatch(r"[\w.-]+", revision) else None
     if commit is None:
-        matches = [p.name for p in (folder / "snapshots").iterdir() if p.name.startswith(revision)]
+        orphans = set(orphan_snapshots(folder))
+        matches = [
+            p.name
+            for p in (folder / "snapshots").iterdir()
+            if p.name.startswith(revision) and p.name not in orphans
+        ]
         if len(matches) != 1:
             known = ", ".join(r.commit[:10] for r in revisions(repo_id, repo_type)) or "none"
             raise HubError(f"Unknown revision {revision!r} of {repo_id!r}; known revisions: {known}.")

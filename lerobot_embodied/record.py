@@ -31,6 +31,7 @@ from lerobot.envs.configs import EnvConfig
 
 from lerobot_embodied.args import CliError, flag_value, translate_args
 from lerobot_embodied.hub import validate_repo_id
+from lerobot_embodied.leftovers import remove_abandoned, work_name
 from lerobot_embodied.outputs import check_replaceable
 
 
@@ -159,7 +160,12 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
     if cfg.overwrite:
         check_replaceable(root, "dataset")  # before any work: only a dataset (or an empty folder) is replaced
     root.parent.mkdir(parents=True, exist_ok=True)
-    partial = root.parent / f".{root.name}.partial-{uuid.uuid4().hex[:8]}"
+    # What a killed recording of this root left behind: its unfinished copy, and the replaced dataset once the new
+    # one is in place (while root is missing, .old-* is the only copy: it stays).
+    remove_abandoned(root.parent, f".{root.name}.partial-")
+    if root.exists():
+        remove_abandoned(root.parent, f".{root.name}.old-")
+    partial = root.parent / f".{root.name}.{work_name('partial')}{uuid.uuid4().hex[:8]}"
 
     env_cfg = cfg.env
     feats = dataset_features(env_cfg)
@@ -226,7 +232,7 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         except CliError:
             shutil.rmtree(partial, ignore_errors=True)  # our own unfinished copy
             raise
-        old = root.parent / f".{root.name}.old-{uuid.uuid4().hex[:8]}"
+        old = root.parent / f".{root.name}.{work_name('old')}{uuid.uuid4().hex[:8]}"
         os.replace(root, old)
         os.replace(partial, root)
         shutil.rmtree(old, ignore_errors=True)
