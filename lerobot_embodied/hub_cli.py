@@ -42,9 +42,20 @@ def push_policy(
     model_dir = hub.resolve_model_dir(src)
     files = hub._collect(model_dir, hub.MODEL_SUFFIXES)
     files.pop("README.md", None)  # replaced by the generated card
-    info = json.loads(Path(eval_info).read_text()) if eval_info else None
+    info = _read_eval_info(eval_info) if eval_info else None
     card = policy_card(model_dir, repo_id, info)
     return hub.push_folder(files, repo_id, repo_type="model", message=message, extra={"README.md": card})
+
+
+def _read_eval_info(path: str | Path) -> dict:
+    """lerobot-eval's ``eval_info.json`` at ``path``, refused (naming the file) unless it has a ``per_task`` list."""
+    info = json.loads(Path(path).read_text())
+    if not isinstance(info, dict) or not isinstance(info.get("per_task"), list):
+        raise hub.HubError(
+            f"--eval-info {str(path)!r} has no `per_task` list: expected the eval_info.json lerobot-eval writes "
+            "(per_task[i].metrics.successes); pass that file or leave --eval-info out."
+        )
+    return info
 
 
 def push_tokenizer(src: str | Path, repo_id: str, *, message: str = "") -> str:
@@ -133,6 +144,10 @@ def _parser() -> argparse.ArgumentParser:
     )
     vf.add_argument("repo_id", nargs="?")
     vf.add_argument("--repo-type", default=None, choices=hub.REPO_TYPES, help="default: both")
+    gc = sub.add_parser(
+        "gc", help="remove what killed pushes left: staging folders, orphan snapshots, unused blobs"
+    )
+    gc.add_argument("--repo-type", default=None, choices=hub.REPO_TYPES, help="default: both")
     return p
 
 
@@ -156,6 +171,9 @@ def run(argv: list[str]) -> int:
         if args.repo_id is None:
             for repo_type, repo_id in hub.list_repos():
                 revs = hub.revisions(repo_id, repo_type)
+                # only a killed first push's orphan snapshot: not a repo yet (`lerobot hub gc` removes it)
+                if not revs:
+                    continue
                 main = hub.main_revision(repo_id, repo_type)  # refs/main's revision, not the newest one
                 size = f"main {_human(main.size)}" if main is not None else "no main"
                 print(f"{repo_type:8s} {repo_id:40s} {len(revs):3d} revisions  {size}")
@@ -169,6 +187,11 @@ def run(argv: list[str]) -> int:
         print(f"Removed {args.repo_id}" + (f" revision {args.revision}" if args.revision else ""))
     elif args.cmd == "verify":
         return _verify(args.repo_id, args.repo_type)
+    elif args.cmd == "gc":
+        removed = hub.gc(args.repo_type)
+        for path in removed:
+            print(f"removed {path}")
+        print(f"{len(removed)} leftovers of killed pushes removed")
     return 0
 
 
@@ -204,7 +227,9 @@ def pull_main(tokens: list[str]) -> int:
 
 
 def hub_main(tokens: list[str]) -> int:
-    """``lerobot hub ls|rm|verify ...``."""
-    if not tokens or tokens[0] not in ("ls", "rm", "verify"):
-        raise hub.HubError(f"`lerobot hub` takes ls, rm or verify, got {tokens[:1]}; e.g. `lerobot hub ls`.")
+    """``lerobot hub ls|rm|verify|gc ...``."""
+    if not tokens or tokens[0] not in ("ls", "rm", "verify", "gc"):
+        raise hub.HubError(
+            f"`lerobot hub` takes ls, rm, verify or gc, got {tokens[:1]}; e.g. `lerobot hub ls`."
+        )
     return run(tokens)

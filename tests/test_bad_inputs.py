@@ -46,6 +46,16 @@ def _hub_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("HF_LEROBOT_HOME", str(tmp_path / "lerobot_home"))
 
 
+@pytest.fixture(autouse=True)
+def _logging_handlers():
+    """Drop the log handlers a row's LeRobot script installed: they hold that row's captured stderr, closed after it."""
+    import logging
+
+    before = logging.root.handlers[:]
+    yield
+    logging.root.handlers[:] = before
+
+
 def _user_folder(tmp: Path) -> Path:
     """A user's folder with a file in it (what overwrite=true must never delete)."""
     u = tmp / "u"
@@ -153,6 +163,65 @@ def _hub_row(command: Callable[[Path], list[str]], *, truncate: bool = False) ->
     return argv
 
 
+TORN_CONFIG = '{"type": "ml'  # a config.json cut off mid-write
+
+
+def _file(tmp: Path, name: str, text: str) -> Path:
+    (tmp / name).write_text(text)
+    return tmp / name
+
+
+def _policy_folder(tmp: Path, config: str = '{"type": "act"}') -> Path:
+    """A pretrained_model-like folder (config.json + a tiny model.safetensors)."""
+    import torch
+    from safetensors.torch import save_file
+
+    src = tmp / "policy"
+    src.mkdir(exist_ok=True)
+    save_file({"w": torch.zeros(4)}, str(src / "model.safetensors"))
+    (src / "config.json").write_text(config)
+    return src
+
+
+def _compare(tmp: Path, *extra: str) -> list[str]:
+    return ["compare", f"policy_a={tmp / 'missing'}", f"policy_b={tmp / 'missing'}", "env=fetch",
+            "env.task=FetchReach-v4", "trials=2", f"out={tmp / 'c'}", *extra]  # fmt: skip
+
+
+def _torn_compare_config(tmp: Path) -> list[str]:
+    (tmp / "c").mkdir()
+    (tmp / "c" / "compare_config.json").write_text('{"identity": {"policy_a": ')
+    pol = _policy_folder(tmp)
+    return [*_compare(tmp)[:1], f"policy_a={pol}", f"policy_b={pol}", *_compare(tmp)[3:]]
+
+
+def _aged(path: Path) -> Path:
+    """``path`` dated an hour back (older than the test process: a leftover of an earlier run)."""
+    import os
+    import time
+
+    old = time.time() - 3600
+    os.utime(path, (old, old))
+    return path
+
+
+def _killed_push_leftovers(tmp: Path) -> list[str]:
+    """A pushed repo plus what a push killed mid-way leaves: a staging folder and a snapshot with no record."""
+    _push_tiny_policy(tmp)
+    folder = tmp / "hub" / "models--org--tiny"
+    (folder / f".staging-{'a' * 8}").mkdir()
+    (folder / f".staging-{'a' * 8}" / "blob-x").write_text("half")
+    _aged(folder / f".staging-{'a' * 8}")
+    (folder / "snapshots" / ("0" * 40)).mkdir()
+    _aged(folder / "snapshots" / ("0" * 40))
+    return ["hub", "gc"]
+
+
+def _killed_recording(tmp: Path) -> list[str]:
+    _aged(_fake_dataset(tmp / ".demos.partial-abcd1234"))
+    return _rec(f"root={tmp / 'demos'}", "repo_id=local/demos")
+
+
 ROWS = [
     # 1. overwrite=true deletes only what the suite wrote.
     Row("record overwrite of a user folder", lambda t: _rec(f"root={_user_folder(t)}", "overwrite=true"),
@@ -201,6 +270,51 @@ ROWS = [
         2, "`--trials` must be a whole number >= 1 (trials per arm). Got -5."),
     Row("stats plan with p1 = 0 names the user's values",
         lambda t: ["stats", "plan", "--p1", "0", "--p2", "0.5"], 2, "`p1` = 0 and `p2` = 0.5"),
+    # 6. One line, naming the value and the fix, for what a user can get wrong by typing (the front door's handler).
+    Row("train with a missing dataset.root names it",
+        lambda t: ["train", "policy=mlp", "dataset.repo_id=local/x", f"dataset.root={t / 'nope'}", "steps=2",
+                   f"output_dir={t / 'o'}"],
+        2, "dataset.root does not exist"),
+    Row("eval with a missing policy.path names it",
+        lambda t: ["eval", f"policy.path={t / 'nope'}", "env=fetch", "env.task=FetchReach-v4"],
+        2, "policy.path does not exist"),
+    Row("record episodes=abc names the key", lambda t: _rec("episodes=abc", f"root={t / 'r'}"),
+        2, "invalid value for `episodes`"),
+    Row("compare with a negative seed", lambda t: _compare(t, "seed=-3"), 2, "`seed` must be >= 0"),
+    Row("compare over a torn compare_config.json names the file", _torn_compare_config,
+        2, "malformed JSON in"),
+    Row("push --eval-info of a missing file",
+        lambda t: ["push", str(_policy_folder(t)), "org/tiny", "--eval-info", str(t / "missing.json")],
+        2, "missing.json): check the path"),
+    Row("push --eval-info of malformed JSON",
+        lambda t: ["push", str(_policy_folder(t)), "org/tiny", "--eval-info", str(_file(t, "e.json", "{not json"))],
+        2, "malformed JSON in"),
+    Row("push --eval-info of JSON of the wrong shape",
+        lambda t: ["push", str(_policy_folder(t)), "org/tiny", "--eval-info", str(_file(t, "e.json", "[1, 2]"))],
+        2, "has no `per_task` list"),
+    Row("pull --to a file", lambda t: [_push_tiny_policy(t) and "pull", "org/tiny", "--to", str(_file(t, "afile", "x"))],
+        2, "not a folder", keep=["afile"]),
+    Row("eval of a policy folder with a truncated config.json",
+        lambda t: ["eval", f"policy.path={_policy_folder(t, config=TORN_CONFIG)}", "env=fetch",
+                   "env.task=FetchReach-v4"],
+        2, "malformed JSON in"),
+    # 7. A config's own __post_init__ message reaches the user (draccus said "Couldn't instantiate class").
+    Row("train with n_action_steps > horizon says the config's fix",
+        lambda t: ["train", "policy=rh_diffusion", "policy.horizon=8", "policy.n_action_steps=12",
+                   "dataset.repo_id=local/x", f"dataset.root={t / 'nope'}", "steps=2"],
+        2, "Lower --policy.n_action_steps or raise --policy.horizon"),
+    # 5. Bounded work: validated first, capped above a documented size, and said so.
+    Row("stats compare with thousands of trials skips the exact unconditional tests and says so",
+        lambda t: ["stats", "compare", "2400", "4000", "2300", "4000"], 0, "Barnard and Boschloo exact tests skipped"),
+    Row("compare sequential with max_discordant above the cap is refused before any work",
+        lambda t: _compare(t, "trials=1000000", "sequential=true", "max_discordant=5000"),
+        2, "`max_discordant` must be <= 1000", absent=["c/compare_config.json"]),
+    # 10. Leftovers of killed pushes and recordings are cleaned.
+    Row("hub gc removes a killed push's staging folder and orphan snapshot", _killed_push_leftovers,
+        0, "2 leftovers of killed pushes removed",
+        absent=[f"hub/models--org--tiny/.staging-{'a' * 8}", f"hub/models--org--tiny/snapshots/{'0' * 40}"]),
+    Row("record-demos removes a killed recording's partial copy of the same root", _killed_recording,
+        0, "expert success rate", absent=[".demos.partial-abcd1234"]),
 ]  # fmt: skip
 
 
@@ -340,3 +454,43 @@ def test_rounds_json_stays_strict_json(tmp_path):
 
     data = json.loads(path.read_text(), parse_constant=refuse)
     assert data == {"rounds": [{"rollout_success_rate": None, "x": [None, 1.0]}]}
+
+
+def test_orphans_are_never_revisions_and_gc_spares_a_live_push(tmp_path, capsys):
+    """An orphan snapshot (a push killed before its record) is not listed, not resolved by a short commit, and
+    ``gc`` leaves a staging folder whose writer is alive (this process) with everything it may still reference."""
+    from lerobot_embodied.leftovers import work_name
+
+    _push_tiny_policy(tmp_path)
+    folder = tmp_path / "hub" / "models--org--tiny"
+    orphan = folder / "snapshots" / ("f" * 40)
+    orphan.mkdir()
+    _aged(orphan)
+    ghost = tmp_path / "hub" / "models--org--ghost" / "snapshots" / ("e" * 40)
+    ghost.mkdir(parents=True)
+    assert main(["hub", "ls"]) == 0
+    listing = capsys.readouterr().out
+    assert "org/tiny" in listing and "org/ghost" not in listing
+    with pytest.raises(hub.HubError, match="Unknown revision 'fff'"):
+        hub.resolve_revision("org/tiny", "fff")
+    live = folder / f".{work_name('staging')}x"
+    live.mkdir()
+    assert hub.gc_repo(folder) == []  # a push in flight: its staging, orphan-to-be and blobs stay
+    assert live.is_dir() and orphan.is_dir()
+    live.rmdir()
+    assert hub.gc_repo(folder) == [orphan]
+    assert hub.resolve_revision("org/tiny").is_dir() and not hub.verify_revision("org/tiny")
+
+
+def test_exact_unconditional_tests_stop_at_the_documented_size(monkeypatch):
+    """At ``n_a * n_b <= EXACT_UNCONDITIONAL_MAX`` Barnard and Boschloo run; one trial above, they are skipped, the
+    reason is in the JSON (paired comparisons too)."""
+    from lerobot_embodied_eval import two_arm
+
+    monkeypatch.setattr(two_arm, "EXACT_UNCONDITIONAL_MAX", 100)
+    at = two_arm.compare_independent(5, 10, 2, 10)
+    above = two_arm.compare_independent(5, 10, 2, 11)
+    assert {"barnard", "boschloo"} <= set(at.tests) and at.skipped is None
+    assert set(above.tests) == {"z", "fisher"} and "10 x 11 trials" in above.to_dict()["tests_skipped"]
+    paired = two_arm.compare_paired(two_arm.PairedCounts(3, 4, 1, 3))  # n = 11: 121 > 100
+    assert set(paired.tests) == {"mcnemar", "z", "fisher"} and paired.skipped
