@@ -168,33 +168,10 @@ def env_config(task: Task):
 
 
 def do_nothing_floor(env_cfg, seeds: Sequence[int]) -> list[bool]:
-    """Success of the zero action on each seed (as ``lerobot eval`` counts it: success at any step of the episode).
+    """The env package's :func:`lerobot_env_embodied.do_nothing_floor` (one floor for the whole suite)."""
+    from lerobot_env_embodied import do_nothing_floor as floor
 
-    Pixels are not rendered: the floor depends on the dynamics only, so a pixel config is stepped from state.
-    """
-    import dataclasses
-
-    import gymnasium as gym
-    import numpy as np
-
-    if getattr(env_cfg, "obs_type", "state") != "state":
-        env_cfg = dataclasses.replace(env_cfg, obs_type="state")
-    env = gym.make(env_cfg.gym_id, **env_cfg.gym_kwargs)
-    zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)  # (A,)
-    out = []
-    try:
-        for seed in seeds:
-            env.reset(seed=int(seed))
-            solved = False
-            for _ in range(env_cfg.episode_length):
-                _, _, terminated, truncated, info = env.step(zero)
-                solved = solved or bool(info.get("is_success", False))
-                if terminated or truncated:
-                    break
-            out.append(solved)
-    finally:
-        env.close()
-    return out
+    return floor(env_cfg, seeds)
 
 
 def pixel_input_features(root: Path) -> str:

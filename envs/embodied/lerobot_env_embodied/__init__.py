@@ -33,6 +33,7 @@ from lerobot_env_embodied.fetch import (
     fetch_expert_action,
     split_fetch_obs,
 )
+from lerobot_env_embodied.floor import do_nothing_floor
 from lerobot_env_embodied.obstacle import (
     OBSTACLE_TASK_DESCRIPTIONS,
     ObstacleTaskEnv,
@@ -78,6 +79,7 @@ __all__ = [
     "ObstacleEnv",
     "ObstacleTaskEnv",
     "RandomizationConfig",
+    "do_nothing_floor",
     "expert_action",
     "fetch_expert_action",
     "obstacle_expert_action",
