@@ -4,10 +4,11 @@
         [--steps 200] [--eval-episodes 20] [--out DIR] [--write-results]
 
 DAgger: ``lerobot_policy_dagger.loop.run_dagger`` (round 0 = ``demo_episodes`` expert demos + BC, then ``rounds``
-mixture rounds of ``episodes_per_round``, warm-started, ``steps`` training steps per round, beta from ``--beta``).
+mixture rounds of ``episodes_per_round``, each retrained from scratch on the whole aggregate (``--warm-start``:
+fine-tuned from round i-1's learner instead), ``steps`` training steps per round, beta from ``--beta``).
 BC: the same learner trained from scratch on expert demonstrations only, one run per DAgger label budget
-(``demo_episodes + k * episodes_per_round`` episodes) with the same cumulative number of training steps as DAgger
-had after round k (``(k + 1) * steps``); it is ``run_dagger`` with ``rounds=0``, so recording, training and
+(``demo_episodes + k * episodes_per_round`` episodes) with the training steps DAgger's round-k learner had
+(``steps``; ``(k + 1) * steps`` with ``--warm-start``); it is ``run_dagger`` with ``rounds=0``, so recording, training and
 evaluation (same seeds) are identical code. Every run uses the same tiny rh_diffusion learner.
 
 ``--write-results`` appends (or replaces) the ``## dagger`` section of ``bench/RESULTS.md``.

@@ -8,7 +8,10 @@ Each experiment trains small policies in process, evaluates them on seeded episo
 | ``compounding`` | behaviour cloning's excess cost grows ~T^2 with the horizon T, DAgger's ~T |
 | ``multimodality`` | on bimodal demos an MSE policy averages the modes into a collision; rh_diffusion picks one |
 | ``ensembling`` | temporal-ensembling decay m trades reaction lag against smoothness after a disturbance |
-| ``randomization`` | training under randomized friction trades peak success for a bounded worst case |
+| ``randomization`` | does randomized friction trade peak success for a bounded worst case? not reproduced here |
+
+The ``randomization`` claim is what the experiment tests, not a finding: the suite's own run does not reproduce it
+(``bench/RESULTS.md``, section randomization).
 """
 
 from __future__ import annotations
