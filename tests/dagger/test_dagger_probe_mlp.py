@@ -2,9 +2,8 @@
 
 import re
 
+import lerobot_env_embodied  # noqa: F401
 import pytest
-
-pytest.importorskip("lerobot_env_embodied")
 
 
 def _labels(out: str) -> list[int]:

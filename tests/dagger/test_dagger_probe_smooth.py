@@ -2,11 +2,9 @@
 
 import re
 
+import lerobot_env_embodied  # noqa: F401
 import numpy as np
 import pytest
-
-pytest.importorskip("lerobot_env_embodied")
-
 from lerobot_env_embodied.fetch import fetch_expert_action
 
 OBJ = np.array([1.3, 0.75, 0.425])

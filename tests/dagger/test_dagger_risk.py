@@ -68,7 +68,8 @@ def test_risk_gated_round_spends_exactly_its_budget_and_gates_on_disagreement(tm
     finally:
         envs[0].close()
 
-    obs = {"observation.state": torch.zeros(3, 10), "observation.environment_state": torch.zeros(3, 3)}
+    de = bundle["policy"].config.input_features["observation.environment_state"].shape[0]  # 6: Reach, relative layout
+    obs = {"observation.state": torch.zeros(3, 10), "observation.environment_state": torch.zeros(3, de)}
     d1 = learner_disagreement(bundle, [obs], 6, torch.Generator().manual_seed(1))
     d2 = learner_disagreement(bundle, [obs], 6, torch.Generator().manual_seed(1))
     assert d1.shape == (3,) and np.all(np.isfinite(d1)) and np.all(d1 > 0)

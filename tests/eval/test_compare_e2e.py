@@ -2,9 +2,8 @@
 
 import json
 
+import lerobot  # noqa: F401
 import pytest
-
-pytest.importorskip("lerobot")
 
 
 def _tiny_act_checkpoint(path, seed):
@@ -39,7 +38,7 @@ def _tiny_act_checkpoint(path, seed):
 
 @pytest.mark.slow
 def test_compare_on_fetch_with_two_checkpoints(tmp_path, capsys):
-    pytest.importorskip("lerobot_env_embodied")
+    import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
     from lerobot_embodied_eval.compare import compare_main, read_episodes
 
     a = _tiny_act_checkpoint(tmp_path / "a" / "pretrained_model", 0)

@@ -25,10 +25,10 @@ def _run(cmd: list[str], cwd: Path) -> None:
 
 @pytest.fixture(scope="module")
 def fetch_checkpoint(tmp_path_factory) -> Path:
-    pytest.importorskip("lerobot_env_embodied")
-    record = pytest.importorskip("lerobot_embodied.record")
+    import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
     from lerobot.envs.configs import EnvConfig
 
+    from lerobot_embodied import record
     from lerobot_embodied.plugins import register_plugins
 
     register_plugins()

@@ -49,13 +49,13 @@ def test_wilson_and_fisher_known_answers():
 
 @pytest.fixture(scope="module")
 def obstacle_data(tmp_path_factory):
-    pytest.importorskip("lerobot_env_embodied")
-    record = pytest.importorskip("lerobot_embodied.record")
+    import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
     from lerobot.datasets.factory import resolve_delta_timestamps
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.envs.configs import EnvConfig
     from lerobot.policies.factory import make_policy_config, make_pre_post_processors
 
+    from lerobot_embodied import record
     from lerobot_embodied.plugins import register_plugins
 
     register_plugins()

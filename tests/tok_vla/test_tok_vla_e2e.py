@@ -79,7 +79,8 @@ def test_lerobot_train_on_a_synthetic_pixel_dataset(tmp_path):
 
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory) -> Path:
-    pytest.importorskip("lerobot_env_embodied")
+    import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
+
     return _train(recorded_fetch(), "local/fetch_px", tmp_path_factory.mktemp("tok_vla_e2e"))
 
 

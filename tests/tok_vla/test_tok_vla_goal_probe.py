@@ -9,9 +9,8 @@ The frozen-tower ridge readout runs and recovers a known linear map (and no map 
 
 from __future__ import annotations
 
+import lerobot_env_embodied  # noqa: F401
 import pytest
-
-pytest.importorskip("lerobot_env_embodied")
 
 
 @pytest.mark.timeout(300)

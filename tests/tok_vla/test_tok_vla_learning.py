@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import lerobot_env_embodied  # noqa: F401
 import pytest
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
@@ -12,8 +13,6 @@ from lerobot.utils.feature_utils import dataset_to_policy_features
 from lerobot_policy_tok_vla import TokVLAConfig
 from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
 from tok_vla_helpers import recorded_fetch
-
-pytest.importorskip("lerobot_env_embodied")
 
 
 def _setup(**overrides):

@@ -17,10 +17,10 @@ import json
 import os
 from pathlib import Path
 
+import lerobot_env_embodied  # noqa: F401
 import pytest
 
 pytestmark = pytest.mark.slow
-pytest.importorskip("lerobot_env_embodied")
 
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "tok_vla.py"
 EPISODES = int(os.environ.get("TOK_VLA_MT_EPISODES", "40"))
