@@ -68,7 +68,8 @@ def test_risk_gated_round_spends_exactly_its_budget_and_gates_on_disagreement(tm
     finally:
         envs[0].close()
 
-    de = bundle["policy"].config.input_features["observation.environment_state"].shape[0]  # 6: Reach, relative layout
+    # 6 in Reach's relative layout
+    de = bundle["policy"].config.input_features["observation.environment_state"].shape[0]
     obs = {"observation.state": torch.zeros(3, 10), "observation.environment_state": torch.zeros(3, de)}
     d1 = learner_disagreement(bundle, [obs], 6, torch.Generator().manual_seed(1))
     d2 = learner_disagreement(bundle, [obs], 6, torch.Generator().manual_seed(1))
