@@ -65,24 +65,25 @@ AXES = ("x", "y", "z")
 def load_goal_frames(root: Path) -> dict:
     """Every frame of a recorded FetchReach dataset at root.
 
-    Returns: image uint8 (N, 3, S, S), goal float32 (N, 3) in metres (the recorded
-    ``observation.environment_state``), episode int64 (N,), frame int64 (N,) (index within its episode).
+    Returns: image uint8 (N, 3, S, S), goal float32 (N, 3) in metres (the first three entries of the
+    recorded ``observation.environment_state``: the goal in either Fetch layout), episode int64 (N,), frame int64 (N,) (index within its episode).
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.utils.constants import OBS_ENV_STATE, OBS_IMAGE
 
     ds = LeRobotDataset("local/fetch_mt", root=root)
     shape = tuple(ds.meta.features.get(OBS_ENV_STATE, {}).get("shape", ()))
-    if shape != (3,):
+    if shape not in ((3,), (6,)):
         raise ValueError(
-            f"{root}: {OBS_ENV_STATE} has shape {shape}, expected (3,) (FetchReach's goal). Record FetchReach-v4 "
-            "(pixels_agent_pos) demos for this probe."
+            f"{root}: {OBS_ENV_STATE} has shape {shape}, expected FetchReach's (6,) (goal, goal - gripper; the "
+            "relative layout) or (3,) (goal; the world layout). Record FetchReach-v4 (pixels_agent_pos) demos for "
+            "this probe."
         )
     loader = torch.utils.data.DataLoader(ds, batch_size=256, shuffle=False)
     images, goals, episodes, frames = [], [], [], []
     for b in loader:
         images.append((b[OBS_IMAGE] * 255).round().to(torch.uint8))
-        goals.append(b[OBS_ENV_STATE].float())
+        goals.append(b[OBS_ENV_STATE][:, :3].float())  # the goal leads in both layouts
         episodes.append(b["episode_index"].long())
         frames.append(b["frame_index"].long())
     return {
