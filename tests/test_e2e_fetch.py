@@ -15,12 +15,12 @@ import numpy as np
 import pytest
 
 BIN = Path(sys.executable).parent
-TINY_DIFFUSION = [
-    "--policy.type=diffusion",
-    "--policy.horizon=8",
-    "--policy.n_action_steps=4",
-    "--policy.n_obs_steps=2",
+# Our own policy through LeRobot's native scripts (issue 18 item 10: rh_diffusion through lerobot-eval in the
+# default tier); LeRobot's own policies on our env are covered by the ACT tests below.
+TINY_RH_DIFFUSION = [
+    "--policy.type=rh_diffusion",
     "--policy.down_dims=[16,32]",
+    "--policy.state_encoder_dim=16",
     "--policy.diffusion_step_embed_dim=16",
     "--policy.num_inference_steps=2",
     "--policy.device=cpu",
@@ -147,7 +147,7 @@ def test_native_lerobot_train_and_eval_with_env_type_fetch(push_demos, tmp_path)
     _run(
         [
             str(BIN / "lerobot-train"),
-            *TINY_DIFFUSION,
+            *TINY_RH_DIFFUSION,
             "--dataset.repo_id=local/fetch_push",
             f"--dataset.root={root}",
             "--env.type=fetch",

@@ -59,6 +59,12 @@ class RhDiffusionConfig(PreTrainedConfig):
             "ACTION": NormalizationMode.MIN_MAX,
         }
     )
+    # Normalization floor, in each feature's own unit (Fetch: metres): no state, environment-state or action
+    # dimension is divided by less than this, so a near-constant, noisy entry (a blocked finger's 1e-4 m jitter) is
+    # not stretched into a full-range feature. MIN_MAX: a (max - min) below it is widened about its centre;
+    # MEAN_STD: a std below it is raised to it. Applied to the dataset stats, so checkpoints store the floored
+    # stats. 0 turns it off.
+    norm_floor: float = 1e-3
 
     # Observation encoders.
     # Hidden and output width of the state / environment-state MLPs (per observation step).
@@ -143,6 +149,8 @@ class RhDiffusionConfig(PreTrainedConfig):
             raise ValueError(
                 f"`n_obs_steps` (To) must be >= 1. Got {self.n_obs_steps}. Use 1 for the current observation only."
             )
+        if not self.norm_floor >= 0:
+            raise ValueError(f"`norm_floor` must be >= 0 (0 turns it off). Got {self.norm_floor}.")
         if self.horizon < 1:
             raise ValueError(f"`horizon` (H) must be >= 1. Got {self.horizon}.")
         if not 1 <= self.n_action_steps <= self.horizon:
