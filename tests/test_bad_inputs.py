@@ -130,6 +130,12 @@ def _with(tokens: list[str], **changes: str) -> list[str]:
     return kept + [f"{k}={v}" for k, v in changes.items()]
 
 
+def _write(path, text: str) -> str:
+    """Write ``text`` at ``path`` and return the path as a command argument."""
+    path.write_text(text)
+    return str(path)
+
+
 @dataclass
 class Row:
     """One bad input: ``argv(tmp_path)`` builds the command after setting up its files."""
@@ -270,6 +276,12 @@ ROWS = [
         2, "`--trials` must be a whole number >= 1 (trials per arm). Got -5."),
     Row("stats plan with p1 = 0 names the user's values",
         lambda t: ["stats", "plan", "--p1", "0", "--p2", "0.5"], 2, "`p1` = 0 and `p2` = 0.5"),
+    Row("stats report over an empty CSV", lambda t: ["stats", "report", _write(t / "e.csv", "policy,trial,success\n")],
+        2, "no trials found"),
+    Row("stats report over an eval_info with zero episodes",
+        lambda t: ["stats", "report", _write(t / "e.json", '{"per_task": [{"task_group": "g", "metrics": '
+                                                        '{"successes": []}}]}')],
+        2, "has zero trials"),
     # 6. One line, naming the value and the fix, for what a user can get wrong by typing (the front door's handler).
     Row("train with a missing dataset.root names it",
         lambda t: ["train", "policy=mlp", "dataset.repo_id=local/x", f"dataset.root={t / 'nope'}", "steps=2",

@@ -268,6 +268,16 @@ def _cmd_simulate(a) -> int:
 
 def _cmd_report(a) -> int:
     trials = [t for f in a.files for t in report.load_any(f)]
+    if not trials:
+        raise ValueError(
+            f"{', '.join(a.files)}: no trials found; a report needs at least one episode per policy."
+        )
+    for t in trials:
+        if t.success.size == 0:
+            raise ValueError(
+                f"{t.source}: policy {t.policy!r}, task {t.task!r} has zero trials; a report needs at least one "
+                "episode (was the evaluation interrupted before its first episode?)."
+            )
     an = report.analyze(trials, level=a.level, method=a.method, paired=False if a.independent else None)
     paths = report.write_report(an, a.out) if a.out else {}
     if a.json:
