@@ -3,7 +3,7 @@
     python bench/dagger.py [--task FetchPush-v4] [--rounds 2] [--demo-episodes 10] [--episodes-per-round 10]
         [--steps 200] [--eval-episodes 20] [--out DIR] [--write-results]
 
-DAgger: ``lerobot_policy_dagger.loop.run_dagger`` (round 0 = ``demo_episodes`` expert demos + BC, then ``rounds``
+DAgger: ``lerobot_embodied.dagger.loop.run_dagger`` (round 0 = ``demo_episodes`` expert demos + BC, then ``rounds``
 mixture rounds of ``episodes_per_round``, each retrained from scratch on the whole aggregate (``--warm-start``:
 fine-tuned from round i-1's learner instead), ``steps`` training steps per round, beta from ``--beta``).
 BC: the same learner trained from scratch on expert demonstrations only, one run per DAgger label budget
@@ -63,7 +63,8 @@ def _learner(args):
 def _run(args, out: Path, *, rounds: int, demo_episodes: int, steps: int) -> tuple[list[dict], float]:
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
-    from lerobot_policy_dagger.loop import DaggerRunConfig, run_dagger
+
+    from lerobot_embodied.dagger.loop import DaggerRunConfig, run_dagger
 
     cfg = DaggerRunConfig(
         env=FetchEnv(task=args.task),
@@ -175,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         bc_s += s
     total_s = time.perf_counter() - t0
 
-    from lerobot_policy_dagger.plots import plot_learning_curve
+    from lerobot_embodied.dagger.plots import plot_learning_curve
 
     png = plot_learning_curve(
         dagger, out / "dagger_vs_bc.png", title=f"DAgger vs BC on {args.task}", baseline=bc

@@ -211,7 +211,8 @@ def main(argv: list[str] | None = None) -> int:
     import torch
     from lerobot_embodied_eval.intervals import wilson_bounds
     from lerobot_env_embodied import FetchEnv
-    from lerobot_policy_dagger.loop import _make_envs
+
+    from lerobot_embodied.dagger.loop import _make_envs
 
     torch.set_num_threads(1)
     env = _make_envs(FetchEnv(task=args.task), 1)[0]

@@ -296,8 +296,8 @@ def cmd_eval(tokens: list[str]) -> int:
 def _check_compare_layouts(tokens: list[str]) -> None:
     """Refuse a compare arm trained on another observation layout than the env, before any rollout."""
     from lerobot.envs.configs import EnvConfig
-    from lerobot_embodied_eval.compare import parse_args
 
+    from lerobot_embodied.compare import parse_args
     from lerobot_embodied.obs_layout import check_policy_on_env
     from lerobot_embodied.plugins import register_plugins
 
@@ -325,14 +325,14 @@ def cmd_compare(tokens: list[str]) -> int:
 
                 verify_cached_policy(tok.split("=", 1)[1])
     _check_compare_layouts(rest)
-    code = _lazy("lerobot_embodied_eval.compare:compare_main")(rest)
+    code = _lazy("lerobot_embodied.compare:compare_main")(rest)
     if rerun_dir is None or code not in (0, 1):
         return code
     from pathlib import Path
 
     from lerobot.envs.configs import EnvConfig
-    from lerobot_embodied_eval.compare import parse_args
 
+    from lerobot_embodied.compare import parse_args
     from lerobot_embodied.plugins import register_plugins
     from lerobot_embodied.viz import record_rollout
 
@@ -390,7 +390,7 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "view": _lazy("lerobot_embodied.viz:view_main"),
     "demo": _lazy("lerobot_embodied.demo:main"),
     "tokenizer": _lazy("lerobot_policy_tok_vla.tokenizers.cli:main"),
-    "dagger": _lazy("lerobot_policy_dagger.cli:main"),
+    "dagger": _lazy("lerobot_embodied.dagger.cli:main"),
     "experiment": _lazy("lerobot_embodied.experiments:main"),
 }
 

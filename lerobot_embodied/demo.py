@@ -504,7 +504,7 @@ def verdict_lines(
 
 def expert_labels(bc_data: Path, dagger_dir: Path) -> dict[str, int]:
     """Expert labels each arm trained on: BC's dataset frames and DAgger's ``expert_labels_total`` at the end."""
-    from lerobot_policy_dagger.loop import read_rounds
+    from lerobot_embodied.dagger.loop import read_rounds
 
     frames = json.loads((bc_data / "meta" / "info.json").read_text())["total_frames"]
     return {"bc": int(frames), "dagger": int(read_rounds(dagger_dir)[-1]["expert_labels_total"])}
@@ -516,8 +516,8 @@ def expert_labels(bc_data: Path, dagger_dir: Path) -> dict[str, int]:
 
 def learning_curve(out: Path, dagger_dir: Path, bc: dict, bc_labels: int) -> Path:
     """``out/learning_curve.png``: DAgger's per-round success against expert labels, BC at its budget beside it."""
-    from lerobot_policy_dagger.loop import read_rounds
-    from lerobot_policy_dagger.plots import plot_learning_curve
+    from lerobot_embodied.dagger.loop import read_rounds
+    from lerobot_embodied.dagger.plots import plot_learning_curve
 
     records = read_rounds(dagger_dir)
     baseline = [
@@ -554,7 +554,7 @@ def write_report(
     plots: dict[str, Path],
 ) -> Path:
     """``out/report.md``: the verdict, the numbers, the plots and every command with its wall time."""
-    from lerobot_policy_dagger.loop import read_rounds
+    from lerobot_embodied.dagger.loop import read_rounds
 
     def rel(p: Path | str) -> str:
         return os.path.relpath(p, out)

@@ -106,14 +106,14 @@ def _corrupt(repo_id: str, name: str, *, truncate: bool = False) -> None:
 @functools.cache
 def _tiny_dagger_config():
     """The DaggerRunConfig of :data:`TINY_DAGGER` (draccus builds its parser in seconds: parse once)."""
-    from lerobot_policy_dagger.cli import parse_config
+    from lerobot_embodied.dagger.cli import parse_config
 
     return parse_config([*TINY_DAGGER, "out=unused"])
 
 
 def _dagger_run_on_disk(tmp: Path) -> Path:
     """``out/rounds.json`` as a run of :data:`TINY_DAGGER` leaves it after round 0 (no training needed)."""
-    from lerobot_policy_dagger.loop import _config_summary
+    from lerobot_embodied.dagger.loop import _config_summary
 
     out = tmp / "dagger_run"
     out.mkdir()
@@ -426,7 +426,7 @@ def _changed(**changes):
     ],
 )
 def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_path):
-    from lerobot_policy_dagger.loop import DaggerRunError, check_resume
+    from lerobot_embodied.dagger.loop import DaggerRunError, check_resume
 
     out = _dagger_run_on_disk(tmp_path)
     before = (out / "rounds.json").read_text()
@@ -437,7 +437,7 @@ def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_
 
 
 def test_dagger_resume_identity_accepts_the_same_run_and_more_rounds(tmp_path):
-    from lerobot_policy_dagger.loop import DaggerRunError, check_resume
+    from lerobot_embodied.dagger.loop import DaggerRunError, check_resume
 
     out = _dagger_run_on_disk(tmp_path)
     recorded = json.loads((out / "rounds.json").read_text())["config"]
@@ -456,7 +456,7 @@ def test_dagger_resume_identity_accepts_the_same_run_and_more_rounds(tmp_path):
 
 def test_rounds_json_stays_strict_json(tmp_path):
     """A non-finite number (a round with no new rollouts) is written as null, never as NaN."""
-    from lerobot_policy_dagger.loop import _atomic_write_json
+    from lerobot_embodied.dagger.loop import _atomic_write_json
 
     path = tmp_path / "rounds.json"
     _atomic_write_json(path, {"rounds": [{"rollout_success_rate": float("nan"), "x": [float("inf"), 1.0]}]})

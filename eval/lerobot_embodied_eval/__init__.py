@@ -13,7 +13,7 @@ Public API (data contracts in each docstring):
 * continuous metrics: :func:`stratified_bootstrap_ci`
 
 The ``lerobot stats ...`` commands live in :mod:`lerobot_embodied_eval.cli`; ``lerobot compare`` (which needs
-lerobot and torch, imported lazily) in :mod:`lerobot_embodied_eval.compare`.
+lerobot and torch) in the front door, :mod:`lerobot_embodied.compare`.
 """
 
 from .bootstrap import BootstrapInterval, stratified_bootstrap_ci

@@ -16,7 +16,7 @@ excess cost is the learner's cost minus the expert's on the same seeds.
 The learner is a small MLP classifier over the three actions (cross-entropy). For each horizon T:
 
 - BC is trained on ``(rounds + 1) * labels_per_round`` expert-labelled states from expert episodes of length T;
-- DAgger (in process, the ``lerobot_policy_dagger`` beta schedule and mixing): round 0 is ``labels_per_round``
+- DAgger (in process, the ``lerobot_embodied.dagger`` beta schedule and mixing): round 0 is ``labels_per_round``
   expert states; each round i rolls out the beta_i mixture of expert and learner for ``labels_per_round`` states,
   labels every visited state with the expert, aggregates and retrains from scratch. Same label budget as BC.
 
@@ -58,7 +58,7 @@ class CompoundingConfig:
     rounds: int = 4
     # Expert labels (visited states) per round.
     labels_per_round: int = 10_000
-    # DAgger beta schedule (lerobot_policy_dagger.schedules spec).
+    # DAgger beta schedule (lerobot_embodied.dagger.schedules spec).
     beta: str = "exp:0.5"
     # Optimizer steps per training run (batch 512, Adam lr 3e-3, cosine) and hidden width of the 2-layer MLP.
     train_steps: int = 1000
@@ -83,7 +83,7 @@ class CompoundingConfig:
         for name in ("rounds", "labels_per_round", "train_steps", "width", "eval_episodes", "bootstrap"):
             if int(getattr(self, name)) < 1:
                 raise CliError(f"{name}={getattr(self, name)!r}: must be >= 1.")
-        from lerobot_policy_dagger.schedules import ScheduleError, parse_schedule
+        from lerobot_embodied.dagger.schedules import ScheduleError, parse_schedule
 
         try:
             parse_schedule(self.beta, rounds=self.rounds).betas(self.rounds)
@@ -118,7 +118,7 @@ def rollout(
         ``obs`` (N, T, 2) float32 (offset k, drift reading z), ``label`` (N, T) expert actions, ``cost`` (N,)
         steps off the lane.
     """
-    from lerobot_policy_dagger.mixing import mix_actions
+    from lerobot_embodied.dagger.mixing import mix_actions
 
     k = np.zeros(n, dtype=np.int64)
     obs = np.empty((n, horizon, 2), dtype=np.float32)
@@ -190,7 +190,7 @@ def _episodes(labels: int, horizon: int) -> int:
 
 def run_horizon(cfg: CompoundingConfig, horizon: int, seed: int) -> dict:
     """Train BC and DAgger at one horizon and evaluate both (and the expert) on the same seeded episodes."""
-    from lerobot_policy_dagger.schedules import parse_schedule
+    from lerobot_embodied.dagger.schedules import parse_schedule
 
     betas = parse_schedule(cfg.beta, rounds=cfg.rounds).betas(cfg.rounds)
     n_round = _episodes(cfg.labels_per_round, horizon)

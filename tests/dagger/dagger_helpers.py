@@ -35,7 +35,8 @@ def tiny_run(out, **overrides):
     """A DaggerRunConfig on FetchReach-v4: 2 demo + 2 per round, 3 training steps, 2 eval episodes."""
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
-    from lerobot_policy_dagger.loop import DaggerRunConfig
+
+    from lerobot_embodied.dagger.loop import DaggerRunConfig
 
     kwargs = {
         "env": FetchEnv(task="FetchReach-v4"),

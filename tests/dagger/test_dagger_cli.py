@@ -3,9 +3,9 @@
 import pytest
 from dagger_helpers import TINY_LEARNER_TOKENS
 from lerobot_policy_dagger import DaggerConfig
-from lerobot_policy_dagger.cli import main, parse_config
 
 from lerobot_embodied.args import CliError
+from lerobot_embodied.dagger.cli import main, parse_config
 
 
 def test_learner_tokens_imply_the_dagger_wrapper():

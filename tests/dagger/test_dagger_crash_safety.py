@@ -18,7 +18,7 @@ CHILD = textwrap.dedent(
     import sys
     import numpy as np
     from lerobot_env_embodied import ObstacleEnv
-    from lerobot_policy_dagger.aggregate import AggregateWriter, dagger_features
+    from lerobot_embodied.dagger.aggregate import AggregateWriter, dagger_features
 
     root, n = sys.argv[1], int(sys.argv[2])
     cfg = ObstacleEnv()
@@ -73,7 +73,7 @@ SLOW_STAGES = {"staged", "finalized", "ready", "swapped"}
     "stage", [pytest.param(s, marks=pytest.mark.slow) if s in SLOW_STAGES else s for s in STAGES]
 )
 def test_kill_at_each_write_stage_keeps_root_loadable(tmp_path, stage):
-    from lerobot_policy_dagger.aggregate import recover
+    from lerobot_embodied.dagger.aggregate import recover
 
     pause, before, after = STAGES[stage]
     root = tmp_path / "ds"
@@ -102,7 +102,7 @@ def test_kill_at_each_write_stage_keeps_root_loadable(tmp_path, stage):
 
 def test_recover_prefers_the_copy_with_most_episodes(tmp_path):
     """A finished copy with more episodes than ``root`` replaces it; unfinished staging copies are dropped."""
-    from lerobot_policy_dagger.aggregate import recover
+    from lerobot_embodied.dagger.aggregate import recover
 
     root = tmp_path / "ds"
     proc = _child(root, 2)

@@ -3,8 +3,9 @@ is its own dataset episode, and the budget (labels, takeovers) is accounted per 
 
 import numpy as np
 from dagger_helpers import tiny_run
-from lerobot_policy_dagger.aggregate import read_provenance
-from lerobot_policy_dagger.loop import run_dagger
+
+from lerobot_embodied.dagger.aggregate import read_provenance
+from lerobot_embodied.dagger.loop import run_dagger
 
 
 def test_hg_dagger_labels_only_takeovers(tmp_path):

@@ -14,8 +14,9 @@ from dagger_helpers import tiny_run
 from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.teleoperators.teleoperator import Teleoperator
 from lerobot.teleoperators.utils import TeleopEvents
-from lerobot_policy_dagger.loop import DaggerRunError, run_dagger
-from lerobot_policy_dagger.teleop import TeleopExpert
+
+from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.teleop import TeleopExpert
 
 
 @TeleoperatorConfig.register_subclass("scripted_person_test")

@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 from dagger_helpers import tiny_run
-from lerobot_policy_dagger.aggregate import PROVENANCE_FEATURES, episodes_per_round
-from lerobot_policy_dagger.loop import DaggerRunError, run_dagger
+
+from lerobot_embodied.dagger.aggregate import PROVENANCE_FEATURES, episodes_per_round
+from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +108,7 @@ def test_finished_run_refuses_to_restart_and_resume_is_a_no_op(two_rounds):
 def test_bad_expert_stops_with_a_clear_error_and_keeps_completed_episodes(
     tmp_path, monkeypatch, answer, match
 ):
-    from lerobot_policy_dagger import ExpertError
+    from lerobot_embodied.dagger import ExpertError
 
     env_cls = _fetch_env_class()
     original = env_cls.expert_action

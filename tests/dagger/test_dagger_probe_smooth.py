@@ -90,7 +90,8 @@ def test_probe_smooth_expert_drives_and_labels(load_bench, capsys):
     assert re.search(r"expert smooth width 0.002 success 3/3", capsys.readouterr().out)
     # Every label of a smooth-expert episode is smooth_push_expert of the visited state (goal z is unused by it).
     from lerobot_env_embodied import FetchEnv
-    from lerobot_policy_dagger.loop import _make_envs
+
+    from lerobot_embodied.dagger.loop import _make_envs
 
     env = _make_envs(FetchEnv(task="FetchPush-v4"), 1)[0]
     xs, labels, _ = probe._episode(env, 7, None, 1.0, np.random.default_rng(0), "minimal", expert="smooth")

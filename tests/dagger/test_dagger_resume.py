@@ -5,7 +5,8 @@ import json
 
 import pytest
 from dagger_helpers import TINY_LEARNER_TOKENS, kill_group, lines_until_pause, spawn
-from lerobot_policy_dagger.aggregate import episodes_per_round
+
+from lerobot_embodied.dagger.aggregate import episodes_per_round
 
 TOKENS = [
     "env=fetch",
@@ -28,12 +29,11 @@ TOKENS = [
 def test_kill_mid_round_then_resume(tmp_path):
     """Killed inside LeRobot's writer (parquet files open) while round 1's 2nd episode is being written."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
-    from lerobot_policy_dagger.cli import main
+
+    from lerobot_embodied.dagger.cli import main
 
     out, root = tmp_path / "run", tmp_path / "run" / "dataset"
-    code = (
-        f"import sys; from lerobot_policy_dagger.cli import main; sys.exit(main({[*TOKENS, f'out={out}']!r}))"
-    )
+    code = f"import sys; from lerobot_embodied.dagger.cli import main; sys.exit(main({[*TOKENS, f'out={out}']!r}))"
     proc = spawn(["-c", code], pause="saved@4")  # write sessions: 2 demos, then round 1's episodes
     try:
         lines = lines_until_pause(proc)

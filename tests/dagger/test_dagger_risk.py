@@ -5,8 +5,9 @@ import re
 import numpy as np
 import pytest
 from dagger_helpers import tiny_run
-from lerobot_policy_dagger.loop import DaggerRunError, run_dagger
-from lerobot_policy_dagger.rollout import Gate
+
+from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.rollout import Gate
 
 
 def test_gate_grants_holds_within_the_budget():
@@ -33,7 +34,8 @@ def test_risk_gated_round_spends_exactly_its_budget_and_gates_on_disagreement(tm
     import torch
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot_env_embodied import FetchEnv
-    from lerobot_policy_dagger.rollout import learner_disagreement, load_learner, run_batch
+
+    from lerobot_embodied.dagger.rollout import learner_disagreement, load_learner, run_batch
 
     out = tmp_path / "risk"
     cfg = tiny_run(

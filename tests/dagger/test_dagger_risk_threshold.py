@@ -7,8 +7,9 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from lerobot_env_embodied import FetchEnv
-from lerobot_policy_dagger import rollout
-from lerobot_policy_dagger.rollout import Gate, run_batch
+
+from lerobot_embodied.dagger import rollout
+from lerobot_embodied.dagger.rollout import Gate, run_batch
 
 
 class _Policy:

@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
-from lerobot_policy_dagger import ExpertError, ScheduleError, mix_actions, parse_schedule
-from lerobot_policy_dagger.mixing import check_expert_action, query_experts
 from scipy import stats
+
+from lerobot_embodied.dagger import ExpertError, ScheduleError, mix_actions, parse_schedule
+from lerobot_embodied.dagger.mixing import check_expert_action, query_experts
 
 
 @pytest.mark.parametrize(

@@ -7,8 +7,9 @@ import re
 import numpy as np
 import pytest
 from dagger_helpers import tiny_run
-from lerobot_policy_dagger.loop import DaggerRunError, run_dagger
-from lerobot_policy_dagger.rollout import StudentView
+
+from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.rollout import StudentView
 
 
 def test_student_view_drops_env_state_and_adds_seeded_noise():

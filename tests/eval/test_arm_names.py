@@ -5,8 +5,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from lerobot_embodied_eval import compare, report
+from lerobot_embodied_eval import report
 from lerobot_embodied_eval.plots import forest_plot
+
+from lerobot_embodied import compare
 
 
 def test_arm_label_uses_the_given_name_else_the_policy_type_and_path(tmp_path):

@@ -4,9 +4,10 @@ import json
 
 import numpy as np
 import pytest
-from lerobot_embodied_eval import compare
 from lerobot_embodied_eval.cli import main
-from lerobot_embodied_eval.compare import compare_main, parse_args, read_episodes, schedule
+
+from lerobot_embodied import compare
+from lerobot_embodied.compare import compare_main, parse_args, read_episodes, schedule
 
 
 class FakeEnv:

@@ -1,12 +1,14 @@
-"""The statistics core and the stats CLI must import without torch or lerobot."""
+"""The statistics package imports without torch or lerobot: every module of it, the stats CLI included."""
 
 import subprocess
 import sys
 
 CODE = """
-import sys
-import lerobot_embodied_eval, lerobot_embodied_eval.cli, lerobot_embodied_eval.report, lerobot_embodied_eval.compare
-heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'lerobot', 'gymnasium'))
+import importlib, pkgutil, sys
+import lerobot_embodied_eval
+for m in pkgutil.iter_modules(lerobot_embodied_eval.__path__):
+    importlib.import_module(f"lerobot_embodied_eval.{m.name}")
+heavy = sorted(m for m in sys.modules if m.split('.')[0] in ('torch', 'lerobot', 'gymnasium', 'lerobot_embodied'))
 print(heavy)
 sys.exit(1 if heavy else 0)
 """

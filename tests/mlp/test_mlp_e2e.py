@@ -101,8 +101,9 @@ def test_in_memory_windows_give_the_shapes_the_config_asks_for(reach_demos_2, to
 def test_tiny_dagger_run_with_an_mlp_learner(tmp_path):
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
-    from lerobot_policy_dagger.loop import DaggerRunConfig, run_dagger
     from lerobot_policy_mlp import MlpConfig
+
+    from lerobot_embodied.dagger.loop import DaggerRunConfig, run_dagger
 
     learner = MlpConfig(hidden_dims=(32, 32), device="cpu", push_to_hub=False)
     cfg = DaggerRunConfig(

@@ -1,20 +1,11 @@
-"""DAgger around any LeRobot policy (`--policy.type=dagger --policy.learner.type=<type>`, `lerobot dagger ...`).
+"""The ``dagger`` policy type (`--policy.type=dagger --policy.learner.type=<type>`): a learner and its DAgger settings.
 
 Importing the package registers the ``dagger`` config type; the modeling module is imported lazily by LeRobot's
-factory, and the round loop (:mod:`lerobot_policy_dagger.loop`) only when used.
+factory. The round loop that trains it (`lerobot dagger ...`) is orchestration and lives in the front door,
+:mod:`lerobot_embodied.dagger`.
 """
 
 from .configuration_dagger import DaggerConfig
-from .mixing import ExpertError, mix_actions
 from .processor_dagger import make_dagger_pre_post_processors
-from .schedules import BetaSchedule, ScheduleError, parse_schedule
 
-__all__ = [
-    "BetaSchedule",
-    "DaggerConfig",
-    "ExpertError",
-    "ScheduleError",
-    "make_dagger_pre_post_processors",
-    "mix_actions",
-    "parse_schedule",
-]
+__all__ = ["DaggerConfig", "make_dagger_pre_post_processors"]

@@ -50,7 +50,7 @@ class Gate:
         hold: risk: steps the expert keeps control once asked (one learner chunk is natural).
         budget: risk: most expert labels in the round (None: unlimited); shared by every batch of the round.
         spent: risk: labels granted so far this round (updated in place).
-        teleop: human: a :class:`~lerobot_policy_dagger.teleop.TeleopExpert`; ``kind="human"`` is HG-DAgger with a
+        teleop: human: a :class:`~lerobot_embodied.dagger.teleop.TeleopExpert`; ``kind="human"`` is HG-DAgger with a
             person: they take over while their teleoperator reports an intervention, only those frames are kept.
         always: human: the person drives every step (their demonstrations; no learner needed).
         fps: human: pace the steps at this rate so a person can react (None: as fast as possible).

@@ -8,7 +8,7 @@ Usage::
 
 ``env=X`` means ``--env.type=X``; ``policy.learner.type=X`` trains the ``dagger`` wrapper around learner X
 (``--policy.type=dagger`` is implied; ``policy.learner.<field>=...`` sets learner fields); ``policy=X`` trains a
-bare X instead. Every other ``key=value`` is a field of :class:`~lerobot_policy_dagger.loop.DaggerRunConfig`
+bare X instead. Every other ``key=value`` is a field of :class:`~lerobot_embodied.dagger.loop.DaggerRunConfig`
 (``lerobot dagger --help`` lists them). Prints one line per round and writes ``out/rounds.json``,
 ``out/learning_curve.png`` and ``out/checkpoints/round_<i>/pretrained_model``.
 """

@@ -39,10 +39,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from . import report as report_mod
-from .identity import describe_differences, differing_keys
-from .sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
+from lerobot_embodied_eval import report as report_mod
+from lerobot_embodied_eval.identity import describe_differences, differing_keys
+from lerobot_embodied_eval.sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
 
 ARMS = ("a", "b")
 _TRUE = {"1", "true", "yes", "on"}

@@ -1,6 +1,6 @@
 """The DAgger round loop around any LeRobot policy, with a stateless simulated expert.
 
-    from lerobot_policy_dagger.loop import DaggerRunConfig, run_dagger
+    from lerobot_embodied.dagger.loop import DaggerRunConfig, run_dagger
     records = run_dagger(DaggerRunConfig(env=FetchEnv(task="FetchPush-v4"), policy=DaggerConfig(learner=...), ...))
 
 Round 0: ``demo_episodes`` expert demonstrations (beta = 1), then behaviour cloning. Round i >= 1: roll out the
@@ -44,7 +44,7 @@ from .rollout import Gate, StudentView, load_learner, run_batch
 from .schedules import parse_schedule
 from .teleop import DEFAULT_KEYS, HUMAN_LABELER, TeleopExpert
 
-log = logging.getLogger("lerobot_policy_dagger")
+log = logging.getLogger("lerobot_embodied.dagger")
 
 
 class DaggerRunError(RuntimeError):
