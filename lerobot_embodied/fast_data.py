@@ -119,9 +119,40 @@ class InMemoryWindows:
         return out
 
 
+#: sha256 of ``inspect.getsource(lerobot.scripts.lerobot_train.train)`` in the LeRobot release that
+#: :func:`fast_train` mirrors (0.6.1). When the installed LeRobot's ``train`` differs, the fast path is not used
+#: (``fast_data=auto`` falls back to lerobot-train, saying why): re-read ``train`` against ``fast_train`` (processor
+#: overrides, sampler, resume offsets, checkpoint writer), port what changed, then update this hash and
+#: ``MIRRORED_LEROBOT``.
+MIRRORED_TRAIN_SHA256 = "f2c2f33358951cede0ebc96604209c515d0daff26821867354feec81725bb4de"
+MIRRORED_LEROBOT = "0.6.1"
+
+
+def lerobot_train_sha256() -> str:
+    """sha256 of the installed ``lerobot.scripts.lerobot_train.train``'s source."""
+    import hashlib
+    import inspect
+
+    from lerobot.scripts import lerobot_train
+
+    return hashlib.sha256(inspect.getsource(lerobot_train.train).encode()).hexdigest()
+
+
 def fast_path_blockers(cfg) -> list[str]:
-    """Reasons a TrainPipelineConfig cannot use the fast path (empty list = it can)."""
+    """Reasons a TrainPipelineConfig cannot use the fast path (empty list = it can).
+
+    Every config the fast path would not train exactly as lerobot-train does is refused here, with its reason.
+    """
     reasons = []
+    if lerobot_train_sha256() != MIRRORED_TRAIN_SHA256:
+        reasons.append(
+            f"the installed LeRobot's train() is not the {MIRRORED_LEROBOT} one the fast path mirrors"
+        )
+    policy = getattr(cfg, "policy", None)
+    if getattr(policy, "use_relative_actions", False):
+        reasons.append(
+            "relative actions (policy.use_relative_actions: lerobot-train's relative/absolute processors)"
+        )
     if getattr(cfg, "is_reward_model_training", False):
         reasons.append("reward-model training")
     if cfg.dataset.streaming:
@@ -144,11 +175,13 @@ def fast_path_blockers(cfg) -> list[str]:
     return reasons
 
 
-def fast_train(cfg) -> None:
+def fast_train(cfg) -> list[float]:
     """Train like ``lerobot.scripts.lerobot_train.train`` (single process) with in-memory batches.
 
     Same config, seeding, policy/processor/optimizer construction, sample order (EpisodeAwareSampler), training
     step (``update_policy``), metrics logging, checkpoint layout and resume as lerobot-train.
+
+    Returns the training loss of every step, in order.
     """
     from accelerate import Accelerator
     from lerobot.common.train_utils import (

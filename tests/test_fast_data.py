@@ -120,3 +120,32 @@ def test_same_losses_as_lerobot_train_and_checkpoints_interoperate(demos, tmp_pa
           "--eval.n_episodes=1", "--eval.batch_size=1", "--eval.use_async_envs=false", f"--output_dir={out}"],
          tmp_path)  # fmt: skip
     assert len(json.loads((out / "eval_info.json").read_text())["per_task"][0]["metrics"]["successes"]) == 1
+
+
+def test_fast_path_pins_the_lerobot_train_it_mirrors():
+    """The fast path mirrors one LeRobot ``train()``: a different one must not be mirrored silently."""
+    from lerobot_embodied import fast_data
+
+    assert fast_data.lerobot_train_sha256() == fast_data.MIRRORED_TRAIN_SHA256, (
+        "lerobot.scripts.lerobot_train.train changed: re-read it against lerobot_embodied.fast_data.fast_train "
+        "(processor overrides, sampler, resume offsets, checkpoint writer), port the changes, then update "
+        "MIRRORED_TRAIN_SHA256 and MIRRORED_LEROBOT"
+    )
+
+
+def test_configs_the_fast_path_does_not_reproduce_are_refused(monkeypatch):
+    from types import SimpleNamespace
+
+    from lerobot_embodied import fast_data
+
+    def cfg(**policy):
+        return SimpleNamespace(policy=SimpleNamespace(**policy), dataset=SimpleNamespace(streaming=False),
+                               peft=None, env=None, env_eval_freq=0, steps=10, wandb=SimpleNamespace(enable=False),
+                               job=SimpleNamespace(is_remote=False))  # fmt: skip
+
+    assert fast_data.fast_path_blockers(cfg()) == []
+    assert fast_data.fast_path_blockers(cfg(use_relative_actions=True)) == [
+        "relative actions (policy.use_relative_actions: lerobot-train's relative/absolute processors)"
+    ]
+    monkeypatch.setattr(fast_data, "MIRRORED_TRAIN_SHA256", "0" * 64)
+    assert any("is not the 0.6.1 one" in r for r in fast_data.fast_path_blockers(cfg()))
