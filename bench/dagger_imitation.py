@@ -104,8 +104,8 @@ def ensure_venv(venv: Path, python: str | None) -> Path:
 def load_fetch_module():
     """``lerobot_env_embodied.fetch`` from its file, without running the package ``__init__`` (which needs lerobot).
 
-    ``fetch.py`` imports only numpy, mujoco, gymnasium and two lerobot-free sibling modules (``_lifecycle``,
-    ``randomization``); a bare package object pointing at the directory lets those relative imports resolve.
+    ``fetch.py`` imports only numpy, mujoco, gymnasium and three lerobot-free sibling modules (``_lifecycle``,
+    ``randomization``, ``field_expert``); a bare package object pointing at the directory lets those imports resolve.
     """
     if "lerobot_env_embodied" not in sys.modules:
         pkg = types.ModuleType("lerobot_env_embodied")

@@ -16,7 +16,7 @@ def _scripted(grip: np.ndarray, obj: np.ndarray = OBJ, goal: np.ndarray = GOAL) 
     agent[:3] = grip
     state = np.zeros(15)
     state[0:3], state[12:15] = obj, goal
-    return fetch_expert_action("FetchPush-v4", agent, state)[:3].astype(np.float64)
+    return fetch_expert_action("FetchPush-v4", agent, state, "scripted")[:3].astype(np.float64)
 
 
 # (name, gripper offset from the block at a threshold, goal, what moves across it, unit direction of the move)

@@ -28,6 +28,7 @@ from lerobot_env_embodied.configs import (
     RandomizationConfig,
 )
 from lerobot_env_embodied.fetch import (
+    FETCH_EXPERTS,
     FETCH_TASK_DESCRIPTIONS,
     FetchTaskEnv,
     fetch_expert_action,
@@ -66,11 +67,12 @@ _register_gym_ids()
 
 
 def expert_action(env: gym.Env):
-    """The scripted expert's action (A,) float32 for ``env``'s current state (any wrapper stack of a suite env)."""
+    """The env's expert's action (A,) float32 for ``env``'s current state (any wrapper stack of a suite env)."""
     return env.unwrapped.expert_action()
 
 
 __all__ = [
+    "FETCH_EXPERTS",
     "TASKS",
     "TASK_DESCRIPTIONS",
     "TASK_DIMS",

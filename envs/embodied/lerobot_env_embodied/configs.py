@@ -182,9 +182,13 @@ class FetchEnv(_EmbodiedEnvConfig):
     # environment_state layout: "relative" (block - gripper, goal - block, ...; default) or "world" (the older
     # absolute layout with block Euler angles). A checkpoint runs only on the layout it was trained on.
     obs_layout: str = _fetch.DEFAULT_OBS_LAYOUT
+    # The expert that labels demos and DAgger rounds (``expert_action()``): "recovering" (default; FetchPush's
+    # stateless vector field that corrects instead of restarting) or "scripted" (the earlier push expert).
+    expert: str = _fetch.DEFAULT_EXPERT
 
     def __post_init__(self):
         _fetch.check_obs_layout(self.obs_layout)
+        _fetch.check_expert(self.expert)
         super().__post_init__()
 
     def _task_dims(self) -> tuple[int, int, int]:
@@ -201,7 +205,7 @@ class FetchEnv(_EmbodiedEnvConfig):
 
     @property
     def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "obs_layout": self.obs_layout}
+        return {**super().gym_kwargs, "obs_layout": self.obs_layout, "expert": self.expert}
 
 
 @EnvConfig.register_subclass("obstacle")

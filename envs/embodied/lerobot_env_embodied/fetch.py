@@ -34,6 +34,7 @@ import numpy as np
 from gymnasium.envs.registration import load_env_creator
 
 from lerobot_env_embodied._lifecycle import track
+from lerobot_env_embodied.field_expert import push_field_action
 from lerobot_env_embodied.randomization import DomainRandomizer, episode_rng, normalize_randomization
 
 # FetchSlide-v4 is left out: its stateless expert reached only ~55-70% on seeds 0..49 (the puck must be released
@@ -59,6 +60,23 @@ CAMERA_CONFIG: dict[str, Any] = {
     "elevation": -45.0,
     "lookat": np.array([1.3, 0.75, 0.42]),
 }
+
+#: The experts ``expert_action()`` can answer with (``--env.expert``). ``recovering`` (the default): FetchPush's
+#: stateless vector field in the block/goal frame (:mod:`lerobot_env_embodied.field_expert`; it corrects a drift
+#: instead of lifting and restarting); FetchReach's and FetchPickAndPlace's controllers are already stateless and
+#: recovering (PickAndPlace re-grasps a dropped block: it re-plans from the block's position every step), so both
+#: names give the same expert there. ``scripted``: the earlier rule-based push expert (approach from above, lift to
+#: recover), kept for comparison and for datasets recorded before 2026-12-20.
+FETCH_EXPERTS: tuple[str, ...] = ("recovering", "scripted")
+DEFAULT_EXPERT = "recovering"
+
+
+def check_expert(expert: str) -> str:
+    """Return ``expert`` if it names a Fetch expert, else raise ValueError listing them."""
+    if expert not in FETCH_EXPERTS:
+        raise ValueError(f"Unknown Fetch expert {expert!r}: use --env.expert= one of {list(FETCH_EXPERTS)}.")
+    return expert
+
 
 AGENT_POS_DIM = 10
 ACTION_DIM = 4
@@ -183,13 +201,16 @@ def _to_target(pos: np.ndarray, target: np.ndarray, gain: float = 1.0) -> np.nda
     return delta / m if m > 1.0 else delta  # keep the direction when saturating
 
 
-def fetch_expert_action(task: str, agent_pos: np.ndarray, environment_state: np.ndarray) -> np.ndarray:
-    """The scripted privileged expert: a stateless function of the (fully observed) Fetch state.
+def fetch_expert_action(
+    task: str, agent_pos: np.ndarray, environment_state: np.ndarray, expert: str = DEFAULT_EXPERT
+) -> np.ndarray:
+    """The privileged expert: a stateless function of the (fully observed) Fetch state.
 
     Args:
         task: a Fetch task id (see ``FETCH_TASKS``).
         agent_pos: (10,) as built by :func:`split_fetch_obs`.
         environment_state: (De,) in either layout; only the block (0:3) and the goal (last 3) are read.
+        expert: one of ``FETCH_EXPERTS`` ("recovering" by default; "scripted" for the earlier push expert).
 
     Returns:
         action float32 (4,) in [-1, 1].
@@ -200,6 +221,8 @@ def fetch_expert_action(task: str, agent_pos: np.ndarray, environment_state: np.
     action = np.zeros(4)
     if task == "FetchReach-v4":
         action[:3] = _to_target(grip, env_state[0:3])
+    elif task == "FetchPush-v4" and check_expert(expert) == "recovering":
+        return push_field_action(grip, env_state[0:3], env_state[-3:])
     elif task == "FetchPush-v4":
         action[:3] = _push_expert(grip, env_state[0:3], env_state[-3:])
     elif task == "FetchPickAndPlace-v4":
@@ -274,6 +297,7 @@ class FetchTaskEnv(gym.Env):
         render_mode: "rgb_array".
         randomize: ``RandomizationConfig``, a dict or None (off).
         obs_layout: ``environment_state`` layout, "relative" (default) or "world" (see the module docstring).
+        expert: which expert ``expert_action()`` answers with, one of ``FETCH_EXPERTS`` (default "recovering").
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
@@ -287,6 +311,7 @@ class FetchTaskEnv(gym.Env):
         render_mode: str | None = "rgb_array",
         randomize: Any = None,
         obs_layout: str = DEFAULT_OBS_LAYOUT,
+        expert: str = DEFAULT_EXPERT,
     ):
         if task not in _ENTRY_POINTS:
             raise ValueError(f"Unknown Fetch task {task!r}. Valid tasks: {list(FETCH_TASKS)}.")
@@ -294,6 +319,7 @@ class FetchTaskEnv(gym.Env):
             raise ValueError(f"obs_type must be 'state' or 'pixels_agent_pos'. Got {obs_type!r}.")
         self.task = task
         self.obs_layout = check_obs_layout(obs_layout)
+        self.expert = check_expert(expert)
         self.task_description = FETCH_TASK_DESCRIPTIONS.get(task, task)
         self.obs_type = obs_type
         self.render_mode = render_mode
@@ -383,9 +409,9 @@ class FetchTaskEnv(gym.Env):
 
     # -- expert ----------------------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
-        """The clean scripted expert's action (4,) float32 for the current simulator state."""
+        """The clean expert's action (4,) float32 for the current simulator state (``self.expert`` chooses which)."""
         agent, env_state = split_fetch_obs(self.task, self._raw._get_obs(), self.obs_layout)
-        return fetch_expert_action(self.task, agent, env_state)
+        return fetch_expert_action(self.task, agent, env_state, self.expert)
 
     # -- helpers ---------------------------------------------------------------------------------------------
     def _success(self, raw_obs: dict) -> bool:
