@@ -483,10 +483,38 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
     if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
         test.finish()
     an = analyse_records(records, args, test)
+    _add_floor(an, args, records, test)
     report_mod.write_report(
         an, out, title=f"lerobot compare: {args.env} {args.env_kwargs.get('task', '')}".strip()
     )
     return an, test, out
+
+
+def _add_floor(an, args, records: list[dict], test) -> None:
+    """Put the do-nothing floor of the analysed pairs' seeds into ``an.floors`` (the suite's env types only).
+
+    ``{"solved": f, "trials": N, "rate": f / N, "beyond": {arm name: successes on the seeds the floor misses}}``,
+    over the same pairs as :func:`analyse_records` (those before an early stop).
+    """
+    from lerobot.envs.configs import EnvConfig
+    from lerobot_env_embodied import do_nothing_floor
+
+    from lerobot_embodied.floors import SUITE_ENV_TYPES
+
+    pairs = _complete_pairs(records)
+    if test is not None and test.stopped:
+        pairs = dict(list(pairs.items())[: test.n_pairs])
+    if args.env not in SUITE_ENV_TYPES or not pairs:
+        return
+    seeds = [int(p["a"]["seed"]) for p in pairs.values()]
+    solved = do_nothing_floor(EnvConfig.get_choice_class(args.env)(**args.env_kwargs), seeds)
+    beyond = {
+        name: sum(1 for p, z in zip(pairs.values(), solved) if p[arm]["success"] and not z)
+        for arm, name in zip(("a", "b"), arm_labels(args))
+    }
+    n, f = len(seeds), sum(solved)
+    task = str(args.env_kwargs.get("task", args.env))
+    an.floors[task] = {"solved": f, "trials": n, "rate": f / n, "beyond": beyond}
 
 
 def compare_main(argv: list[str]) -> int:
@@ -508,6 +536,10 @@ def compare_main(argv: list[str]) -> int:
         print(f"sequential verdict after {pairs} pairs: {word} (S={test.s:+d}, {test.discordant} discordant)")
     for c in an.comparisons:  # the sequential decision is the valid one when the test ran
         print(report_mod.verdict(c, an.level, test.to_dict() if test is not None else None))
+    for task, fl in an.floors.items():
+        beyond = ", ".join(f"{pol} {k}/{fl['trials'] - fl['solved']}" for pol, k in fl["beyond"].items())
+        print(f"do-nothing floor ({task}): {fl['solved']}/{fl['trials']} of the paired seeds start solved; "
+              f"successes beyond it: {beyond}")  # fmt: skip
     print(f"report: {out / 'report.md'}")
     if args.fail_if_worse and a_is_worse(an, test, args.alpha):
         print("policy_a is significantly worse than policy_b (--fail-if-worse)", file=sys.stderr)

@@ -203,7 +203,8 @@ class Analysis:
     sequential: dict | None = None
     notes: list[str] = field(default_factory=list)
     floors: dict[str, dict] = field(default_factory=dict)
-    """task -> ``{"solved": f, "trials": N, "rate": f / N}``: seeds that a do-nothing policy solves, where known."""
+    """task -> ``{"solved": f, "trials": N, "rate": f / N[, "beyond": {policy: successes on the other seeds}]}``:
+    seeds that a do-nothing policy solves, where known."""
 
     def to_dict(self) -> dict:
         return {
@@ -388,6 +389,12 @@ def write_report(
              for a in analysis.arms],
         )
     )  # fmt: skip
+    for task, fl in analysis.floors.items():
+        beyond = ", ".join(
+            f"{pol} {k}/{fl['trials'] - fl['solved']}" for pol, k in fl.get("beyond", {}).items()
+        )
+        md += ["", f"Do-nothing floor ({task}): {fl['solved']} / {fl['trials']} of these seeds start solved, so a "
+               f"policy that never moves scores {fl['rate']:.3f}." + (f" Successes beyond it: {beyond}." if beyond else "")]  # fmt: skip
     if analysis.comparisons:
         md += ["", "## Comparisons", ""]
         md.append(

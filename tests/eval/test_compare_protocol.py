@@ -166,3 +166,21 @@ def test_too_few_trials_to_ever_reject_is_noted(fake_lerobot, tmp_path):
     out = tmp_path / "tiny"
     assert compare_main([*BASE, "trials=3", "sequential=true", f"out={out}"]) == 0
     assert "no outcome can reach significance" in (out / "report.md").read_text()
+
+
+def test_report_carries_the_do_nothing_floor_of_the_paired_seeds(fake_lerobot, tmp_path, capsys):
+    from lerobot_env_embodied import FetchEnv, do_nothing_floor
+
+    out = tmp_path / "cmp"
+    assert compare_main([*BASE, "trials=40", "seed=1000", f"out={out}"]) == 0
+    floor = do_nothing_floor(FetchEnv(task="FetchPush-v4"), range(1000, 1040))
+    assert 0 < sum(floor) < 40  # some of these seeds start solved (the block in the goal)
+    recs = read_episodes(out / "episodes.jsonl")
+    expect = {arm: sum(1 for r in recs if r["arm"] == arm and r["success"] and not floor[r["seed"] - 1000])
+              for arm in ("a", "b")}  # fmt: skip
+    fl = json.loads((out / "report.json").read_text())["floors"]["FetchPush-v4"]
+    assert (fl["solved"], fl["trials"]) == (sum(floor), 40)
+    assert sorted(fl["beyond"].values()) == sorted(expect.values())
+    printed = capsys.readouterr().out
+    assert f"do-nothing floor (FetchPush-v4): {sum(floor)}/40 of the paired seeds start solved" in printed
+    assert "Do-nothing floor (FetchPush-v4)" in (out / "report.md").read_text()
