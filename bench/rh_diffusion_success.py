@@ -52,7 +52,7 @@ def main() -> None:
 
     from lerobot_embodied_eval.intervals import proportion_ci
     from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact
-    from lerobot_env_embodied import FetchEnv
+    from lerobot_env_embodied import FetchEnv, do_nothing_floor
 
     from lerobot_embodied.record import RecordDemosConfig, record_demos
 
@@ -75,14 +75,22 @@ def main() -> None:
         ci = proportion_ci(sum(successes), len(successes))
         print(f"{name}: {steps} steps ({step_s * 1000:.0f} ms/step), success {sum(successes)}/{len(successes)} "
               f"[{ci.low:.2f}, {ci.high:.2f}]", flush=True)  # fmt: skip
+    # The do-nothing floor of the evaluation seeds (FetchPush seeds whose block starts in the goal) and the
+    # successes beyond it, so 5/50 can be told from a policy that never moves.
+    floor = do_nothing_floor(FetchEnv(task="FetchPush-v4"), range(1000, 1000 + args.eval_episodes))
+    n_floor = sum(floor)
+    beyond = {name: sum(1 for s, z in zip(sc, floor) if s and not z) for name, (_, _, sc) in rows.items()}
+    print(f"do-nothing floor {n_floor}/{len(floor)} of the evaluation seeds; beyond it: "
+          + ", ".join(f"{name} {k}/{len(floor) - n_floor}" for name, k in beyond.items()))  # fmt: skip
     a, b = rows.values()
     pc = PairedCounts.from_outcomes(a[2], b[2])
     p = f"{mcnemar_exact(pc).pvalue:.3g}"
     print(f"paired by seed: McNemar exact p = {p}")
     if args.json:
         doc = {"budget_s": args.budget, "episodes": args.episodes, "eval_episodes": args.eval_episodes,
-               "threads": args.threads, "mcnemar_p": mcnemar_exact(pc).pvalue,
-               "policies": {name: {"steps": st, "step_s": ss, "successes": sum(sc), "trials": len(sc)}
+               "threads": args.threads, "mcnemar_p": mcnemar_exact(pc).pvalue, "floor": n_floor,
+               "policies": {name: {"steps": st, "step_s": ss, "successes": sum(sc), "trials": len(sc),
+                                   "beyond_floor": beyond[name]}
                             for name, (st, ss, sc) in rows.items()}}  # fmt: skip
         Path(args.json).write_text(json.dumps(doc, indent=2))
     if args.write_results:
@@ -94,13 +102,14 @@ def main() -> None:
             f"the end, {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC). Both trained with `lerobot train` "
             f"(fast data path), batch 64, {args.budget:.0f} s of training each (steps = budget / the per-step update + data time that LeRobot's tracker logs in an 80-step calibration run), "
             f"evaluated with `lerobot eval` on seeds 1000..{999 + args.eval_episodes}.\n",
-            "| policy | steps | ms/step | success | 95% Wilson |",
-            "|---|---|---|---|---|",
+            "| policy | steps | ms/step | success | 95% Wilson | do-nothing floor | beyond the floor |",
+            "|---|---|---|---|---|---|---|",
         ]
         for name, (steps, step_s, succ) in rows.items():
             ci = proportion_ci(sum(succ), len(succ))
             lines.append(f"| {name} | {steps} | {step_s * 1000:.0f} | {sum(succ)}/{len(succ)} | "
-                         f"[{ci.low:.2f}, {ci.high:.2f}] |")  # fmt: skip
+                         f"[{ci.low:.2f}, {ci.high:.2f}] | {n_floor}/{len(succ)} | "
+                         f"{beyond[name]}/{len(succ) - n_floor} |")  # fmt: skip
         lines.append(f"\nPaired by seed, McNemar exact p = {p}.\n")
         with open(Path(__file__).with_name("RESULTS.md"), "a", encoding="utf-8") as f:
             f.write("\n".join(lines))

@@ -198,7 +198,9 @@ def _success_rows(js: Path) -> list[Row]:
 
     def fmt(r):
         ci = proportion_ci(r["successes"], r["trials"])
-        return f"{r['successes']}/{r['trials']} [{ci.low:.2f}, {ci.high:.2f}], {r['steps']} steps"
+        floor = (f", floor {doc['floor']}/{r['trials']}, beyond {r['beyond_floor']}/{r['trials'] - doc['floor']}"
+                 if "floor" in doc else "")  # fmt: skip
+        return f"{r['successes']}/{r['trials']} [{ci.low:.2f}, {ci.high:.2f}]{floor}, {r['steps']} steps"
 
     return [
         Row(

@@ -82,9 +82,12 @@ def test_rows_are_oriented_so_that_above_one_means_ours_is_better(run_all, tmp_p
 def test_every_parser_reads_the_json_its_script_writes(run_all, tmp_path):
     docs = {
         "success": {"budget_s": 90.0, "episodes": 50, "eval_episodes": 50, "threads": 2, "mcnemar_p": 0.125,
-                    "policies": {"rh_diffusion": {"steps": 6000, "step_s": 0.025, "successes": 11, "trials": 50},
+                    "floor": 5,
+                    "policies": {"rh_diffusion": {"steps": 6000, "step_s": 0.025, "successes": 11, "trials": 50,
+                                                  "beyond_floor": 6},
                                  "diffusion down_dims=[64,128,256]": {"steps": 1293, "step_s": 0.116,
-                                                                      "successes": 7, "trials": 50}}},
+                                                                      "successes": 7, "trials": 50,
+                                                                      "beyond_floor": 2}}},
         "data": {"episodes": 50, "batch": 64, "steps": [20, 120], "threads": 2, "ratio": 9.2,
                  "fast_data": {"samples_per_s": 2054.7, "t1": 16.4, "t2": 19.5},
                  "lerobot_train": {"samples_per_s": 223.8, "t1": 24.4, "t2": 53.0}},
@@ -100,6 +103,7 @@ def test_every_parser_reads_the_json_its_script_writes(run_all, tmp_path):
         paths[name].write_text(json.dumps(doc))
     (success,) = run_all._success_rows(paths["success"])
     assert success.ratio == pytest.approx(11 / 7) and "McNemar exact p = 0.125" in success.note
+    assert "floor 5/50, beyond 6/45" in success.ours and "floor 5/50, beyond 2/45" in success.reference
     (data,) = run_all._data_rows(paths["data"])
     assert data.ratio == pytest.approx(9.2)
     dagger, imitation = run_all._dagger_rows(paths["dagger"])

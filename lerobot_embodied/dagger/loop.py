@@ -167,6 +167,10 @@ class RoundRecord:
     seconds: dict[
         str, float
     ]  # collect, train, eval wall-clock; expert_query, learner_inference within collect
+    # The do-nothing floor of the evaluation seeds (the suite's env types; None otherwise): how many of them a policy
+    # that never moves solves, and the learner's successes on the others.
+    floor: int | None = None
+    beyond_floor: int | None = None
 
 
 def episode_seed(cfg: DaggerRunConfig, round_index: int, j: int) -> int:
@@ -431,6 +435,18 @@ def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
     return successes
 
 
+def eval_floor(cfg: DaggerRunConfig) -> list[bool] | None:
+    """Do-nothing success on the evaluation seeds (``eval_seed + j``), or None for an env type without a floor."""
+    from lerobot_env_embodied import do_nothing_floor
+
+    from lerobot_embodied.floors import SUITE_ENV_TYPES
+
+    if cfg.env.type not in SUITE_ENV_TYPES:
+        return None
+    first = cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed
+    return do_nothing_floor(cfg.env, [first + j for j in range(cfg.eval_episodes)])
+
+
 def collect_round(
     cfg: DaggerRunConfig,
     round_index: int,
@@ -571,6 +587,9 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
         )
     envs = _make_envs(cfg.env, cfg.n_envs, need_expert=human is None)
     try:
+        floor: list[bool] | None = (
+            None  # the evaluation seeds' do-nothing floor, computed once when first needed
+        )
         for r in range(len(records), cfg.rounds + 1):
             beta = schedule(r)
             t_round = time.perf_counter()
@@ -594,6 +613,9 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
             t0 = time.perf_counter()
             successes = evaluate(cfg, ckpt, envs)
             t_eval = time.perf_counter() - t0
+            if floor is None:
+                floor = eval_floor(cfg) or []
+            beyond = sum(1 for ok, z in zip(successes, floor) if ok and not z) if floor else None
             ci = proportion_ci(sum(successes), len(successes), method="wilson", level=cfg.level)
             stored = _round_counts_from_dataset(p["root"], r)
             from .aggregate import read_provenance
@@ -634,13 +656,17 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
                     "learner_inference": round(acc["timing"]["learner_inference"], 3),
                     "human": round(acc["timing"]["human"], 3),
                 },
+                floor=sum(floor) if floor else None,
+                beyond_floor=beyond,
             )
             records.append(asdict(rec))
             _atomic_write_json(p["rounds"], {"config": run_config, "rounds": records})
             plot_learning_curve(records, p["curve"], title=f"DAgger on {cfg.env.type}/{cfg.env.task}")
             log.info(
-                "round %d: beta=%.3f labels=%d success=%.3f [%.3f, %.3f]",
+                "round %d: beta=%.3f labels=%d success=%.3f [%.3f, %.3f]%s",
                 r, beta, total_labels, ci.estimate, ci.low, ci.high,
+                f"; do-nothing floor {sum(floor)}/{len(floor)}, beyond it {beyond}/{len(floor) - sum(floor)}"
+                if floor else "",
             )  # fmt: skip
             if on_round is not None:
                 on_round(records[-1])

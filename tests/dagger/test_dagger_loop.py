@@ -36,6 +36,9 @@ def test_two_round_loop_writes_every_output(two_rounds):
     for r in records:
         assert 0.0 <= r["ci_low"] <= r["success_rate"] <= r["ci_high"] <= 1.0
         assert r["eval_episodes"] == 2 and len(r["eval_successes"]) == 2
+        # the do-nothing floor of the evaluation seeds, and the successes beyond it
+        assert r["floor"] is not None and 0 <= r["floor"] <= 2
+        assert r["beyond_floor"] <= min(sum(r["eval_successes"]), 2 - r["floor"])
         assert (
             out / "checkpoints" / f"round_{r['round']}" / "pretrained_model" / "model.safetensors"
         ).exists()

@@ -1,7 +1,8 @@
 """FetchPush's recovering expert (issue 20 item 1): a stateless vector field that corrects a drift instead of lifting
 and restarting. Bars: alone >= 48/50 seeds; >= 45/50 with sigma = 0.3 Gaussian noise on the executed actions; the
-label changes by at most 1 per cm of gripper motion at random states 6-20 cm from the block. The earlier scripted
-expert stays selectable (``env.expert=scripted``); its labels jump where its rules switch."""
+label changes by at most 1 per cm of gripper motion at random states 6-20 cm from the block. The scripted expert
+stays the default (``env.expert``; its demos train better, see bench/RESULTS.md); its labels jump where its rules
+switch."""
 
 from __future__ import annotations
 
@@ -33,9 +34,9 @@ def _successes(expert: str, sigma: float) -> list[bool]:
         env.close()
 
 
-def test_the_recovering_expert_is_the_default():
-    assert le.FetchEnv().expert == "recovering"
-    assert make("fetch", task=PUSH).unwrapped.expert == "recovering"
+def test_the_scripted_expert_is_the_default_and_recovering_is_selectable():
+    assert le.FetchEnv().expert == "scripted"
+    assert make("fetch", task=PUSH, expert="recovering").unwrapped.expert == "recovering"
 
 
 @pytest.mark.parametrize(("sigma", "bar"), [(0.0, 48), (0.3, 45)])
@@ -46,12 +47,12 @@ def test_recovering_expert_success(sigma, bar):
     )
 
 
-def test_the_scripted_expert_stays_selectable():
+def test_the_two_experts_differ_and_both_demonstrate():
     env = make("fetch", task=PUSH, expert="scripted")
     env.reset(seed=0)
     scripted = env.unwrapped.expert_action()
     env.close()
-    env2 = make("fetch", task=PUSH)
+    env2 = make("fetch", task=PUSH, expert="recovering")
     env2.reset(seed=0)
     recovering = env2.unwrapped.expert_action()
     env2.close()

@@ -182,8 +182,8 @@ class FetchEnv(_EmbodiedEnvConfig):
     # environment_state layout: "relative" (block - gripper, goal - block, ...; default) or "world" (the older
     # absolute layout with block Euler angles). A checkpoint runs only on the layout it was trained on.
     obs_layout: str = _fetch.DEFAULT_OBS_LAYOUT
-    # The expert that labels demos and DAgger rounds (``expert_action()``): "recovering" (default; FetchPush's
-    # stateless vector field that corrects instead of restarting) or "scripted" (the earlier push expert).
+    # The expert that labels demos and DAgger rounds (``expert_action()``): "scripted" (default) or "recovering"
+    # (FetchPush's stateless vector field that corrects a drift instead of lifting and restarting).
     expert: str = _fetch.DEFAULT_EXPERT
 
     def __post_init__(self):

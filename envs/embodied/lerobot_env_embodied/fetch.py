@@ -61,14 +61,16 @@ CAMERA_CONFIG: dict[str, Any] = {
     "lookat": np.array([1.3, 0.75, 0.42]),
 }
 
-#: The experts ``expert_action()`` can answer with (``--env.expert``). ``recovering`` (the default): FetchPush's
-#: stateless vector field in the block/goal frame (:mod:`lerobot_env_embodied.field_expert`; it corrects a drift
-#: instead of lifting and restarting); FetchReach's and FetchPickAndPlace's controllers are already stateless and
-#: recovering (PickAndPlace re-grasps a dropped block: it re-plans from the block's position every step), so both
-#: names give the same expert there. ``scripted``: the earlier rule-based push expert (approach from above, lift to
-#: recover), kept for comparison and for datasets recorded before 2026-12-20.
+#: The experts ``expert_action()`` can answer with (``--env.expert``). ``scripted`` (the default): the rule-based
+#: experts (FetchPush: approach from above, push, lift to recover). ``recovering``: FetchPush's stateless vector field
+#: in the block/goal frame (:mod:`lerobot_env_embodied.field_expert`; it corrects a drift instead of lifting and
+#: restarting, and its label changes smoothly with the state). It is not the default because it is slower (median
+#: 24.5 vs 15.5 steps to success on seeds 0..49) and rh_diffusion learns less from its demos (31/100 vs 97/100 after
+#: 2000 steps on 100 demos; bench/RESULTS.md). FetchReach's and FetchPickAndPlace's controllers are already stateless
+#: (PickAndPlace re-grasps a dropped block: it re-plans from the block's position every step), so both names give
+#: the same expert there.
 FETCH_EXPERTS: tuple[str, ...] = ("recovering", "scripted")
-DEFAULT_EXPERT = "recovering"
+DEFAULT_EXPERT = "scripted"
 
 
 def check_expert(expert: str) -> str:
@@ -210,7 +212,7 @@ def fetch_expert_action(
         task: a Fetch task id (see ``FETCH_TASKS``).
         agent_pos: (10,) as built by :func:`split_fetch_obs`.
         environment_state: (De,) in either layout; only the block (0:3) and the goal (last 3) are read.
-        expert: one of ``FETCH_EXPERTS`` ("recovering" by default; "scripted" for the earlier push expert).
+        expert: one of ``FETCH_EXPERTS`` ("scripted" by default; "recovering" for FetchPush's vector field).
 
     Returns:
         action float32 (4,) in [-1, 1].
@@ -297,7 +299,7 @@ class FetchTaskEnv(gym.Env):
         render_mode: "rgb_array".
         randomize: ``RandomizationConfig``, a dict or None (off).
         obs_layout: ``environment_state`` layout, "relative" (default) or "world" (see the module docstring).
-        expert: which expert ``expert_action()`` answers with, one of ``FETCH_EXPERTS`` (default "recovering").
+        expert: which expert ``expert_action()`` answers with, one of ``FETCH_EXPERTS`` (default "scripted").
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
