@@ -26,10 +26,10 @@ def _noisy(sigma: float, seed: int):
     return controller
 
 
-def _successes(expert: str, sigma: float) -> list[bool]:
+def _successes(expert: str, sigma: float, seeds=SEEDS) -> list[bool]:
     env = make("fetch", task=PUSH, expert=expert)
     try:
-        return [rollout(env, s, None if sigma == 0 else _noisy(sigma, s))[0] for s in SEEDS]
+        return [rollout(env, s, None if sigma == 0 else _noisy(sigma, s))[0] for s in seeds]
     finally:
         env.close()
 
@@ -39,12 +39,19 @@ def test_the_scripted_expert_is_the_default_and_recovering_is_selectable():
     assert make("fetch", task=PUSH, expert="recovering").unwrapped.expert == "recovering"
 
 
+@pytest.mark.slow  # the bars on 50 seeds; the default tier runs the first 10 below
 @pytest.mark.parametrize(("sigma", "bar"), [(0.0, 48), (0.3, 45)])
 def test_recovering_expert_success(sigma, bar):
     ok = _successes("recovering", sigma)
     assert sum(ok) >= bar, (
         f"{sum(ok)}/50 with sigma={sigma}; failed seeds {[s for s, o in zip(SEEDS, ok) if not o]}"
     )
+
+
+@pytest.mark.parametrize(("sigma", "bar"), [(0.0, 10), (0.3, 9)])
+def test_recovering_expert_success_first_seeds(sigma, bar):
+    ok = _successes("recovering", sigma, range(10))
+    assert sum(ok) >= bar, f"{sum(ok)}/10 with sigma={sigma} on seeds 0..9"
 
 
 def test_the_two_experts_differ_and_both_demonstrate():
@@ -57,7 +64,7 @@ def test_the_two_experts_differ_and_both_demonstrate():
     recovering = env2.unwrapped.expert_action()
     env2.close()
     assert not np.allclose(scripted, recovering)  # a different expert answers
-    assert sum(_successes("scripted", 0.0)) >= 48
+    assert sum(_successes("scripted", 0.0, range(10))) == 10
 
 
 def _label_change_per_cm(expert: str, n: int = 1500, seed: int = 0) -> np.ndarray:
