@@ -336,29 +336,15 @@ def a_is_worse(an: report_mod.Analysis, test: SequentialTest | None, alpha: floa
 
 
 def _load_policy(spec: str, env_cfg, device: str | None):
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.envs.factory import make_env_pre_post_processors
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot_embodied.loading import load_policy
 
     try:
-        cfg = PreTrainedConfig.from_pretrained(spec)
+        return load_policy(spec, env_cfg, device=device)
     except Exception as e:  # a missing dir, a Hub id not in the offline cache, a bad config.json
         raise CompareError(
             f"Cannot load policy {spec!r}: {e}. Pass a `pretrained_model` directory written by lerobot-train "
             "(outputs/.../checkpoints/<step>/pretrained_model) or a Hub id available offline."
         ) from e
-    cfg.pretrained_path = spec
-    if device:
-        cfg.device = device
-    policy = make_policy(cfg=cfg, env_cfg=env_cfg)
-    policy.eval()
-    pre, post = make_pre_post_processors(
-        policy_cfg=cfg,
-        pretrained_path=spec,
-        preprocessor_overrides={"device_processor": {"device": str(policy.config.device)}},
-    )
-    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=cfg)
-    return {"policy": policy, "pre": pre, "post": post, "env_pre": env_pre, "env_post": env_post}
 
 
 def _make_env(args: CompareArgs):

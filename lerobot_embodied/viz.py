@@ -190,20 +190,21 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     """
     import rerun as rr
     import torch
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.envs.factory import make_env, make_env_pre_post_processors
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot.envs.factory import make_env
     from lerobot.scripts.lerobot_eval import rollout
 
-    policy_cfg = PreTrainedConfig.from_pretrained(policy_path)
-    policy_cfg.pretrained_path = policy_path
-    policy_cfg.device = "cpu"
+    from lerobot_embodied.loading import load_policy
+
+    loaded = load_policy(policy_path, env_cfg, device="cpu")
+    policy, pre, post, env_pre, env_post = (
+        loaded.policy,
+        loaded.pre,
+        loaded.post,
+        loaded.env_pre,
+        loaded.env_post,
+    )
     envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
     vec_env = next(iter(next(iter(envs.values())).values()))
-    policy = make_policy(policy_cfg, env_cfg=env_cfg)
-    policy.eval()
-    pre, post = make_pre_post_processors(policy_cfg, pretrained_path=policy_path)
-    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
 
     plans: list[tuple[int, np.ndarray]] = []
     tokens: list[tuple[int, np.ndarray]] = []  # (first step of the plan, its K action tokens)
@@ -229,7 +230,7 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     vec_env.close()
     done = data["done"][0].numpy()
     steps = int(np.argmax(done) + 1) if done.any() else len(done)
-    rec = _stream(f"rollout/{policy_cfg.type}/{env_cfg.type}/{env_cfg.task}/seed_{seed}", save, spawn)
+    rec = _stream(f"rollout/{policy.config.type}/{env_cfg.type}/{env_cfg.task}/seed_{seed}", save, spawn)
     obs = data["observation"]
     fps = env_cfg.fps
     for t in range(steps):

@@ -103,26 +103,16 @@ class StudentView:
         return seen
 
 
-def load_learner(path: str, env_cfg, *, device: str = "cpu") -> dict[str, Any]:
+def load_learner(path: str, env_cfg, *, device: str = "cpu"):
     """Load a saved policy (any type; ``dagger`` too) and its processors for rollouts from ``path``.
 
     Returns:
-        ``{"policy", "pre", "post", "env_pre", "env_post"}``.
+        a :class:`lerobot_embodied.loading.LoadedPolicy` (``bundle["policy"]``, ``["pre"]``, ``["post"]``,
+        ``["env_pre"]``, ``["env_post"]``).
     """
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.envs.factory import make_env_pre_post_processors
-    from lerobot.policies.factory import make_policy, make_pre_post_processors
+    from lerobot_embodied.loading import load_policy
 
-    cfg = PreTrainedConfig.from_pretrained(path)
-    cfg.pretrained_path = path
-    cfg.device = device
-    policy = make_policy(cfg=cfg, env_cfg=env_cfg)
-    policy.eval()
-    pre, post = make_pre_post_processors(
-        policy_cfg=cfg, pretrained_path=path, preprocessor_overrides={"device_processor": {"device": device}}
-    )
-    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=cfg)
-    return {"policy": policy, "pre": pre, "post": post, "env_pre": env_pre, "env_post": env_post}
+    return load_policy(path, env_cfg, device=device)
 
 
 def _learner_actions(bundle: dict, raw_obs: list[dict], task: str, history: list | None = None) -> np.ndarray:

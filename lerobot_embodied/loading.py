@@ -1,0 +1,59 @@
+"""One loader for "a policy and its processors, for rollouts on an env": used by `lerobot compare`, the DAgger loop
+and the Rerun rollout recorder.
+
+LeRobot builds the four pieces a rollout needs separately (``make_policy``, ``make_pre_post_processors`` from the
+checkpoint's saved pipelines, ``make_env_pre_post_processors``); :func:`load_policy` builds them once, the way
+``lerobot-eval`` does, and returns them typed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass
+class LoadedPolicy:
+    """A pretrained policy in eval mode with the processors ``lerobot-eval``'s rollout applies around it.
+
+    ``bundle["policy"]`` style access is kept (``__getitem__``) for callers that treat it as a mapping.
+    """
+
+    policy: Any  # a lerobot PreTrainedPolicy
+    pre: Any  # the checkpoint's saved preprocessor pipeline (normalization, device)
+    post: Any  # its postprocessor (unnormalization)
+    env_pre: Any  # LeRobot's env-side pre / post processors for this env and policy
+    env_post: Any
+
+    def __getitem__(self, key: str) -> Any:
+        return getattr(self, key)
+
+
+def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolicy:
+    """Load a pretrained policy (a ``pretrained_model`` folder or a Hub id in the cache) for rollouts on ``env_cfg``.
+
+    Args:
+        path: the checkpoint folder or Hub id (``PreTrainedConfig.from_pretrained`` resolves either).
+        env_cfg: the LeRobot ``EnvConfig`` the rollouts run on (features and env processors come from it).
+        device: where to run it (``None``: the device the checkpoint's config names).
+
+    Raises whatever ``PreTrainedConfig.from_pretrained`` raises for a missing or malformed checkpoint; callers
+    turn that into their own one-line error.
+    """
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.envs.factory import make_env_pre_post_processors
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    cfg = PreTrainedConfig.from_pretrained(path)
+    cfg.pretrained_path = path
+    if device:
+        cfg.device = device
+    policy = make_policy(cfg=cfg, env_cfg=env_cfg)
+    policy.eval()
+    pre, post = make_pre_post_processors(
+        policy_cfg=cfg,
+        pretrained_path=path,
+        preprocessor_overrides={"device_processor": {"device": str(policy.config.device)}},
+    )
+    env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=cfg)
+    return LoadedPolicy(policy=policy, pre=pre, post=post, env_pre=env_pre, env_post=env_post)
