@@ -7,7 +7,6 @@ on ``sys.path`` (``python bench/x.py`` puts it there; ``import_common()`` in a s
 from __future__ import annotations
 
 import json
-import os
 import re
 import subprocess
 import sys
@@ -26,8 +25,10 @@ TRAINING_STARTS = re.compile(r"Start offline training|cfg\.steps=\d+ dataset\.nu
 
 
 def subprocess_env(threads: int) -> dict[str, str]:
-    """This process's environment with ``OMP_NUM_THREADS=threads`` (torch intra-op threads of the child)."""
-    return {**os.environ, "OMP_NUM_THREADS": str(threads)}
+    """The suite's run environment (``lerobot_embodied.runenv``) with ``OMP_NUM_THREADS=threads`` for the child."""
+    from lerobot_embodied.runenv import child_env
+
+    return child_env(OMP_NUM_THREADS=str(threads))
 
 
 @dataclass

@@ -216,18 +216,10 @@ def _lerobot_executable() -> list[str]:
 
 
 def _child_env() -> dict[str, str]:
-    """The environment of every step: offline, headless, one torch thread unless the caller set otherwise."""
-    env = dict(os.environ)
-    for key, value in (
-        ("HF_HUB_OFFLINE", "1"),
-        ("MUJOCO_GL", "egl"),
-        ("OMP_NUM_THREADS", "1"),
-        ("WANDB_MODE", "disabled"),
-        ("TOKENIZERS_PARALLELISM", "false"),
-    ):
-        env.setdefault(key, value)
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+    """The environment of every step: :data:`lerobot_embodied.runenv.RUN_ENV` unless the caller set otherwise."""
+    from lerobot_embodied.runenv import child_env
+
+    return child_env(PYTHONUNBUFFERED="1")
 
 
 def _watch_lines(path: Path, total: int, desc: str, stop: threading.Event) -> None:

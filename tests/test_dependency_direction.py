@@ -45,3 +45,17 @@ def test_imported_tops_reads_lazy_imports(tmp_path):
         "import os\n\ndef g():\n    from lerobot_embodied.args import CliError\n    from . import x\n"
     )
     assert imported_tops(f) == {"os", "lerobot_embodied"}
+
+
+def test_the_shell_spells_the_same_run_environment():
+    """The Makefile's RUN_ENV and examples/demo.sh set what lerobot_embodied.runenv.RUN_ENV says, nothing else."""
+    import re
+
+    from lerobot_embodied.runenv import RUN_ENV
+
+    make = (ROOT / "Makefile").read_text()
+    block = re.search(r"^RUN_ENV := (.*)$", make, re.M).group(1)
+    assert dict(kv.split("=", 1) for kv in block.split()) == RUN_ENV
+    demo = (ROOT / "examples" / "demo.sh").read_text()
+    for key, value in RUN_ENV.items():
+        assert f"{key}=${{{key}:-{value}}}" in demo, f"examples/demo.sh does not default {key} to {value}"
