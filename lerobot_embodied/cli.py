@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Callable
 
@@ -176,6 +177,49 @@ def _split_fast_data(tokens: list[str]) -> tuple[list[str], str]:
     return rest, value
 
 
+def _split_launcher(tokens: list[str]) -> tuple[list[str], str | None, int]:
+    """Take ``launcher=accelerate`` and ``num_processes=N`` out of the tokens (default: this process, no launcher)."""
+    rest, launcher, n = [], None, 1
+    for tok in tokens:
+        key, _, value = tok.lstrip("-").partition("=")
+        if key == "launcher":
+            if value not in ("accelerate", "none"):
+                raise CliError(
+                    f"launcher must be accelerate or none; got {value!r}. E.g. launcher=accelerate."
+                )
+            launcher = None if value == "none" else value
+        elif key == "num_processes":
+            if not value.isdigit() or int(value) < 1:
+                raise CliError(
+                    f"num_processes must be a positive integer; got {value!r}. E.g. num_processes=2."
+                )
+            n = int(value)
+        else:
+            rest.append(tok)
+    if n > 1 and launcher is None:
+        raise CliError(
+            f"num_processes={n} needs launcher=accelerate (one process trains without a launcher)."
+        )
+    return rest, launcher, n
+
+
+def launch_command(flags: list[str], num_processes: int, *, gpus: int) -> list[str]:
+    """The multi-process ``lerobot-train`` command ``lerobot train launcher=accelerate`` runs.
+
+    With at least ``num_processes`` CUDA devices: ``accelerate launch --multi_gpu --num_processes N -m
+    lerobot.scripts.lerobot_train FLAGS``. On CPU, accelerate's multi-CPU mode needs MPI, so the same script runs
+    under PyTorch's own launcher (``python -m torch.distributed.run --nproc_per_node N``), whose environment
+    LeRobot's ``Accelerator`` picks up (DDP over gloo). The fast data path is single-process: multi-process runs
+    go through lerobot-train's own data path, whose sampler gives each rank its shard.
+    """
+    script = ["-m", "lerobot.scripts.lerobot_train", *flags]
+    if gpus >= num_processes:
+        return [sys.executable, "-m", "accelerate.commands.launch", "--multi_gpu",
+                "--num_processes", str(num_processes), *script]  # fmt: skip
+    return [sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", str(num_processes),
+            *script]  # fmt: skip
+
+
 def _dataset_is_low_dimensional(flags: list[str]) -> bool:
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
@@ -201,6 +245,7 @@ def cmd_train(tokens: list[str]) -> int:
 
     tokens, fast = _split_fast_data(tokens)
     tokens, threads = _split_threads(tokens)
+    tokens, launcher, num_processes = _split_launcher(tokens)
     flags = train_flags(tokens)
     register_plugins()
     helping = any(f in ("-h", "--help") for f in flags)
@@ -221,6 +266,19 @@ def cmd_train(tokens: list[str]) -> int:
             import torch
 
             torch.set_num_threads(n)
+    if launcher is not None and not helping:
+        import subprocess
+
+        import torch
+
+        if fast == "true":
+            raise CliError(
+                "fast_data=true trains in one process; drop it (or fast_data=false) with launcher=."
+            )
+        cmd = launch_command(flags, num_processes, gpus=torch.cuda.device_count())
+        env = {**os.environ, "OMP_NUM_THREADS": str(train_threads(flags, threads) or os.environ.get(
+            "OMP_NUM_THREADS", "1"))}  # fmt: skip
+        return subprocess.run(cmd, env=env).returncode
     if not helping and fast != "false":
         use_fast = fast == "true" or _dataset_is_low_dimensional(flags)
         if use_fast:

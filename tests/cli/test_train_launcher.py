@@ -1,0 +1,81 @@
+"""`lerobot train launcher=accelerate num_processes=N` (issue 21 part 1): the multi-process command it builds, its
+refusals, and (slow tier) a real 2-process DDP run on CPU (gloo) that writes a checkpoint lerobot-eval can load."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from lerobot_embodied.args import CliError
+from lerobot_embodied.cli import _split_launcher, launch_command
+
+BIN = Path(sys.executable).parent
+
+
+def test_cpu_uses_torchrun_and_gpus_use_accelerate():
+    flags = ["--policy.type=rh_diffusion", "--steps=4"]
+    cpu = launch_command(flags, 2, gpus=0)
+    assert cpu[1:6] == ["-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2"]
+    assert cpu[6:] == ["-m", "lerobot.scripts.lerobot_train", *flags]
+    gpu = launch_command(flags, 2, gpus=2)
+    assert gpu[1:6] == ["-m", "accelerate.commands.launch", "--multi_gpu", "--num_processes", "2"]
+
+
+@pytest.mark.parametrize(
+    ("tokens", "needle"),
+    [(["num_processes=2"], "needs launcher=accelerate"), (["launcher=ray"], "launcher must be accelerate or none"),
+     (["launcher=accelerate", "num_processes=0"], "num_processes must be a positive integer")],
+)  # fmt: skip
+def test_bad_launcher_options_name_the_fix(tokens, needle):
+    with pytest.raises(CliError, match=needle):
+        _split_launcher(tokens)
+
+
+def test_launcher_tokens_are_taken_out():
+    assert _split_launcher(["steps=2", "launcher=accelerate", "num_processes=2"]) == (
+        ["steps=2"],
+        "accelerate",
+        2,
+    )
+
+
+@pytest.mark.slow  # two training processes and a lerobot-eval
+@pytest.mark.timeout(900)
+def test_two_process_training_writes_a_checkpoint_that_evaluates(tmp_path):
+    from lerobot_env_embodied import FetchEnv
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    root, _ = record_demos(RecordDemosConfig(env=FetchEnv(task="FetchReach-v4"), episodes=2, repo_id="local/reach",
+                                             root=str(tmp_path / "reach"), seed=0))  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [str(BIN / "lerobot"), "train", "launcher=accelerate", "num_processes=2", "policy=rh_diffusion",
+         "policy.down_dims=[16,32]", "policy.state_encoder_dim=16", "policy.diffusion_step_embed_dim=16",
+         "dataset.repo_id=local/reach", f"dataset.root={root}", "steps=4", "batch_size=4", "save_freq=4",
+         "log_freq=1", f"output_dir={out}"],
+        env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-3000:]
+    assert "Effective batch size: 4 x 2 = 8" in log  # two ranks
+    ckpt = out / "checkpoints" / "000004" / "pretrained_model"
+    assert (ckpt / "model.safetensors").exists()
+    ev = subprocess.run(
+        [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchReach-v4",
+         "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={tmp_path / 'eval'}"],
+        env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert ev.returncode == 0, (ev.stdout + ev.stderr)[-3000:]
+    assert (
+        len(
+            json.loads((tmp_path / "eval" / "eval_info.json").read_text())["per_task"][0]["metrics"][
+                "successes"
+            ]
+        )
+        == 1
+    )
