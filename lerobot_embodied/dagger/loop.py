@@ -418,12 +418,17 @@ def student_view(cfg: DaggerRunConfig, rngs: list[np.random.Generator]) -> Stude
     return StudentView(drop_env_state=cfg.student == "proprio", state_noise=cfg.state_noise, rngs=rngs)
 
 
+def first_eval_seed(cfg: DaggerRunConfig) -> int:
+    """The first evaluation seed: ``eval_seed``, or ``1_000_000 + seed`` (clear of the collection seeds)."""
+    return cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed
+
+
 def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
     """Success of the learner at ``ckpt`` alone (beta = 0) on seeds ``eval_seed + j``, j < eval_episodes."""
     from lerobot.utils.random_utils import set_seed
 
     bundle = load_learner(str(ckpt), cfg.env, device=cfg.device)
-    first = cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed
+    first = first_eval_seed(cfg)
     set_seed(first)
     successes: list[bool] = []
     for start in range(0, cfg.eval_episodes, cfg.n_envs):
@@ -443,7 +448,7 @@ def eval_floor(cfg: DaggerRunConfig) -> list[bool] | None:
 
     if cfg.env.type not in SUITE_ENV_TYPES:
         return None
-    first = cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed
+    first = first_eval_seed(cfg)
     return do_nothing_floor(cfg.env, [first + j for j in range(cfg.eval_episodes)])
 
 
@@ -769,7 +774,7 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "steps_per_round": cfg.steps_per_round,
         "warm_start": cfg.warm_start,
         "eval_episodes": cfg.eval_episodes,
-        "eval_seed": cfg.eval_seed if cfg.eval_seed is not None else 1_000_000 + cfg.seed,
+        "eval_seed": first_eval_seed(cfg),
         "batch_size": cfg.batch_size,
         "lr": cfg.lr,
         "learner": _learner_config(cfg),

@@ -94,8 +94,7 @@ def push_field_action(grip: np.ndarray, obj: np.ndarray, goal: np.ndarray) -> np
     over = 1.0 - smoothstep(r, 0.045, 0.075)
     z_target = obj[2] + HOVER * over * (1.0 - behind)
     v_z = np.clip(0.6 * (z_target - grip[2]), -V_MOVE, V_MOVE)
-    # Far from the block, descend only once clear of its footprint (lateral travel first, then down).
-    v = np.array([*_cap(v_xy, V_MOVE), v_z])
+    v = np.array([*_cap(v_xy, V_MOVE), v_z])  # the horizontal speed capped as a whole, keeping its direction
     action = np.zeros(4)
     action[:3] = np.clip(v / 0.05, -1.0, 1.0)
     return action.astype(np.float32)
