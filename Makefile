@@ -12,7 +12,7 @@ setup:
 	$(UV) sync --frozen --all-packages
 
 test: setup
-	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -m "not slow" -q
+	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -m "not slow" -q -n 2 --dist loadscope
 
 test-all: setup
 	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -q

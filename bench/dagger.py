@@ -47,6 +47,11 @@ def _learner(args):
             device="cpu",
             push_to_hub=False,
         )
+    if args.learner == "mlp":
+        # The suite's mlp baseline with its defaults (3x256, per-step, To 1): the classic DAgger learner.
+        from lerobot_policy_mlp import MlpConfig
+
+        return MlpConfig(device="cpu", push_to_hub=False)
     from lerobot_policy_rh_diffusion import RhDiffusionConfig
 
     return RhDiffusionConfig(
@@ -60,14 +65,16 @@ def _learner(args):
     )
 
 
-def _run(args, out: Path, *, rounds: int, demo_episodes: int, steps: int) -> tuple[list[dict], float]:
+def _run(
+    args, out: Path, *, rounds: int, demo_episodes: int, steps: int, on_round=None
+) -> tuple[list[dict], float]:
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
 
     from lerobot_embodied.dagger.loop import DaggerRunConfig, run_dagger
 
     cfg = DaggerRunConfig(
-        env=FetchEnv(task=args.task),
+        env=FetchEnv(task=args.task, expert=args.expert),
         policy=DaggerConfig(learner=_learner(args), device="cpu"),
         rounds=rounds,
         demo_episodes=demo_episodes,
@@ -81,10 +88,17 @@ def _run(args, out: Path, *, rounds: int, demo_episodes: int, steps: int) -> tup
         repo_id=f"local/{out.name}",
         seed=args.seed,
         warm_start=args.warm_start,
+        mixing=getattr(args, "mixing", "per_step"),
         resume=True,
     )
     t = time.perf_counter()
-    records = run_dagger(cfg, on_round=lambda r: print(_fmt(out.name, r), flush=True))
+
+    def report(r: dict) -> None:
+        if on_round is not None:
+            on_round(cfg, r)
+        print(_fmt(out.name, r), flush=True)
+
+    records = run_dagger(cfg, on_round=report)
     return records, time.perf_counter() - t
 
 
@@ -121,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
         default=False,
         help="DAgger fine-tunes round i-1's learner (default: retrains from scratch on the aggregate each round)",
     )
-    ap.add_argument("--learner", default="rh_diffusion", choices=["rh_diffusion", "act"])
+    ap.add_argument("--learner", default="rh_diffusion", choices=["rh_diffusion", "mlp", "act"])
+    ap.add_argument("--expert", default="scripted", help="the env's expert: scripted or recovering")
     ap.add_argument("--act-dim", type=int, default=128, help="act learner: transformer width")
     ap.add_argument("--lr", type=float, default=3e-4, help="act learner: AdamW learning rate")
     ap.add_argument("--horizon", type=int, default=16, help="learner's prediction horizon H")
@@ -131,9 +146,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default="outputs/bench_dagger")
     ap.add_argument("--write-results", action="store_true")
     ap.add_argument("--from-summary", help="re-render a finished run's summary.json (no training)")
+    ap.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        help="training seeds: more than one runs the multi-seed comparison (mean curves, bootstrap bands, "
+        "tests across seeds, perturbed evaluation); see run_seeds()",
+    )
+    ap.add_argument(
+        "--bc-episodes",
+        type=int,
+        nargs="+",
+        help="multi-seed: BC's demo budgets in episodes (default: DAgger's budget after every round)",
+    )
+    ap.add_argument("--mixing", default="per_step", choices=["per_step", "per_chunk"])
+    ap.add_argument("--jobs", type=int, default=2, help="multi-seed: runs in parallel (one process each)")
+    ap.add_argument("--action-noise", type=float, default=0.3, help="perturbed evaluation: action noise std")
+    ap.add_argument("--shove", type=float, default=0.05, help="perturbed evaluation: block shove (m)")
+    ap.add_argument("--shove-step", type=int, default=10, help="perturbed evaluation: the step of the shove")
     args = ap.parse_args(argv)
+    if args.seeds and len(args.seeds) > 1:
+        return run_seeds(args, argv)
     if args.from_summary:
         summary = json.loads(Path(args.from_summary).read_text())
+        if "rows" in summary:  # a multi-seed run
+            return render_seeds(summary, Path(args.from_summary).parent, write=args.write_results)
         vars(args).update(
             {k: v for k, v in summary["args"].items() if k not in ("from_summary", "write_results")}
         )
@@ -206,6 +243,8 @@ def _command(argv) -> str:
 
 
 def _learner_desc(args) -> str:
+    if args.learner == "mlp":
+        return "mlp (the suite's baseline with its defaults: 3 x 256 ReLU, To 1, H 1, Ta 1, lr 1e-3)"
     if args.learner == "act":
         return (
             f"LeRobot act without the VAE (width {args.act_dim}, 2 encoder + 1 decoder layers, chunk "
@@ -337,6 +376,336 @@ def _write_results(section: str, task: str) -> None:
     path = REPO / "bench" / "RESULTS.md"
     text = path.read_text() if path.exists() else "# Benchmark results\n"
     path.write_text(merge_results(text, section, task).rstrip("\n") + "\n")
+
+
+# ---- multi-seed comparison ----------------------------------------------------------------------------------
+
+
+def _perturbed_eval(args, cfg, ckpt: str) -> dict:
+    """Success of the learner at ``ckpt`` alone on ``cfg``'s evaluation seeds, with the test-time perturbation."""
+    import copy
+
+    from lerobot_env_embodied import PerturbationConfig
+
+    from lerobot_embodied.dagger.loop import _make_envs, eval_floor, evaluate
+
+    pcfg = copy.copy(cfg)
+    pcfg.env = copy.deepcopy(cfg.env)
+    pcfg.env.perturb = PerturbationConfig(
+        action_noise=args.action_noise, shove=args.shove, shove_step=args.shove_step
+    )
+    envs = _make_envs(pcfg.env, cfg.n_envs)
+    try:
+        successes = evaluate(pcfg, Path(ckpt), envs)
+    finally:
+        for e in envs:
+            e.close()
+    return {"successes": [bool(x) for x in successes], "floor": [bool(x) for x in (eval_floor(pcfg) or [])]}
+
+
+def _seed_job(job: dict) -> dict:
+    """One (arm, seed[, BC budget]) run in its own process: DAgger's rounds, or one BC budget."""
+    import logging
+    import os
+
+    import torch
+
+    args = argparse.Namespace(**job["args"])
+    args.seed = job["seed"]
+    torch.set_num_threads(args.threads)
+    os.environ["OMP_NUM_THREADS"] = str(args.threads)
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    logging.getLogger().setLevel(logging.WARNING)
+    out = Path(job["out"])
+    perturbed: dict[int, dict] = {}
+
+    def on_round(cfg, rec: dict) -> None:
+        perturbed[rec["round"]] = _perturbed_eval(args, cfg, rec["checkpoint"])
+
+    if job["arm"] == "dagger":
+        recs, secs = _run(args, out, rounds=args.rounds, demo_episodes=args.demo_episodes, steps=args.steps,
+                          on_round=on_round)  # fmt: skip
+    else:
+        recs, secs = _run(args, out, rounds=0, demo_episodes=job["episodes"], steps=args.steps,
+                          on_round=on_round)  # fmt: skip
+    for r in recs:  # rounds finished before a resume: evaluate them now
+        if r["round"] not in perturbed:
+            perturbed[r["round"]] = _perturbed_eval(args, _seed_cfg(args, out), r["checkpoint"])
+    rows = []
+    for r in recs:
+        p = perturbed[r["round"]]
+        rows.append(
+            {
+                "arm": job["arm"],
+                "seed": job["seed"],
+                "round": r["round"],
+                "labels": r["expert_labels_spent_total"],
+                "episodes": job.get("episodes")
+                or (args.demo_episodes + r["round"] * args.episodes_per_round),
+                "successes": r["eval_successes"],
+                "floor": r["floor"],
+                "perturbed": p["successes"],
+                "perturbed_floor": sum(p["floor"]),
+                "seconds": r["seconds"],
+            }
+        )
+    return {"rows": rows, "seconds": secs}
+
+
+def _seed_cfg(args, out: Path):
+    """The DaggerRunConfig ``_run`` builds for ``args`` (to evaluate its checkpoints again)."""
+    from lerobot_env_embodied import FetchEnv
+    from lerobot_policy_dagger import DaggerConfig
+
+    from lerobot_embodied.dagger.loop import DaggerRunConfig
+
+    return DaggerRunConfig(
+        env=FetchEnv(task=args.task, expert=args.expert),
+        policy=DaggerConfig(learner=_learner(args), device="cpu"),
+        eval_episodes=args.eval_episodes,
+        n_envs=args.n_envs,
+        out=str(out),
+        seed=args.seed,
+    )
+
+
+def run_seeds(args, argv) -> int:
+    """DAgger against BC over ``--seeds`` training seeds, every checkpoint evaluated plain and perturbed.
+
+    Jobs: per seed, one DAgger run (``--rounds`` rounds after ``--demo-episodes`` demos) and one BC run per budget
+    in ``--bc-episodes`` (default: DAgger's episode count after every round), ``--jobs`` at a time, each a process
+    with ``--threads`` torch threads. Evaluation seeds are ``1_000_000 + seed + j`` for both arms, so DAgger and BC of
+    one training seed are paired episode by episode. Writes ``summary.json``, ``dagger_vs_bc_seeds.png`` and, with
+    ``--write-results``, the ``### <task>, <learner>, <k> training seeds`` subsection of ``## dagger``.
+    """
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    dagger_eps = [args.demo_episodes + k * args.episodes_per_round for k in range(args.rounds + 1)]
+    bc_eps = sorted(set(args.bc_episodes or dagger_eps))
+    base = {k: v for k, v in vars(args).items() if k not in ("seeds", "from_summary", "write_results")}
+    jobs = [
+        {"arm": "dagger", "seed": s, "out": str(out / f"seed{s}" / "dagger"), "args": base}
+        for s in args.seeds
+    ]
+    jobs += [
+        {"arm": "bc", "seed": s, "episodes": n, "out": str(out / f"seed{s}" / f"bc_{n}"), "args": base}
+        for s in args.seeds
+        for n in bc_eps
+    ]
+    jobs.sort(key=lambda j: 0 if j["arm"] == "dagger" else 1)  # the long runs first
+    t0 = time.perf_counter()
+    load0 = os.getloadavg()[0]
+    rows: list[dict] = []
+    from tqdm import tqdm
+
+    with ProcessPoolExecutor(max_workers=args.jobs, mp_context=mp.get_context("spawn")) as pool:
+        for res in tqdm(pool.map(_seed_job, jobs), total=len(jobs), desc="dagger/bc runs"):
+            rows.extend(res["rows"])
+    total_s = time.perf_counter() - t0
+    cmd, load, when = _command(argv), os.getloadavg()[0], time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    summary = {"args": base | {"seeds": args.seeds}, "rows": rows, "seconds": total_s, "command": cmd,
+               "load": [load0, load], "when": when}  # fmt: skip
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return render_seeds(summary, out, write=args.write_results)
+
+
+def render_seeds(summary: dict, out: Path, *, write: bool = False) -> int:
+    """Plot and print (and with ``write``, store in RESULTS.md) a multi-seed run's ``summary.json``."""
+    args = argparse.Namespace(**summary["args"])
+    rows = summary["rows"]
+    curves = seed_curves(rows)
+    png = _plot_seeds(curves, out / "dagger_vs_bc_seeds.png", args)
+    section = seeds_section(args, curves, rows, summary["command"], summary["load"], summary["when"],
+                            summary["seconds"], png)  # fmt: skip
+    print(section)
+    if write:
+        _write_results(section, f"{args.task}, {args.learner}, {len(args.seeds)} training seeds")
+    return 0
+
+
+def seed_curves(rows: list[dict], *, level: float = 0.95, n_resamples: int = 2000) -> dict:
+    """Mean success against expert episodes per arm and condition, with a bootstrap band over training seeds.
+
+    Returns ``{arm: {condition: [point]}}`` with ``condition`` in ``plain`` / ``perturbed`` and each point
+    ``{"episodes", "labels", "mean", "low", "high", "per_seed", "seeds"}``; ``per_seed`` are success rates in seed
+    order. Bands: ``lerobot_embodied_eval.bootstrap.stratified_bootstrap_ci`` of the mean over seeds (one task),
+    percentile method, seed 0 (None where fewer than two seeds).
+    """
+    import numpy as np
+    from lerobot_embodied_eval.bootstrap import stratified_bootstrap_ci
+
+    out: dict = {}
+    for arm in sorted({r["arm"] for r in rows}):
+        out[arm] = {}
+        for cond, key in (("plain", "successes"), ("perturbed", "perturbed")):
+            points = []
+            for eps in sorted({r["episodes"] for r in rows if r["arm"] == arm}):
+                sel = sorted(
+                    (r for r in rows if r["arm"] == arm and r["episodes"] == eps), key=lambda r: r["seed"]
+                )
+                rates = [float(np.mean(r[key])) for r in sel]
+                band = (
+                    stratified_bootstrap_ci(
+                        rates, statistic="mean", level=level, n_resamples=n_resamples, seed=0
+                    )
+                    if len(rates) >= 2
+                    else None
+                )
+                points.append(
+                    {
+                        "episodes": eps,
+                        "labels": int(np.mean([r["labels"] for r in sel])),
+                        "mean": float(np.mean(rates)),
+                        "low": band.low if band else None,
+                        "high": band.high if band else None,
+                        "per_seed": rates,
+                        "seeds": [r["seed"] for r in sel],
+                    }
+                )
+            out[arm][cond] = points
+    return out
+
+
+def paired_tests(rows: list[dict], episodes: int, key: str = "successes") -> dict | None:
+    """DAgger vs BC at ``episodes`` expert episodes, paired by training seed (and by evaluation seed within one).
+
+    Returns ``{"n_seeds", "diff" (mean of per-seed differences DAgger - BC), "t_p" (paired t-test over training
+    seeds, scipy.stats.ttest_rel, two-sided), "mcnemar_p" (exact McNemar over every (training seed, evaluation
+    episode) pair, pooled), "b", "c" (discordant pairs: DAgger only / BC only)}`` or None when no seed has both.
+    """
+    import numpy as np
+    from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact
+    from scipy import stats
+
+    d = {r["seed"]: r for r in rows if r["arm"] == "dagger" and r["episodes"] == episodes}
+    b = {r["seed"]: r for r in rows if r["arm"] == "bc" and r["episodes"] == episodes}
+    seeds = sorted(set(d) & set(b))
+    if not seeds:
+        return None
+    da = np.array([np.mean(d[s][key]) for s in seeds])
+    ba = np.array([np.mean(b[s][key]) for s in seeds])
+    pairs = [(x, y) for s in seeds for x, y in zip(d[s][key], b[s][key])]
+    n11 = sum(1 for x, y in pairs if x and y)
+    n10 = sum(1 for x, y in pairs if x and not y)
+    n01 = sum(1 for x, y in pairs if y and not x)
+    n00 = len(pairs) - n11 - n10 - n01
+    mc = mcnemar_exact(PairedCounts(both=n11, a_only=n10, b_only=n01, neither=n00))
+    t_p = float(stats.ttest_rel(da, ba).pvalue) if len(seeds) >= 2 and np.any(da != ba) else 1.0
+    return {"n_seeds": len(seeds), "diff": float(np.mean(da - ba)), "t_p": t_p, "mcnemar_p": float(mc.pvalue),
+            "b": n10, "c": n01}  # fmt: skip
+
+
+def episodes_to_reach(points: list[dict], target: float = 0.9, lower: float = 0.8) -> int | None:
+    """The fewest expert episodes whose mean success is >= ``target`` with the band's lower end >= ``lower``."""
+    for p in points:
+        if p["mean"] >= target and p["low"] is not None and p["low"] >= lower:
+            return p["episodes"]
+    return None
+
+
+def _plot_seeds(curves: dict, path: Path, args) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    for ax, cond, title in zip(axes, ("plain", "perturbed"), ("nominal", "perturbed")):
+        for arm, color in (("dagger", "tab:blue"), ("bc", "tab:orange")):
+            pts = curves.get(arm, {}).get(cond, [])
+            if not pts:
+                continue
+            x = [p["labels"] for p in pts]
+            ax.plot(
+                x, [p["mean"] for p in pts], "o-", color=color, label=arm.upper() if arm == "bc" else "DAgger"
+            )
+            if all(p["low"] is not None for p in pts):
+                ax.fill_between(x, [p["low"] for p in pts], [p["high"] for p in pts], color=color, alpha=0.2)
+        ax.set_title(
+            f"{args.task}, {title}"
+            + (
+                f" (noise {args.action_noise:g}, shove {args.shove * 100:g} cm)"
+                if cond == "perturbed"
+                else ""
+            )
+        )
+        ax.set_xlabel("expert labels")
+        ax.set_ylim(0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel(f"success (mean of {len(args.seeds)} training seeds, 95% bootstrap band)")
+    axes[0].legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return str(path)
+
+
+def seeds_section(args, curves, rows, cmd, loads, when, total_s, png) -> str:
+    """The RESULTS.md subsection of a multi-seed run."""
+    k = len(args.seeds)
+    floor = next((r["floor"] for r in rows if r["floor"] is not None), None)
+    pfloor = next((r["perturbed_floor"] for r in rows), None)
+    lines = [
+        f"### {args.task}, {args.learner}, {k} training seeds",
+        "",
+        f"Command: `{cmd}` ({args.jobs} runs at a time, {args.threads} torch thread each; 2 shared cores; 1-min load "
+        f"{loads[0]:.1f} at the start, {loads[1]:.1f} at the end; {when}; {total_s / 60:.1f} min in all). Learner "
+        f"{_learner_desc(args)}, expert `{args.expert}`, {args.steps} training steps per round from scratch on the "
+        f"aggregate (BC: the same steps on demonstrations only), batch {args.batch_size}. DAgger: "
+        f"{args.demo_episodes} demos, then {args.rounds} rounds x {args.episodes_per_round} episodes, "
+        f"beta={args.beta}, mixing {args.mixing}. Evaluation: {args.eval_episodes} episodes per point on seeds "
+        f"1000000 + seed + j (paired across arms), learner alone; perturbed: action noise std "
+        f"{args.action_noise:g} and the block shoved {args.shove * 100:g} cm sideways at step {args.shove_step}. "
+        f"Do-nothing floor: {floor}/{args.eval_episodes} nominal, {pfloor}/{args.eval_episodes} perturbed "
+        "(training seed 0's evaluation seeds). Means over training seeds with a 95% bootstrap band "
+        "(`lerobot_embodied_eval.bootstrap`); p: paired t-test over training seeds / exact McNemar pooled over "
+        "(seed, episode) pairs.",
+        "",
+        "| condition | expert episodes (labels) | DAgger mean [band] | BC mean [band] | DAgger - BC | t-test p | "
+        "McNemar p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for cond, key in (("nominal", "successes"), ("perturbed", "perturbed")):
+        c = "plain" if cond == "nominal" else "perturbed"
+        d = {p["episodes"]: p for p in curves.get("dagger", {}).get(c, [])}
+        b = {p["episodes"]: p for p in curves.get("bc", {}).get(c, [])}
+        for eps in sorted(set(d) | set(b)):
+
+            def cell(p):
+                if p is None:
+                    return "-"
+                band = f" [{p['low']:.2f}, {p['high']:.2f}]" if p["low"] is not None else ""
+                return f"{p['mean']:.2f}{band}"
+
+            t = paired_tests(rows, eps, key)
+            labels = (d.get(eps) or b.get(eps))["labels"]
+            lines.append(
+                f"| {cond} | {eps} ({labels}) | {cell(d.get(eps))} | {cell(b.get(eps))} | "
+                + (f"{t['diff']:+.2f} | {t['t_p']:.3g} | {t['mcnemar_p']:.3g} |" if t else "- | - | - |")
+            )
+    ld = episodes_to_reach(curves.get("dagger", {}).get("plain", []))
+    lb = episodes_to_reach(curves.get("bc", {}).get("plain", []))
+    most_bc = max((p["episodes"] for p in curves.get("bc", {}).get("plain", [])), default=0)
+    if ld is None:
+        verdict = "DAgger does not reach mean >= 0.90 with the band's lower end >= 0.80 within its budget."
+    elif lb is None:
+        verdict = (
+            f"DAgger reaches mean >= 0.90 (band lower end >= 0.80) at {ld} episodes; BC does not within {most_bc}"
+            + (f" (>= {most_bc / ld:.1f}x)." if most_bc >= ld else ".")
+        )
+    else:
+        verdict = (
+            f"Episodes to mean >= 0.90 with the band's lower end >= 0.80: DAgger {ld}, BC {lb} "
+            f"(BC / DAgger = {lb / ld:.2f}; target <= 1/2 of BC's labels: {'met' if 2 * ld <= lb else 'not met'})."
+        )
+    lines += ["", "- " + verdict, f"- Plot: `{png}`.", ""]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

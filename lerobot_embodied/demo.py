@@ -3,7 +3,7 @@
 Usage::
 
     lerobot demo [out=demo_out] [seed=0] [tiny=true] [overwrite=true] [hub_id=demo/fetch_push_rh_diffusion]
-                 [demos=10] [rounds=2] [episodes_per_round=10] [steps_per_round=600] [trials=100]
+                 [demos=10] [rounds=2] [episodes_per_round=15] [steps_per_round=700] [trials=80]
                  [eval_episodes=50] [dagger_eval_episodes=20] [task=FetchPush-v4]
 
 Steps 1-6 each run, as a subprocess, the ``lerobot`` command a user would type (``report.md`` lists them):
@@ -78,11 +78,11 @@ class DemoConfig:
     # DAgger mixture rounds after round 0.
     rounds: int = 2
     # Episodes rolled out (and expert-labelled) per DAgger round.
-    episodes_per_round: int = 10
+    episodes_per_round: int = 15
     # Training steps per DAgger round (BC trains (rounds + 1) * this from scratch).
-    steps_per_round: int = 600
+    steps_per_round: int = 700
     # Paired comparison blocks (each: one episode per policy on the same seed).
-    trials: int = 100
+    trials: int = 80
     # Episodes of the fresh-process evaluation of the pushed policy.
     eval_episodes: int = 50
     # Episodes of DAgger's per-round evaluation (the learning curve).
@@ -494,6 +494,36 @@ def verdict_lines(
     return [line1, line2, line3]
 
 
+def newcomer_paragraph(cfg: DemoConfig, summary: dict, best: str, hub_eval: tuple[int, int],
+                       floor: dict | None) -> str:  # fmt: skip
+    """One paragraph a newcomer reads in 30 seconds: what ran, what each policy did, what the valid test says."""
+    label = {"bc": "behaviour cloning (BC)", "dagger": "DAgger"}
+    arms = summary["arms"]
+    n = arms["bc"]["trials"]
+    solved = (
+        f", {floor['solved']} of which start solved (a policy that never moves scores {floor['solved']}/{n})"
+        if floor
+        else ""
+    )
+    if summary["significant"]:
+        winner = summary.get("better") or (
+            summary["policy_a"] if summary["difference"] > 0 else summary["policy_b"]
+        )
+        test = (
+            f"the valid test ({summary.get('basis') or 'fixed-n'}) finds {label[winner]} significantly better"
+        )
+    else:
+        test = f"the valid test ({summary.get('basis') or 'fixed-n'}) finds no significant difference"
+    k, m = hub_eval
+    return (
+        f"The suite's scripted expert demonstrated {cfg.task}; rh_diffusion trained on {cfg.bc_episodes} of its "
+        f"demonstrations (BC) succeeded on {arms['bc']['successes']}/{n} comparison seeds{solved}. DAgger, given "
+        f"the same number of expert labels, succeeded on {arms['dagger']['successes']}/{n}: {test}. The better "
+        f"one ({label[best]}) went to your local Hub cache as `{cfg.hub_id}`, and reloaded by that id in a fresh "
+        f"process it solved {k}/{m} seeds no step had seen; `lerobot hub rm {cfg.hub_id}` removes it."
+    )
+
+
 def expert_labels(bc_data: Path, dagger_dir: Path) -> dict[str, int]:
     """Expert labels each arm trained on: BC's dataset frames and DAgger's ``expert_labels_total`` at the end."""
     from lerobot_embodied.dagger.loop import read_rounds
@@ -512,6 +542,8 @@ def learning_curve(out: Path, dagger_dir: Path, bc: dict, bc_labels: int) -> Pat
     from lerobot_embodied.dagger.plots import plot_learning_curve
 
     records = read_rounds(dagger_dir)
+    last = records[-1]
+    floor = last["floor"] / last["eval_episodes"] if last.get("floor") is not None else None
     baseline = [
         {
             "round": 0,
@@ -528,6 +560,7 @@ def learning_curve(out: Path, dagger_dir: Path, bc: dict, bc_labels: int) -> Pat
         title="DAgger vs BC: success against expert labels (95% Wilson)",
         baseline=baseline,
         baseline_label="behaviour cloning (comparison seeds)",
+        floor=floor,
     )
     return path
 
@@ -551,7 +584,16 @@ def write_report(
     def rel(p: Path | str) -> str:
         return os.path.relpath(p, out)
 
-    lines = ["# lerobot demo", "", "## Verdict", ""] + [f"- {v}" for v in verdict]
+    floor = summary.get("floor")
+    lines = [
+        "# lerobot demo",
+        "",
+        newcomer_paragraph(cfg, summary, best, hub_eval, floor),
+        "",
+        "## Verdict",
+        "",
+    ]
+    lines += [f"- {v}" for v in verdict]
     lines += [
         "",
         f"Total wall time {wall / 60:.1f} min ({wall:.0f} s) on {os.cpu_count()} visible cores, "
@@ -602,8 +644,6 @@ def write_report(
     lines += [
         "",
         f"Full statistics: [{rel(out / 'compare' / 'report.md')}]({rel(out / 'compare' / 'report.md')}).",
-        "",
-        "In the comparison's own report and plots, policy_a is DAgger and policy_b is BC.",
         "",
         *(
             [
@@ -863,7 +903,9 @@ def main(tokens: list[str]) -> int:
     print(f"BC policy     {p['bc_model']}")
     print(f"DAgger run    {p['dagger']} (rounds.json, dataset/, checkpoints/)")
     print(f"comparison    {p['compare']} (report.md, episodes.jsonl, forest.png)")
-    print(f"Hub cache     {res['hub_id']} (lerobot hub ls {res['hub_id']})")
+    print(
+        f"Hub cache     {res['hub_id']} (lerobot hub ls {res['hub_id']}; lerobot hub rm {res['hub_id']} removes it)"
+    )
     print(f"fresh eval    {p['hub_eval']}/eval_info.json (videos/ holds MP4s of its first episodes)")
     print(f"Rerun         {p['rerun']} (rerun {p['rerun']})")
     print(f"plots         {p['learning_curve']}, {p['forest']}")

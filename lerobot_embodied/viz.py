@@ -10,6 +10,8 @@ Entity layout (one timeline ``frame`` in steps, one ``time`` in seconds)::
     policy/plan/chunk_<t>/<name>       a rollout's planned chunk whose first action is for step t, drawn ahead of
                                        the executed action (any policy with ``planned_actions()``, act, diffusion)
     policy/plan/tokens                 the action tokens decoded for each plan (TextLog at its step t; tok_vla)
+    expert/action/<name>               a rollout's expert label at each step (envs with ``expert_action()``: what
+                                       the suite's expert would do in the state the policy reached)
     success, reward                    scalars
     task                               the task text (TextDocument at frame 0, TextLog when it changes)
 
@@ -184,9 +186,10 @@ class RolloutRecord:
 def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | None, spawn: bool = False):
     """Roll out a pretrained policy for one seeded episode and log it to Rerun.
 
-    Logs camera, state, environment state, the executed action, and the policy's planned chunk (when it keeps
-    one) as series ahead of the executed action. Uses LeRobot's own ``rollout`` and its
-    ``predicted_latents_callback`` hook.
+    Logs camera, state, environment state, the executed action, the policy's planned chunk (when it keeps
+    one) as series ahead of the executed action, and the expert's label in every visited state (when the env has
+    ``expert_action()``). Uses LeRobot's own ``rollout`` and its ``predicted_latents_callback`` hook, which runs
+    after ``select_action`` and before the env steps, so the expert is asked in the state the action is for.
     """
     import rerun as rr
     import torch
@@ -206,6 +209,11 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
     vec_env = next(iter(next(iter(envs.values())).values()))
 
+    try:
+        expert = vec_env.envs[0].get_wrapper_attr("expert_action")
+    except AttributeError:
+        expert = None
+    labels: list[np.ndarray] = []  # (A,) the expert's label at step t
     plans: list[tuple[int, np.ndarray]] = []
     tokens: list[tuple[int, np.ndarray]] = []  # (first step of the plan, its K action tokens)
     state = {"t": 0, "prev": 0}
@@ -215,6 +223,8 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
         # grows back when a new chunk is planned; the planned remainder covers steps t+1, t+2, ...
         t = state["t"]
         state["t"] += 1
+        if expert is not None:
+            labels.append(np.asarray(expert(), dtype=np.float32))
         chunk = planned_chunk(pol)
         n = 0 if chunk is None else len(chunk)
         if n > 0 and n >= state["prev"]:
@@ -243,6 +253,8 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
             elif value.ndim == 3:
                 log_vector(rec, key.replace("observation.", "observation/", 1), value[0, t].numpy())
         log_vector(rec, "action", data["action"][0, t].numpy())
+        if t < len(labels):
+            log_vector(rec, "expert/action", labels[t])
         log_vector(rec, "reward", [float(data["reward"][0, t])], ["value"])
         log_vector(rec, "success", [float(data["success"][0, t])], ["value"])
     for t0, actions in plans:

@@ -10,6 +10,9 @@ from lerobot_embodied.runenv import apply_run_env
 apply_run_env()
 if "HF_HOME" not in os.environ:
     os.environ["HF_HOME"] = tempfile.mkdtemp(prefix="lerobot_embodied_hf_home_")
+if os.environ.get("PYTEST_XDIST_WORKER"):  # `make test` runs two workers: each gets its own Hub cache
+    os.environ["HF_HOME"] = os.path.join(os.environ["HF_HOME"], os.environ["PYTEST_XDIST_WORKER"])
+    os.makedirs(os.environ["HF_HOME"], exist_ok=True)
 
 try:
     import torch

@@ -233,3 +233,6 @@ def test_tiny_demo_end_to_end(tmp_path):
     )
     for line in res["verdict"]:
         assert line in report
+    # The paragraph for a newcomer names the pushed id and how to remove it.
+    assert "`lerobot hub rm test/demo_tiny`" in report
+    assert "lerobot hub rm test/demo_tiny" in proc.stdout

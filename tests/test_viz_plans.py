@@ -100,6 +100,7 @@ def test_rollout_recording_holds_the_planned_chunks(policy_type, tmp_path):
     record = record_rollout(str(ckpt), env_cfg, seed=3, save=rrd)
     rows = rrd_rows(rrd)
     assert rows["/action/0"] == record.steps
+    assert rows["/expert/action/0"] == record.steps  # the expert's label in every visited state
     chunks = sorted({e.rsplit("/", 1)[0] for e in rows if e.startswith("/policy/plan/chunk_")})
     starts = list(
         range(1, record.steps, ta)

@@ -70,6 +70,10 @@ class DaggerRunConfig:
     # `dagger` (beta coins, every visited state labelled) or `hg_dagger` (expert takes over beyond hg_threshold;
     # only takeover frames are labelled and aggregated).
     variant: str = "dagger"
+    # variant=dagger: who acts is decided `per_step` (one beta coin per env step, Ross et al.) or `per_chunk` (one
+    # coin per executed chunk of the learner's n_action_steps: a chunk runs whole or the expert acts for its length,
+    # so a chunked learner's plan is never interleaved with expert steps). Equal for per-step learners (Ta = 1).
+    mixing: str = "per_step"
     # HG-DAgger: the expert takes over while ||a_expert - a_learner||_2 exceeds this (action units).
     hg_threshold: float = 0.5
     # Risk-gated (variant=risk_gated): the learner asks for the expert where the std across risk_samples sampled
@@ -179,6 +183,7 @@ def episode_seed(cfg: DaggerRunConfig, round_index: int, j: int) -> int:
 
 
 VARIANTS = ("dagger", "hg_dagger", "risk_gated", "human_gated")
+MIXINGS = ("per_step", "per_chunk")
 
 
 def _validate(cfg: DaggerRunConfig) -> None:
@@ -198,6 +203,8 @@ def _validate(cfg: DaggerRunConfig) -> None:
         raise DaggerRunError(f"demo_episodes must be >= 1, got {cfg.demo_episodes}.")
     if cfg.fast_data not in ("auto", "true", "false"):
         raise DaggerRunError(f"fast_data must be auto, true or false, got {cfg.fast_data!r}.")
+    if cfg.mixing not in MIXINGS:
+        raise DaggerRunError(f"mixing must be one of {', '.join(MIXINGS)}, got {cfg.mixing!r}.")
     if cfg.variant not in VARIANTS:
         raise DaggerRunError(f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}.")
     if cfg.variant == "human_gated" and cfg.n_envs != 1:
@@ -402,11 +409,14 @@ def _gate(cfg: DaggerRunConfig, round_index: int, human: TeleopExpert | None = N
     if cfg.variant == "human_gated":
         fps = float(cfg.env.fps) if cfg.realtime else None
         return Gate("human", teleop=human, always=round_index == 0, fps=fps)
-    if round_index == 0 or cfg.variant == "dagger":
+    learner = getattr(cfg.policy, "learner", None) or cfg.policy
+    if round_index == 0:
         return Gate("beta")
+    if cfg.variant == "dagger":
+        chunk = int(getattr(learner, "n_action_steps", 1) or 1) if cfg.mixing == "per_chunk" else 1
+        return Gate("beta", chunk=chunk)
     if cfg.variant == "hg_dagger":
         return Gate("hg", cfg.hg_threshold)
-    learner = getattr(cfg.policy, "learner", None) or cfg.policy
     hold = cfg.risk_hold if cfg.risk_hold is not None else max(2, int(learner.n_action_steps))
     return Gate("risk", cfg.risk_threshold, samples=cfg.risk_samples, hold=hold, budget=cfg.query_budget)
 
@@ -666,7 +676,8 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
             )
             records.append(asdict(rec))
             _atomic_write_json(p["rounds"], {"config": run_config, "rounds": records})
-            plot_learning_curve(records, p["curve"], title=f"DAgger on {cfg.env.type}/{cfg.env.task}")
+            plot_learning_curve(records, p["curve"], title=f"DAgger on {cfg.env.type}/{cfg.env.task}",
+                                floor=sum(floor) / len(floor) if floor else None)  # fmt: skip
             log.info(
                 "round %d: beta=%.3f labels=%d success=%.3f [%.3f, %.3f]%s",
                 r, beta, total_labels, ci.estimate, ci.low, ci.high,
@@ -757,6 +768,7 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "demo_episodes": cfg.demo_episodes or cfg.episodes_per_round,
         "beta": cfg.beta,
         "variant": cfg.variant,
+        "mixing": cfg.mixing,
         "risk": (
             {
                 "threshold": cfg.risk_threshold,

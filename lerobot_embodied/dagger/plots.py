@@ -13,12 +13,14 @@ def plot_learning_curve(
     title: str = "DAgger learning curve",
     baseline: Sequence[dict] | None = None,
     baseline_label: str = "behaviour cloning",
+    floor: float | None = None,
 ) -> str:
     """PNG of ``success_rate`` with ``[ci_low, ci_high]`` error bars against the expert labels spent.
 
     Data contract: ``records`` (and ``baseline``) are ``rounds.json`` records (K,) with keys ``round``,
     ``expert_labels_spent_total`` (else ``expert_labels_total``: records without it, or a BC baseline, where
-    every label is stored), ``success_rate``, ``ci_low``, ``ci_high``. Returns the path written.
+    every label is stored), ``success_rate``, ``ci_low``, ``ci_high``. ``floor``: the do-nothing success rate
+    of the evaluation seeds (the share that start solved), drawn as a dashed line. Returns the path written.
     """
     import matplotlib
 
@@ -40,6 +42,8 @@ def plot_learning_curve(
         if label == "DAgger":
             for r, xi, yi in zip(recs, x, y):
                 ax.annotate(f"r{r['round']}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
+    if floor is not None:
+        ax.axhline(floor, color="gray", linestyle="--", linewidth=1, label=f"do-nothing floor ({floor:.2f})")
     ax.set_xlabel("expert labels spent (queried, stored or not)")
     ax.set_ylabel("success rate (95% Wilson interval)")
     ax.set_ylim(-0.02, 1.02)

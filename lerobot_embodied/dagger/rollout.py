@@ -54,6 +54,8 @@ class Gate:
             person: they take over while their teleoperator reports an intervention, only those frames are kept.
         always: human: the person drives every step (their demonstrations; no learner needed).
         fps: human: pace the steps at this rate so a person can react (None: as fast as possible).
+        chunk: beta: steps one coin decides (1: a coin per step; the learner's n_action_steps: per executed chunk,
+            the coins drawn at steps 0, chunk, 2 * chunk, ... where the learner plans a new chunk).
     """
 
     kind: str = "beta"
@@ -65,6 +67,7 @@ class Gate:
     teleop: Any = None
     always: bool = False
     fps: float | None = None
+    chunk: int = 1
 
     def grant(self, want: bool) -> int:
         """Risk gate: how many steps the expert takes over for a request (0 when not wanted or out of budget)."""
@@ -187,7 +190,8 @@ def run_batch(
         env_cfg: the LeRobot env config (features / features_map for dataset rows).
         learner: a :func:`load_learner` bundle, or None (pure expert: ``beta`` must be 1).
         beta: probability of executing the expert's action (``gate.kind == "beta"``).
-        rngs: one generator per episode; episode n draws exactly one coin per step from ``rngs[n]``.
+        rngs: one generator per episode; episode n draws exactly one coin per step (per ``gate.chunk`` steps)
+            from ``rngs[n]``.
         gate: :class:`Gate`; default beta mixing.
         record: when not None, the provenance to stamp on every kept frame: ``{"round": int, "beta": float}``;
             the frames are returned in :attr:`EpisodeResult.frames`.
@@ -237,6 +241,7 @@ def run_batch(
 
         generator = torch.Generator().manual_seed(int(seeds[0]) * 7919 + 17)
     step = 0
+    coin = np.zeros(n, dtype=bool)  # beta: the current coins (redrawn every gate.chunk steps)
     while active.any():
         t0 = time.perf_counter()
         idx = np.flatnonzero(active)
@@ -275,7 +280,10 @@ def run_batch(
             executed = np.where(from_expert[:, None], labels, acts).astype(np.float32)
             keep = from_expert
         else:
-            executed, from_expert = mix_actions(labels, acts, beta, rng=rngs)
+            if step % max(1, gate.chunk) == 0:  # a new coin per env: every step, or where a new chunk starts
+                _, coin = mix_actions(labels, acts, beta, rng=rngs)
+            from_expert = coin
+            executed = np.where(from_expert[:, None], labels, acts).astype(np.float32)
             keep = np.ones(n, dtype=bool)
         for i in idx:
             res = results[i]

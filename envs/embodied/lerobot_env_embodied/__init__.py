@@ -35,6 +35,7 @@ from lerobot_env_embodied.fetch import (
     split_fetch_obs,
 )
 from lerobot_env_embodied.floor import do_nothing_floor
+from lerobot_env_embodied.perturbation import PerturbationConfig
 from lerobot_env_embodied.obstacle import (
     OBSTACLE_TASK_DESCRIPTIONS,
     ObstacleTaskEnv,
@@ -80,6 +81,7 @@ __all__ = [
     "FetchTaskEnv",
     "ObstacleEnv",
     "ObstacleTaskEnv",
+    "PerturbationConfig",
     "RandomizationConfig",
     "do_nothing_floor",
     "expert_action",

@@ -26,6 +26,7 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
 from lerobot_env_embodied import fetch as _fetch
 from lerobot_env_embodied import obstacle as _obstacle
+from lerobot_env_embodied.perturbation import PerturbationConfig, normalize_perturbation
 from lerobot_env_embodied.randomization import RANDOMIZATION_KEYS, validate_range
 
 PACKAGE_NAME = "lerobot_env_embodied"
@@ -185,10 +186,19 @@ class FetchEnv(_EmbodiedEnvConfig):
     # The expert that labels demos and DAgger rounds (``expert_action()``): "scripted" (default) or "recovering"
     # (FetchPush's stateless vector field that corrects a drift instead of lifting and restarting).
     expert: str = _fetch.DEFAULT_EXPERT
+    # Test-time perturbations, off by default: --env.perturb.action_noise=0.3 (Gaussian std on executed actions),
+    # --env.perturb.shove=0.05 (metres, the block pushed sideways at step --env.perturb.shove_step=20).
+    perturb: PerturbationConfig = field(default_factory=PerturbationConfig)
 
     def __post_init__(self):
         _fetch.check_obs_layout(self.obs_layout)
         _fetch.check_expert(self.expert)
+        self.perturb = normalize_perturbation(self.perturb)
+        if self.perturb.shove > 0 and not _fetch.fetch_has_object(self.task):
+            raise ValueError(
+                f"`perturb.shove` moves the block, and {self.task} has none; use it with FetchPush-v4 or "
+                "FetchPickAndPlace-v4, or set --env.perturb.shove=0."
+            )
         super().__post_init__()
 
     def _task_dims(self) -> tuple[int, int, int]:
@@ -205,7 +215,12 @@ class FetchEnv(_EmbodiedEnvConfig):
 
     @property
     def gym_kwargs(self) -> dict:
-        return {**super().gym_kwargs, "obs_layout": self.obs_layout, "expert": self.expert}
+        return {
+            **super().gym_kwargs,
+            "obs_layout": self.obs_layout,
+            "expert": self.expert,
+            "perturb": asdict(self.perturb),
+        }
 
 
 @EnvConfig.register_subclass("obstacle")

@@ -35,6 +35,7 @@ from gymnasium.envs.registration import load_env_creator
 
 from lerobot_env_embodied._lifecycle import track
 from lerobot_env_embodied.field_expert import push_field_action
+from lerobot_env_embodied.perturbation import normalize_perturbation, shove_offset
 from lerobot_env_embodied.randomization import DomainRandomizer, episode_rng, normalize_randomization
 
 # FetchSlide-v4 is left out: its stateless expert reached only ~55-70% on seeds 0..49 (the puck must be released
@@ -300,6 +301,8 @@ class FetchTaskEnv(gym.Env):
         randomize: ``RandomizationConfig``, a dict or None (off).
         obs_layout: ``environment_state`` layout, "relative" (default) or "world" (see the module docstring).
         expert: which expert ``expert_action()`` answers with, one of ``FETCH_EXPERTS`` (default "scripted").
+        perturb: test-time perturbations (``PerturbationConfig``, a dict or None: off); see
+            :mod:`lerobot_env_embodied.perturbation`. ``expert_action()`` stays the clean expert's answer.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
@@ -314,6 +317,7 @@ class FetchTaskEnv(gym.Env):
         randomize: Any = None,
         obs_layout: str = DEFAULT_OBS_LAYOUT,
         expert: str = DEFAULT_EXPERT,
+        perturb: Any = None,
     ):
         if task not in _ENTRY_POINTS:
             raise ValueError(f"Unknown Fetch task {task!r}. Valid tasks: {list(FETCH_TASKS)}.")
@@ -322,6 +326,14 @@ class FetchTaskEnv(gym.Env):
         self.task = task
         self.obs_layout = check_obs_layout(obs_layout)
         self.expert = check_expert(expert)
+        self.perturb = normalize_perturbation(perturb)
+        if self.perturb.shove > 0 and not fetch_has_object(task):
+            raise ValueError(
+                f"perturb.shove moves the block, and {task} has none; set it to 0 for this task."
+            )
+        self._perturb_rng = np.random.default_rng(0)
+        self._side = 1.0
+        self._t = 0
         self.task_description = FETCH_TASK_DESCRIPTIONS.get(task, task)
         self.obs_type = obs_type
         self.render_mode = render_mode
@@ -381,6 +393,9 @@ class FetchTaskEnv(gym.Env):
         super().reset(seed=seed)
         sampled = self._randomizer.sample_and_apply(episode_rng(seed, 1, self.np_random))
         raw_obs, _ = self._raw.reset(seed=seed)
+        self._perturb_rng = episode_rng(seed, 2, self.np_random)  # the same noise for a seed, whatever acts
+        self._side = 1.0 if self._perturb_rng.random() < 0.5 else -1.0
+        self._t = 0
         obs = self._convert(raw_obs)
         info: dict[str, Any] = {"is_success": self._success(raw_obs)}
         if self._randomizer.enabled:
@@ -389,7 +404,13 @@ class FetchTaskEnv(gym.Env):
 
     def step(self, action):
         """Step with a (4,) action in [-1, 1]; ``info["is_success"]`` is a Python bool."""
-        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        action = np.asarray(action, dtype=np.float64)
+        if self.perturb.action_noise > 0:
+            action = action + self._perturb_rng.normal(0.0, self.perturb.action_noise, size=action.shape)
+        if self.perturb.shove > 0 and self._t == self.perturb.shove_step:
+            self._shove_block()
+        self._t += 1
+        action = np.clip(action, -1.0, 1.0)
         raw_obs, reward, terminated, truncated, raw_info = self._raw.step(action)
         obs = self._convert(raw_obs)
         info = {"is_success": bool(raw_info["is_success"])}
@@ -408,6 +429,15 @@ class FetchTaskEnv(gym.Env):
         if not self._closed:
             self._closed = True
             self._raw.close()
+
+    def _shove_block(self) -> None:
+        """Move the block ``perturb.shove`` metres sideways of its line to the goal, at rest (before this step)."""
+        u = self._raw.unwrapped
+        qpos = u._utils.get_joint_qpos(u.model, u.data, "object0:joint").copy()  # (7,) xyz + quaternion
+        qpos[:2] += shove_offset(qpos[:2], u.goal[:2], self.perturb.shove, self._side)
+        u._utils.set_joint_qpos(u.model, u.data, "object0:joint", qpos)
+        u._utils.set_joint_qvel(u.model, u.data, "object0:joint", np.zeros(6))
+        mujoco.mj_forward(u.model, u.data)
 
     # -- expert ----------------------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
