@@ -89,6 +89,7 @@ def _run(
         seed=args.seed,
         warm_start=args.warm_start,
         mixing=getattr(args, "mixing", "per_step"),
+        warm_start_stats=getattr(args, "warm_start_stats", "refit"),
         resume=True,
     )
     t = time.perf_counter()
@@ -160,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
         help="multi-seed: BC's demo budgets in episodes (default: DAgger's budget after every round)",
     )
     ap.add_argument("--mixing", default="per_step", choices=["per_step", "per_chunk"])
+    ap.add_argument("--warm-start-stats", default="refit", choices=["refit", "fixed"])
+    ap.add_argument(
+        "--skip-bc", action="store_true", help="multi-seed: DAgger runs only (ablations of DAgger)"
+    )
     ap.add_argument("--jobs", type=int, default=2, help="multi-seed: runs in parallel (one process each)")
     ap.add_argument("--action-noise", type=float, default=0.3, help="perturbed evaluation: action noise std")
     ap.add_argument("--shove", type=float, default=0.05, help="perturbed evaluation: block shove (m)")
@@ -493,11 +498,15 @@ def run_seeds(args, argv) -> int:
         {"arm": "dagger", "seed": s, "out": str(out / f"seed{s}" / "dagger"), "args": base}
         for s in args.seeds
     ]
-    jobs += [
-        {"arm": "bc", "seed": s, "episodes": n, "out": str(out / f"seed{s}" / f"bc_{n}"), "args": base}
-        for s in args.seeds
-        for n in bc_eps
-    ]
+    jobs += (
+        []
+        if args.skip_bc
+        else [
+            {"arm": "bc", "seed": s, "episodes": n, "out": str(out / f"seed{s}" / f"bc_{n}"), "args": base}
+            for s in args.seeds
+            for n in bc_eps
+        ]
+    )
     jobs.sort(key=lambda j: 0 if j["arm"] == "dagger" else 1)  # the long runs first
     t0 = time.perf_counter()
     load0 = os.getloadavg()[0]
@@ -656,8 +665,13 @@ def seeds_section(args, curves, rows, cmd, loads, when, total_s, png) -> str:
         "",
         f"Command: `{cmd}` ({args.jobs} runs at a time, {args.threads} torch thread each; 2 shared cores; 1-min load "
         f"{loads[0]:.1f} at the start, {loads[1]:.1f} at the end; {when}; {total_s / 60:.1f} min in all). Learner "
-        f"{_learner_desc(args)}, expert `{args.expert}`, {args.steps} training steps per round from scratch on the "
-        f"aggregate (BC: the same steps on demonstrations only), batch {args.batch_size}. DAgger: "
+        f"{_learner_desc(args)}, expert `{args.expert}`, {args.steps} training steps per round "
+        + (
+            f"fine-tuned from round i-1 (warm start, normalization `{getattr(args, 'warm_start_stats', 'refit')}`)"
+            if args.warm_start
+            else "from scratch on the aggregate"
+        )
+        + f" (BC: {args.steps} steps on demonstrations only), batch {args.batch_size}. DAgger: "
         f"{args.demo_episodes} demos, then {args.rounds} rounds x {args.episodes_per_round} episodes, "
         f"beta={args.beta}, mixing {args.mixing}. Evaluation: {args.eval_episodes} episodes per point on seeds "
         f"1000000 + seed + j (paired across arms), learner alone; perturbed: action noise std "

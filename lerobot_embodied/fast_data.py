@@ -175,11 +175,15 @@ def fast_path_blockers(cfg) -> list[str]:
     return reasons
 
 
-def fast_train(cfg) -> list[float]:
+def fast_train(cfg, *, keep_pretrained_stats: bool = False) -> list[float]:
     """Train like ``lerobot.scripts.lerobot_train.train`` (single process) with in-memory batches.
 
     Same config, seeding, policy/processor/optimizer construction, sample order (EpisodeAwareSampler), training
     step (``update_policy``), metrics logging, checkpoint layout and resume as lerobot-train.
+
+    ``keep_pretrained_stats``: fine-tuning from ``policy.pretrained_path`` keeps the checkpoint's normalization
+    statistics (as lerobot-train does on resume) instead of installing the dataset's under weights trained on the
+    old ones (DAgger's ``warm_start_stats=fixed``).
 
     Returns the training loss of every step, in order.
     """
@@ -217,7 +221,8 @@ def fast_train(cfg) -> list[float]:
     active_cfg = cfg.trainable_config
     pretrained = active_cfg.pretrained_path
     processor_kwargs: dict = {}
-    if (pretrained and not cfg.resume) or not pretrained:
+    keep = bool(pretrained) and (cfg.resume or keep_pretrained_stats)
+    if not keep:
         processor_kwargs["dataset_stats"] = dataset.meta.stats
     if pretrained is not None:
         pre_over = {
@@ -234,7 +239,7 @@ def fast_train(cfg) -> list[float]:
                 "norm_map": policy.config.normalization_mapping,
             }
         }
-        if not cfg.resume:
+        if not keep:
             pre_over["normalizer_processor"]["stats"] = dataset.meta.stats
             post_over["unnormalizer_processor"]["stats"] = dataset.meta.stats
         processor_kwargs["preprocessor_overrides"] = pre_over

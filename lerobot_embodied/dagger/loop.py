@@ -24,6 +24,7 @@ a resume whose arguments differ (beta, episodes_per_round, seed, env.task, the l
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -112,6 +113,10 @@ class DaggerRunConfig:
     # fell below round 0 (0.56 -> 0.24 -> 0.38 success), while a learner trained from scratch on the same aggregate
     # reached 50/50.
     warm_start: bool = False
+    # Warm start: the normalization of the fine-tuned rounds. `refit` (LeRobot's fine-tuning: the new aggregate's
+    # statistics installed under weights trained on the old ones) or `fixed` (round 0's statistics kept for every
+    # round, as lerobot-train keeps a checkpoint's on resume; needs the in-memory data path, fast_data=auto/true).
+    warm_start_stats: str = "refit"
     # Evaluation episodes per round (learner alone, seeds eval_seed + j, the same every round).
     eval_episodes: int = 20
     # First evaluation seed (default 1_000_000 + seed, disjoint from the training seeds).
@@ -203,6 +208,13 @@ def _validate(cfg: DaggerRunConfig) -> None:
         raise DaggerRunError(f"demo_episodes must be >= 1, got {cfg.demo_episodes}.")
     if cfg.fast_data not in ("auto", "true", "false"):
         raise DaggerRunError(f"fast_data must be auto, true or false, got {cfg.fast_data!r}.")
+    if cfg.warm_start_stats not in ("refit", "fixed"):
+        raise DaggerRunError(f"warm_start_stats must be refit or fixed, got {cfg.warm_start_stats!r}.")
+    if cfg.warm_start_stats == "fixed" and cfg.fast_data == "false":
+        raise DaggerRunError(
+            "warm_start_stats=fixed keeps round 0's statistics through the suite's data path; lerobot-train "
+            "(fast_data=false) installs the dataset's: use fast_data=auto, or warm_start_stats=refit."
+        )
     if cfg.mixing not in MIXINGS:
         raise DaggerRunError(f"mixing must be one of {', '.join(MIXINGS)}, got {cfg.mixing!r}.")
     if cfg.variant not in VARIANTS:
@@ -376,7 +388,13 @@ def train_round(
         from .aggregate import dagger_features
 
         if not fast_path_blockers(tcfg) and low_dimensional(dagger_features(cfg.env, student=cfg.student)):
-            trainer = fast_train
+            keep = cfg.warm_start and cfg.warm_start_stats == "fixed"
+            trainer = functools.partial(fast_train, keep_pretrained_stats=keep)
+        elif cfg.warm_start and cfg.warm_start_stats == "fixed":
+            raise DaggerRunError(
+                "warm_start_stats=fixed needs the in-memory data path, which this dataset cannot use (cameras, "
+                "wandb or PEFT): use warm_start_stats=refit."
+            )
         elif cfg.fast_data == "true":
             raise DaggerRunError(
                 "fast_data=true needs a low-dimensional dataset (no cameras) and no wandb/PEFT; use fast_data=auto."
@@ -785,6 +803,7 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "randomize": asdict(cfg.env.randomize) if is_dataclass(getattr(cfg.env, "randomize", None)) else None,
         "steps_per_round": cfg.steps_per_round,
         "warm_start": cfg.warm_start,
+        "warm_start_stats": cfg.warm_start_stats,
         "eval_episodes": cfg.eval_episodes,
         "eval_seed": first_eval_seed(cfg),
         "batch_size": cfg.batch_size,
