@@ -529,7 +529,13 @@ def render_seeds(summary: dict, out: Path, *, write: bool = False) -> int:
     args = argparse.Namespace(**summary["args"])
     rows = summary["rows"]
     curves = seed_curves(rows)
-    png = _plot_seeds(curves, out / "dagger_vs_bc_seeds.png", args)
+    floors = {
+        "plain": next((r["floor"] / len(r["successes"]) for r in rows if r["floor"] is not None), None),
+        "perturbed": next((r["perturbed_floor"] / len(r["perturbed"]) for r in rows), None),
+    }
+    png = _plot_seeds(curves, (REPO / "bench" if write else out) / "dagger_vs_bc_seeds.png", args, floors)
+    if write:
+        png = "bench/dagger_vs_bc_seeds.png"
     section = seeds_section(args, curves, rows, summary["command"], summary["load"], summary["when"],
                             summary["seconds"], png)  # fmt: skip
     print(section)
@@ -618,7 +624,7 @@ def episodes_to_reach(points: list[dict], target: float = 0.9, lower: float = 0.
     return None
 
 
-def _plot_seeds(curves: dict, path: Path, args) -> str:
+def _plot_seeds(curves: dict, path: Path, args, floors: dict | None = None) -> str:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -636,6 +642,10 @@ def _plot_seeds(curves: dict, path: Path, args) -> str:
             )
             if all(p["low"] is not None for p in pts):
                 ax.fill_between(x, [p["low"] for p in pts], [p["high"] for p in pts], color=color, alpha=0.2)
+        if floors and floors.get(cond) is not None:
+            ax.axhline(
+                floors[cond], color="gray", linestyle="--", linewidth=1, label="do-nothing floor (seed 0)"
+            )
         ax.set_title(
             f"{args.task}, {title}"
             + (

@@ -194,8 +194,7 @@ def test_verdict_states_the_floor(tmp_path):
 # End to end.
 
 
-@pytest.mark.slow
-@pytest.mark.timeout(1800)  # 4-12 min on 2 shared cores, depending on the load
+@pytest.mark.timeout(1800)  # 4-12 min on 2 shared cores, depending on the load; default tier (issue 22)
 def test_tiny_demo_end_to_end(tmp_path):
     out, hf_home = tmp_path / "demo_out", tmp_path / "hf_home"
     env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HOME": str(hf_home), "HF_HUB_OFFLINE": "1"}

@@ -98,3 +98,17 @@ def test_episodes_to_reach_needs_the_mean_and_the_band():
     ]
     assert bench.episodes_to_reach(pts) == 16
     assert bench.episodes_to_reach(pts[:2]) is None
+
+
+def test_the_committed_five_seed_run_renders_the_figures_the_docs_cite(tmp_path, capsys):
+    import shutil
+
+    src = Path(__file__).resolve().parents[2] / "bench" / "dagger_seeds_fetchpush_mlp.json"
+    shutil.copy(src, tmp_path / "summary.json")
+    assert bench.main(["--from-summary", str(tmp_path / "summary.json")]) == 0
+    text = capsys.readouterr().out
+    assert "| nominal | 36 (1800) | 0.50 [0.40, 0.59] | 0.78 [0.69, 0.86] | -0.28 | 0.0333 |" in text
+    assert (
+        "| perturbed | 16 (800) | 0.35 [0.32, 0.38] | 0.25 [0.18, 0.31] | +0.10 | 0.0466 | 0.00667 |" in text
+    )
+    assert (tmp_path / "dagger_vs_bc_seeds.png").read_bytes()[:4] == b"\x89PNG"

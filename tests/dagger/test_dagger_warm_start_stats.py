@@ -20,7 +20,9 @@ def _normalizer_stats(ckpt: str | Path) -> dict[str, torch.Tensor]:
 
 def _run(tmp_path, stats: str):
     return run_dagger(
-        tiny_run(tmp_path / stats, rounds=1, beta="0.5", warm_start=True, warm_start_stats=stats, fast_data="true")
+        tiny_run(
+            tmp_path / stats, rounds=1, beta="0.5", warm_start=True, warm_start_stats=stats, fast_data="true"
+        )
     )
 
 
