@@ -49,3 +49,21 @@ def test_fixed_keeps_round_zeros_statistics_and_refit_installs_the_aggregates(tm
 def test_bad_warm_start_stats_are_refused(tmp_path, overrides, match):
     with pytest.raises(DaggerRunError, match=match):
         run_dagger(tiny_run(tmp_path / "run", warm_start=True, **overrides))
+
+
+def test_warm_started_rounds_keep_the_learners_normalization(tmp_path):
+    """LeRobot's fine-tuning installs the wrapper's normalization_mapping as the normalizer's norm_map: it must be
+    the learner's, or warm-started rounds train and run unnormalized."""
+    import json
+
+    from dagger_helpers import tiny_learner
+    from lerobot_policy_dagger import DaggerConfig
+
+    cfg = DaggerConfig(learner=tiny_learner(), device="cpu")
+    assert cfg.normalization_mapping == cfg.learner.normalization_mapping != {}
+    recs = _run(tmp_path, "refit")
+    for rec in recs:
+        (path,) = Path(rec["checkpoint"]).glob("policy_preprocessor.json")
+        steps = json.loads(path.read_text())["steps"]
+        (norm,) = [s for s in steps if "normalizer" in s.get("registry_name", "")]
+        assert norm["config"]["norm_map"], f"round {rec['round']} saved an empty norm_map"

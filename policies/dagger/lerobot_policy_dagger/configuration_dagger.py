@@ -77,7 +77,9 @@ class DaggerConfig(PreTrainedConfig):
     # The wrapped learner: --policy.learner.type=<any registered policy type> --policy.learner.<field>=...
     # Default (None here, filled in at init): rh_diffusion with its defaults.
     learner: LearnerConfig = None  # type: ignore[assignment]  (draccus needs the bare choice type)
-    # Unused by the wrapper itself (the learner's processors normalize); kept because LeRobot's defaults read it.
+    # The learner's, mirrored by sync_learner (the learner's processors normalize): LeRobot reads the wrapper's when
+    # it fine-tunes a checkpoint (`lerobot-train --policy.path=...`, DAgger's warm start) and installs it as the
+    # normalizer's norm_map, so an empty mapping here would switch normalization off in those rounds.
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=dict)
     # Push to the Hub at the end of lerobot-train (needs --policy.repo_id); off by default for local rounds.
     push_to_hub: bool = False
@@ -112,6 +114,7 @@ class DaggerConfig(PreTrainedConfig):
         elif self.learner.output_features:
             self.output_features = dict(self.learner.output_features)
         self.n_obs_steps = getattr(self.learner, "n_obs_steps", self.n_obs_steps)  # mirrored, for readers
+        self.normalization_mapping = dict(self.learner.normalization_mapping)  # mirrored, see the field
         if self.device is not None:
             self.learner.device = self.device
         self.learner.use_amp = self.use_amp
