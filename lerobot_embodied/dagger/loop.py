@@ -109,9 +109,9 @@ class DaggerRunConfig:
     # Learning rate override (None = the learner's preset).
     lr: float | None = None
     # Warm-start round i from round i-1's weights (false, the default: retrain from scratch on the whole aggregate
-    # each round, as in Ross et al. 2011). Measured on FetchReach (bench/RESULTS.md, dagger): warm-started rounds
-    # fell below round 0 (0.56 -> 0.24 -> 0.38 success), while a learner trained from scratch on the same aggregate
-    # reached 50/50.
+    # each round, as in Ross et al. 2011). Until 2026-12-20 warm-started rounds ran without normalization (the
+    # wrapper's empty normalization_mapping reached LeRobot's fine-tuning override); the FetchReach measurement that
+    # made from-scratch the default (warm rounds 0.56 -> 0.24 -> 0.38, bench/RESULTS.md, dagger) predates that fix.
     warm_start: bool = False
     # Warm start: the normalization of the fine-tuned rounds. `refit` (LeRobot's fine-tuning: the new aggregate's
     # statistics installed under weights trained on the old ones) or `fixed` (round 0's statistics kept for every
