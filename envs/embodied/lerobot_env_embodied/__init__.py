@@ -35,13 +35,13 @@ from lerobot_env_embodied.fetch import (
     split_fetch_obs,
 )
 from lerobot_env_embodied.floor import do_nothing_floor
-from lerobot_env_embodied.perturbation import PerturbationConfig
 from lerobot_env_embodied.obstacle import (
     OBSTACLE_TASK_DESCRIPTIONS,
     ObstacleTaskEnv,
     obstacle_expert_action,
     straight_line_action,
 )
+from lerobot_env_embodied.perturbation import PerturbationConfig
 
 __version__ = "0.1.0"
 

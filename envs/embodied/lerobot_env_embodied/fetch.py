@@ -393,8 +393,12 @@ class FetchTaskEnv(gym.Env):
         super().reset(seed=seed)
         sampled = self._randomizer.sample_and_apply(episode_rng(seed, 1, self.np_random))
         raw_obs, _ = self._raw.reset(seed=seed)
-        if self.perturb.action_noise > 0 or self.perturb.shove > 0:  # off: no draw, nominal episodes unchanged
-            self._perturb_rng = episode_rng(seed, 2, self.np_random)  # the same noise for a seed, whatever acts
+        if (
+            self.perturb.action_noise > 0 or self.perturb.shove > 0
+        ):  # off: no draw, nominal episodes unchanged
+            self._perturb_rng = episode_rng(
+                seed, 2, self.np_random
+            )  # the same noise for a seed, whatever acts
             self._side = 1.0 if self._perturb_rng.random() < 0.5 else -1.0
         self._t = 0
         obs = self._convert(raw_obs)
