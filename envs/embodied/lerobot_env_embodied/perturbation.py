@@ -13,11 +13,12 @@ cloning): off by default; e.g. ``lerobot eval ... env.perturb.action_noise=0.3 e
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import asdict, dataclass, is_dataclass
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from lerobot_env_embodied.randomization import options_mapping
 
 PERTURBATION_KEYS: tuple[str, ...] = ("action_noise", "shove", "shove_step")
 
@@ -43,17 +44,7 @@ def normalize_perturbation(perturb: Any) -> PerturbationConfig:
     """
     if perturb is None:
         return PerturbationConfig()
-    if is_dataclass(perturb):
-        perturb = asdict(perturb)
-    if not isinstance(perturb, Mapping):
-        raise ValueError(
-            f"`perturb` must be a PerturbationConfig or a dict with keys {PERTURBATION_KEYS}. Got {perturb!r}."
-        )
-    unknown = set(perturb) - set(PERTURBATION_KEYS)
-    if unknown:
-        raise ValueError(
-            f"Unknown perturbation key(s) {sorted(unknown)}. Valid keys: {list(PERTURBATION_KEYS)}."
-        )
+    perturb = options_mapping(perturb, "perturb", "PerturbationConfig", "perturbation", PERTURBATION_KEYS)
     cfg = PerturbationConfig(**perturb)
     for name in ("action_noise", "shove"):
         value = getattr(cfg, name)

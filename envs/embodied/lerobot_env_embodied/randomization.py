@@ -21,6 +21,22 @@ import numpy as np
 RANDOMIZATION_KEYS: tuple[str, ...] = ("friction", "mass_scale", "damping_scale")
 
 
+def options_mapping(value: Any, field: str, config: str, what: str, keys: tuple[str, ...]) -> Mapping:
+    """``value`` (a config dataclass or a mapping) as a mapping whose keys are all in ``keys``.
+
+    Raises:
+        ValueError: not a config or mapping, or an unknown key (named, with the valid ones).
+    """
+    if is_dataclass(value):
+        value = asdict(value)
+    if not isinstance(value, Mapping):
+        raise ValueError(f"`{field}` must be a {config} or a dict with keys {keys}. Got {value!r}.")
+    unknown = set(value) - set(keys)
+    if unknown:
+        raise ValueError(f"Unknown {what} key(s) {sorted(unknown)}. Valid keys: {list(keys)}.")
+    return value
+
+
 def normalize_randomization(randomize: Any) -> dict[str, tuple[float, float] | None]:
     """Turn a ``RandomizationConfig``, a mapping or None into ``{key: (low, high) | None}``.
 
@@ -29,17 +45,9 @@ def normalize_randomization(randomize: Any) -> dict[str, tuple[float, float] | N
     """
     if randomize is None:
         return dict.fromkeys(RANDOMIZATION_KEYS)
-    if is_dataclass(randomize):
-        randomize = asdict(randomize)
-    if not isinstance(randomize, Mapping):
-        raise ValueError(
-            f"`randomize` must be a RandomizationConfig or a dict with keys {RANDOMIZATION_KEYS}. Got {randomize!r}."
-        )
-    unknown = set(randomize) - set(RANDOMIZATION_KEYS)
-    if unknown:
-        raise ValueError(
-            f"Unknown randomization key(s) {sorted(unknown)}. Valid keys: {list(RANDOMIZATION_KEYS)}."
-        )
+    randomize = options_mapping(
+        randomize, "randomize", "RandomizationConfig", "randomization", RANDOMIZATION_KEYS
+    )
     out: dict[str, tuple[float, float] | None] = {}
     for key in RANDOMIZATION_KEYS:
         out[key] = validate_range(key, randomize.get(key))
