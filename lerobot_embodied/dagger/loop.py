@@ -217,6 +217,11 @@ def _validate(cfg: DaggerRunConfig) -> None:
         )
     if cfg.mixing not in MIXINGS:
         raise DaggerRunError(f"mixing must be one of {', '.join(MIXINGS)}, got {cfg.mixing!r}.")
+    if cfg.mixing == "per_chunk" and cfg.variant != "dagger":
+        raise DaggerRunError(
+            f"mixing=per_chunk decides DAgger's beta coins; variant={cfg.variant} gates the expert its own way: "
+            "use variant=dagger, or leave mixing at per_step."
+        )
     if cfg.variant not in VARIANTS:
         raise DaggerRunError(f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}.")
     if cfg.variant == "human_gated" and cfg.n_envs != 1:

@@ -75,3 +75,5 @@ def test_unknown_mixing_is_refused(tmp_path):
 
     with pytest.raises(DaggerRunError, match="mixing must be one of per_step, per_chunk"):
         run_dagger(tiny_run(tmp_path / "run", mixing="chunky"))
+    with pytest.raises(DaggerRunError, match="use variant=dagger"):
+        run_dagger(tiny_run(tmp_path / "run2", mixing="per_chunk", variant="hg_dagger"))
