@@ -65,22 +65,21 @@ def _learner(args):
     )
 
 
-def _run(
-    args, out: Path, *, rounds: int, demo_episodes: int, steps: int, on_round=None
-) -> tuple[list[dict], float]:
+def _config(args, out: Path, *, rounds: int = 0, demo_episodes: int | None = None, steps: int | None = None):
+    """The DaggerRunConfig of one run of this bench (``rounds=0``: BC on ``demo_episodes`` demonstrations)."""
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
 
-    from lerobot_embodied.dagger.loop import DaggerRunConfig, run_dagger
+    from lerobot_embodied.dagger.loop import DaggerRunConfig
 
-    cfg = DaggerRunConfig(
+    return DaggerRunConfig(
         env=FetchEnv(task=args.task, expert=args.expert),
         policy=DaggerConfig(learner=_learner(args), device="cpu"),
         rounds=rounds,
         demo_episodes=demo_episodes,
         episodes_per_round=args.episodes_per_round,
         beta=args.beta,
-        steps_per_round=steps,
+        steps_per_round=steps or args.steps,
         batch_size=args.batch_size,
         eval_episodes=args.eval_episodes,
         n_envs=args.n_envs,
@@ -92,6 +91,14 @@ def _run(
         warm_start_stats=getattr(args, "warm_start_stats", "refit"),
         resume=True,
     )
+
+
+def _run(
+    args, out: Path, *, rounds: int, demo_episodes: int, steps: int, on_round=None
+) -> tuple[list[dict], float]:
+    from lerobot_embodied.dagger.loop import run_dagger
+
+    cfg = _config(args, out, rounds=rounds, demo_episodes=demo_episodes, steps=steps)
     t = time.perf_counter()
 
     def report(r: dict) -> None:
@@ -386,26 +393,30 @@ def _write_results(section: str, task: str) -> None:
 # ---- multi-seed comparison ----------------------------------------------------------------------------------
 
 
-def _perturbed_eval(args, cfg, ckpt: str) -> dict:
-    """Success of the learner at ``ckpt`` alone on ``cfg``'s evaluation seeds, with the test-time perturbation."""
+def _perturbed(args, cfg):
+    """``cfg`` with its env under the test-time perturbation of ``args`` (a copy; ``cfg`` is unchanged)."""
     import copy
 
     from lerobot_env_embodied import PerturbationConfig
-
-    from lerobot_embodied.dagger.loop import _make_envs, eval_floor, evaluate
 
     pcfg = copy.copy(cfg)
     pcfg.env = copy.deepcopy(cfg.env)
     pcfg.env.perturb = PerturbationConfig(
         action_noise=args.action_noise, shove=args.shove, shove_step=args.shove_step
     )
-    envs = _make_envs(pcfg.env, cfg.n_envs)
+    return pcfg
+
+
+def _perturbed_eval(pcfg, ckpt: str) -> list[bool]:
+    """Success of the learner at ``ckpt`` alone on ``pcfg``'s (perturbed) evaluation seeds."""
+    from lerobot_embodied.dagger.loop import _make_envs, evaluate
+
+    envs = _make_envs(pcfg.env, pcfg.n_envs)
     try:
-        successes = evaluate(pcfg, Path(ckpt), envs)
+        return [bool(x) for x in evaluate(pcfg, Path(ckpt), envs)]
     finally:
         for e in envs:
             e.close()
-    return {"successes": [bool(x) for x in successes], "floor": [bool(x) for x in (eval_floor(pcfg) or [])]}
 
 
 def _seed_job(job: dict) -> dict:
@@ -424,10 +435,11 @@ def _seed_job(job: dict) -> dict:
     register_third_party_plugins()
     logging.getLogger().setLevel(logging.WARNING)
     out = Path(job["out"])
-    perturbed: dict[int, dict] = {}
+    pcfg = _perturbed(args, _config(args, out))  # evaluation fields only: env, seeds, episodes, n_envs
+    perturbed: dict[int, list[bool]] = {}
 
     def on_round(cfg, rec: dict) -> None:
-        perturbed[rec["round"]] = _perturbed_eval(args, cfg, rec["checkpoint"])
+        perturbed[rec["round"]] = _perturbed_eval(pcfg, rec["checkpoint"])
 
     if job["arm"] == "dagger":
         recs, secs = _run(args, out, rounds=args.rounds, demo_episodes=args.demo_episodes, steps=args.steps,
@@ -437,10 +449,12 @@ def _seed_job(job: dict) -> dict:
                           on_round=on_round)  # fmt: skip
     for r in recs:  # rounds finished before a resume: evaluate them now
         if r["round"] not in perturbed:
-            perturbed[r["round"]] = _perturbed_eval(args, _seed_cfg(args, out), r["checkpoint"])
+            perturbed[r["round"]] = _perturbed_eval(pcfg, r["checkpoint"])
+    from lerobot_embodied.dagger.loop import eval_floor
+
+    pfloor = sum(eval_floor(pcfg) or [])  # the same evaluation seeds every round: computed once
     rows = []
     for r in recs:
-        p = perturbed[r["round"]]
         rows.append(
             {
                 "arm": job["arm"],
@@ -451,29 +465,12 @@ def _seed_job(job: dict) -> dict:
                 or (args.demo_episodes + r["round"] * args.episodes_per_round),
                 "successes": r["eval_successes"],
                 "floor": r["floor"],
-                "perturbed": p["successes"],
-                "perturbed_floor": sum(p["floor"]),
+                "perturbed": perturbed[r["round"]],
+                "perturbed_floor": pfloor,
                 "seconds": r["seconds"],
             }
         )
     return {"rows": rows, "seconds": secs}
-
-
-def _seed_cfg(args, out: Path):
-    """The DaggerRunConfig ``_run`` builds for ``args`` (to evaluate its checkpoints again)."""
-    from lerobot_env_embodied import FetchEnv
-    from lerobot_policy_dagger import DaggerConfig
-
-    from lerobot_embodied.dagger.loop import DaggerRunConfig
-
-    return DaggerRunConfig(
-        env=FetchEnv(task=args.task, expert=args.expert),
-        policy=DaggerConfig(learner=_learner(args), device="cpu"),
-        eval_episodes=args.eval_episodes,
-        n_envs=args.n_envs,
-        out=str(out),
-        seed=args.seed,
-    )
 
 
 def run_seeds(args, argv) -> int:
