@@ -220,10 +220,11 @@ def launch_command(flags: list[str], num_processes: int, *, gpus: int) -> list[s
             *script]  # fmt: skip
 
 
-def _dataset_is_low_dimensional(flags: list[str]) -> bool:
+def _dataset_fits_in_memory(flags: list[str]) -> bool:
+    """True when the flags' local dataset can train on the fast path (numeric features, images that fit)."""
     from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-    from lerobot_embodied.fast_data import low_dimensional
+    from lerobot_embodied.fast_data import in_memory_blockers
 
     repo_id, root = flag_value(flags, "dataset.repo_id"), flag_value(flags, "dataset.root")
     if repo_id is None:
@@ -232,13 +233,14 @@ def _dataset_is_low_dimensional(flags: list[str]) -> bool:
         meta = LeRobotDatasetMetadata(repo_id, root=root)
     except Exception:  # not local (yet): let lerobot-train resolve it
         return False
-    return low_dimensional(meta.features)
+    return not in_memory_blockers(meta.features, meta.total_frames)
 
 
 def cmd_train(tokens: list[str]) -> int:
     """``lerobot train ...`` -> LeRobot's training loop.
 
-    ``fast_data=auto`` (default) trains low-dimensional datasets through :mod:`lerobot_embodied.fast_data`
+    ``fast_data=auto`` (default) trains datasets that fit in memory (numeric features, camera images under
+    :data:`lerobot_embodied.fast_data.MAX_IMAGE_BYTES`) through :mod:`lerobot_embodied.fast_data`
     (in-memory windows, LeRobot's own step and checkpoints) and everything else through lerobot-train itself.
     """
     from lerobot_embodied.plugins import register_plugins
@@ -280,7 +282,7 @@ def cmd_train(tokens: list[str]) -> int:
             "OMP_NUM_THREADS", "1"))}  # fmt: skip
         return subprocess.run(cmd, env=env).returncode
     if not helping and fast != "false":
-        use_fast = fast == "true" or _dataset_is_low_dimensional(flags)
+        use_fast = fast == "true" or _dataset_fits_in_memory(flags)
         if use_fast:
             return _run_lerobot_script("lerobot-train", "lerobot_embodied.fast_data", flags)
     return _run_lerobot_script("lerobot-train", "lerobot.scripts.lerobot_train", flags)

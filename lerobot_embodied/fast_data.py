@@ -1,4 +1,4 @@
-"""Fast training on low-dimensional LeRobotDatasets: in-memory windows + LeRobot's own training step.
+"""Fast training on LeRobotDatasets that fit in memory: in-memory windows + LeRobot's own training step.
 
 Why: one ``LeRobotDataset[i]`` with observation/action windows costs milliseconds (a Hugging Face ``datasets`` row
 access per key and per window step, then per-row torch conversion), so for a small policy ``lerobot-train`` spends
@@ -12,7 +12,9 @@ step is LeRobot's own ``update_policy`` with its ``make_policy`` / ``make_pre_po
 ``make_optimizer_and_scheduler``, its metrics tracker and its checkpoint writer, so checkpoints load in
 ``lerobot-eval`` and resume in ``lerobot-train`` (and vice versa).
 
-Datasets with camera features keep LeRobot's path (video/image decoding dominates there).
+Camera features stored as images (``record-demos`` default, ``video=false``) are decoded once into uint8 tensors
+and converted to LeRobot's float32 ``(C, H, W)`` in [0, 1] per batch, when the frames fit in
+:data:`MAX_IMAGE_BYTES`; video, depth and image augmentation keep LeRobot's path (:func:`in_memory_blockers`).
 """
 
 from __future__ import annotations
@@ -25,11 +27,65 @@ import numpy as np
 import torch
 
 LOW_DIM_DTYPES = frozenset({"float32", "float64", "int64", "int32", "bool"})
+#: The most decoded camera-frame bytes (uint8) the fast path holds in memory; larger datasets keep LeRobot's path.
+MAX_IMAGE_BYTES = 2 * 1024**3
 
 
 def low_dimensional(features: dict[str, dict]) -> bool:
     """True when no feature of a dataset is an image or video (every one is a small numeric vector)."""
     return all(ft["dtype"] in LOW_DIM_DTYPES or ft["dtype"] == "string" for ft in features.values())
+
+
+def in_memory_blockers(features: dict[str, dict], num_frames: int) -> list[str]:
+    """Reasons a dataset's features cannot be held by :class:`InMemoryWindows` (empty list = they can).
+
+    Numeric vectors and strings always can; ``image`` features (RGB frames stored in the parquet files) can while
+    all frames together stay under :data:`MAX_IMAGE_BYTES` as uint8; ``video`` features and anything else cannot.
+
+    Args:
+        features: ``dataset.meta.features``.
+        num_frames: ``dataset.meta.total_frames`` (or the episode-filtered count).
+    """
+    reasons = []
+    video = [k for k, ft in features.items() if ft["dtype"] == "video"]
+    if video:
+        reasons.append(f"video features {video} (decoded per sample by LeRobot; record with video=false)")
+    images = {k: ft for k, ft in features.items() if ft["dtype"] == "image"}
+    other = [k for k, ft in features.items()
+             if ft["dtype"] not in LOW_DIM_DTYPES | {"string", "image", "video"}]  # fmt: skip
+    if other:
+        reasons.append(f"features of unsupported dtypes {other}")
+    if images:
+        size = num_frames * sum(int(np.prod(ft["shape"])) for ft in images.values())
+        if size > MAX_IMAGE_BYTES:
+            reasons.append(
+                f"camera frames too large to hold in memory ({size / 1024**3:.1f} GiB as uint8 > "
+                f"{MAX_IMAGE_BYTES / 1024**3:.0f} GiB)"
+            )
+    return reasons
+
+
+def _decode_images(column) -> torch.Tensor:
+    """A pyarrow ``image`` column (structs of PNG/JPEG ``bytes`` or a file ``path``) as uint8 ``(N, C, H, W)``.
+
+    Raises:
+        ValueError: for a frame that is not 8-bit (a depth map): the fast path holds RGB/grey frames only.
+    """
+    import io
+
+    from PIL import Image
+
+    frames = []
+    for value in column.to_pylist():
+        src = io.BytesIO(value["bytes"]) if value.get("bytes") is not None else value["path"]
+        with Image.open(src) as img:
+            arr = np.asarray(img)
+        if arr.dtype != np.uint8:
+            raise ValueError(
+                f"image frames of dtype {arr.dtype} (depth?) are not held in memory; use fast_data=false."
+            )
+        frames.append(arr[:, :, None] if arr.ndim == 2 else arr)  # (H, W, C)
+    return torch.from_numpy(np.stack(frames)).permute(0, 3, 1, 2).contiguous()  # (N, C, H, W) uint8
 
 
 @dataclass
@@ -39,24 +95,31 @@ class _Episodes:
 
 
 class InMemoryWindows:
-    """A low-dimensional LeRobotDataset held as tensors, gathering LeRobotDataset-identical items in batches.
+    """A LeRobotDataset held as tensors, gathering LeRobotDataset-identical items in batches.
+
+    Numeric columns are held as they are; ``image`` columns as uint8 ``(N, C, H, W)``, converted per batch to
+    LeRobot's float32 ``(C, H, W)`` in [0, 1] (what ``ToTensor`` gives, bit for bit).
 
     Args:
         dataset: a LeRobotDataset (optionally episode-filtered) with ``delta_indices`` set as lerobot-train sets
             them (from the policy's ``observation_delta_indices`` / ``action_delta_indices``).
 
     Raises:
-        ValueError: if the dataset has image or video features (use LeRobot's own DataLoader for those).
+        ValueError: if the dataset has video features, image augmentation, or more camera frames than
+            :data:`MAX_IMAGE_BYTES` (:func:`in_memory_blockers`; use LeRobot's own DataLoader for those).
     """
 
     def __init__(self, dataset):
         features = dataset.meta.features
-        if not low_dimensional(features):
-            cams = [k for k, ft in features.items() if ft["dtype"] in ("image", "video")]
+        reasons = in_memory_blockers(features, dataset.num_frames)
+        if getattr(dataset, "image_transforms", None) is not None:
+            reasons.append("image augmentation (image_transforms)")
+        if reasons:
             raise ValueError(
-                f"InMemoryWindows needs a low-dimensional dataset; {dataset.repo_id} has camera features {cams}. "
+                f"InMemoryWindows cannot hold {dataset.repo_id}: {'; '.join(reasons)}. "
                 f"Train it with LeRobot's own data path (fast_data=false)."
             )
+        self.images = {k for k, ft in features.items() if ft["dtype"] == "image"}
         import pyarrow as pa
 
         hf = dataset.hf_dataset
@@ -72,6 +135,9 @@ class InMemoryWindows:
             if features.get(name, {}).get("dtype") == "string":
                 continue
             col = table.column(name).combine_chunks()
+            if name in self.images:
+                self.columns[name] = _decode_images(col)  # (N, C, H, W) uint8
+                continue
             if (
                 pa.types.is_list(col.type)
                 or pa.types.is_fixed_size_list(col.type)
@@ -114,7 +180,9 @@ class InMemoryWindows:
             q = abs_idx[:, None] + torch.as_tensor(deltas, dtype=torch.long)[None, :]  # (B, T)
             out[f"{key}_is_pad"] = (q < start) | (q >= end)
             clamped = torch.maximum(torch.minimum(q, end - 1), start)
-            out[key] = self.columns[key][self._abs_to_rel[clamped]]  # (B, T, D)
+            out[key] = self.columns[key][self._abs_to_rel[clamped]]  # (B, T, D) or (B, T, C, H, W)
+        for key in self.images:
+            out[key] = out[key].float().div_(255)  # (B, C, H, W) or (B, T, C, H, W), as ToTensor
         out["task"] = [self._task_names[int(t)] for t in self.columns["task_index"][idx]]
         return out
 
@@ -157,6 +225,8 @@ def fast_path_blockers(cfg) -> list[str]:
         reasons.append("reward-model training")
     if cfg.dataset.streaming:
         reasons.append("a streaming dataset")
+    if cfg.dataset.image_transforms.enable:
+        reasons.append("image augmentation (dataset.image_transforms.enable=true)")
     if cfg.peft is not None:
         reasons.append("PEFT")
     # lerobot-train evaluates at steps that are multiples of env_eval_freq: none happens when it exceeds `steps`
@@ -337,7 +407,7 @@ def main() -> None:
     """``lerobot train ... fast_data=true``: parse the command line exactly as lerobot-train does, then train.
 
     Falls back to LeRobot's own ``train`` (with a log line saying why) when the config needs something the fast
-    path does not do (camera features, env evaluation during training, wandb, PEFT, ...).
+    path does not do (video features, image augmentation, env evaluation during training, wandb, PEFT, ...).
     """
     from lerobot.configs import parser
     from lerobot.configs.train import TrainPipelineConfig
@@ -351,8 +421,7 @@ def main() -> None:
             meta = LeRobotDatasetMetadata(
                 cfg.dataset.repo_id, root=cfg.dataset.root, revision=cfg.dataset.revision
             )
-            if not low_dimensional(meta.features):
-                reasons.append("camera features")
+            reasons += in_memory_blockers(meta.features, meta.total_frames)
         if reasons:
             logging.warning(f"fast data path not used ({', '.join(reasons)}): running lerobot-train as is")
             return lerobot_train.train(cfg)

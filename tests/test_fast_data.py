@@ -74,21 +74,60 @@ def test_windows_equal_lerobot_dataset_items_on_every_index(demos, n_obs, horizo
             assert torch.equal(got[key], ref[key]), key
 
 
-def test_camera_datasets_are_refused_with_the_fix(tmp_path):
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+@pytest.fixture(scope="module")
+def pixel_demos(tmp_path_factory):
     from lerobot_env_embodied import FetchEnv
 
-    from lerobot_embodied.fast_data import InMemoryWindows
     from lerobot_embodied.record import RecordDemosConfig, record_demos
 
     env = FetchEnv(
         task="FetchReach-v4", obs_type="pixels_agent_pos", observation_height=16, observation_width=16
     )
-    root, _ = record_demos(
-        RecordDemosConfig(env=env, episodes=1, repo_id="local/px", root=str(tmp_path / "px"))
-    )
-    with pytest.raises(ValueError, match="fast_data=false"):
-        InMemoryWindows(LeRobotDataset("local/px", root=root))
+    root = tmp_path_factory.mktemp("fast_px") / "px"
+    return record_demos(RecordDemosConfig(env=env, episodes=2, repo_id="local/px", root=str(root), seed=5))[0]
+
+
+def test_camera_image_windows_equal_lerobot_dataset_items_on_every_index(pixel_demos):
+    """Frames stored as images are held as uint8 and come back as LeRobot's float32 (C, H, W) in [0, 1]."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_embodied.fast_data import InMemoryWindows
+
+    fps = 25
+    delta = {"observation.image": [-1 / fps, 0], "observation.state": [-1 / fps, 0],
+             "action": [i / fps for i in range(-1, 7)]}  # fmt: skip
+    ds = LeRobotDataset("local/px", root=pixel_demos, delta_timestamps=delta)
+    win = InMemoryWindows(ds)
+    assert win.columns["observation.image"].dtype == torch.uint8
+    for i in range(len(ds)):
+        item, got = ds[i], win.batch([i])
+        assert set(got) == set(item), set(got) ^ set(item)
+        for key, value in item.items():
+            if isinstance(value, str):
+                assert got[key] == [value]
+            else:
+                assert got[key].dtype == value.dtype, key
+                assert torch.equal(got[key][0], value), (key, i)
+    assert win.batch([3])["observation.image"].shape == (1, 2, 3, 16, 16)  # (B, T, C, H, W)
+
+
+def test_video_augmentation_and_oversized_frames_are_refused_with_the_fix(pixel_demos, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    from lerobot_embodied import fast_data
+
+    feats = {"observation.image": {"dtype": "video", "shape": [16, 16, 3]}, "action": {"dtype": "float32"}}
+    (why,) = fast_data.in_memory_blockers(feats, 100)
+    assert "video features ['observation.image']" in why and "video=false" in why
+    img = {"observation.image": {"dtype": "image", "shape": [64, 64, 3]}}
+    assert fast_data.in_memory_blockers(img, 5000) == []
+    monkeypatch.setattr(fast_data, "MAX_IMAGE_BYTES", 64 * 64 * 3 * 4999)
+    (why,) = fast_data.in_memory_blockers(img, 5000)
+    assert "too large to hold in memory" in why
+    monkeypatch.undo()
+    ds = LeRobotDataset("local/px", root=pixel_demos, image_transforms=lambda x: x)
+    with pytest.raises(ValueError, match=r"image augmentation .*fast_data=false"):
+        fast_data.InMemoryWindows(ds)
 
 
 def _losses(log: str) -> list[float]:

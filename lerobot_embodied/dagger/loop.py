@@ -139,7 +139,7 @@ class DaggerRunConfig:
     # Dataloader workers of lerobot-train.
     num_workers: int = 0
     # Train through the suite's in-memory data path (lerobot_embodied.fast_data: LeRobot's own step, sampler and
-    # checkpoints, batches gathered from tensors) when the dataset is low-dimensional: auto, true or false.
+    # checkpoints, batches gathered from tensors) when the dataset fits in memory: auto, true or false.
     fast_data: str = "auto"
     # Store camera frames as MP4 (pixels observations only).
     video: bool = False
@@ -357,7 +357,7 @@ def train_round(
 
     Runs ``lerobot.scripts.lerobot_train.train`` in this process (exactly what ``lerobot-train`` runs, without a
     new interpreter per round: no re-import of torch and the plugins), or, with ``fast_data`` (default auto) and a
-    low-dimensional dataset, ``lerobot_embodied.fast_data.fast_train`` (the same config, sampler, step and
+    dataset that fits in memory, ``lerobot_embodied.fast_data.fast_train`` (the same config, sampler, step and
     checkpoint writer with in-memory batches: LeRobotDataset item access otherwise dominates a small learner's step).
     """
     from lerobot.configs.default import DatasetConfig, WandBConfig
@@ -388,21 +388,23 @@ def train_round(
     # validate() re-reads sys.argv for --policy.path; show it a bare lerobot-train command line.
     trainer = train
     if cfg.fast_data != "false":
-        from lerobot_embodied.fast_data import fast_path_blockers, fast_train, low_dimensional
+        from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
 
-        from .aggregate import dagger_features
+        from lerobot_embodied.fast_data import fast_path_blockers, fast_train, in_memory_blockers
 
-        if not fast_path_blockers(tcfg) and low_dimensional(dagger_features(cfg.env, student=cfg.student)):
+        meta = LeRobotDatasetMetadata(tcfg.dataset.repo_id, root=tcfg.dataset.root)
+        if not fast_path_blockers(tcfg) and not in_memory_blockers(meta.features, meta.total_frames):
             keep = cfg.warm_start and cfg.warm_start_stats == "fixed"
             trainer = functools.partial(fast_train, keep_pretrained_stats=keep)
         elif cfg.warm_start and cfg.warm_start_stats == "fixed":
             raise DaggerRunError(
-                "warm_start_stats=fixed needs the in-memory data path, which this dataset cannot use (cameras, "
-                "wandb or PEFT): use warm_start_stats=refit."
+                "warm_start_stats=fixed needs the in-memory data path, which this dataset cannot use (video, "
+                "image augmentation, wandb or PEFT): use warm_start_stats=refit."
             )
         elif cfg.fast_data == "true":
             raise DaggerRunError(
-                "fast_data=true needs a low-dimensional dataset (no cameras) and no wandb/PEFT; use fast_data=auto."
+                "fast_data=true needs a dataset held in memory (no video, no image augmentation) and no wandb/PEFT; "
+                "use fast_data=auto."
             )
     with _argv(["lerobot-train"]):
         try:
