@@ -95,3 +95,30 @@ def kill_group(proc) -> None:
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGKILL)
     proc.wait(timeout=30)
+
+
+def write_synthetic_episodes(root, n: int, repo_id: str = "local/crash_safety") -> None:
+    """Append ``n`` 3-frame episodes (first action value ``e``) to ``root`` with the DAgger writer, printing
+    ``wrote:<e>`` after each: the child of the crash-safety tests, and the in-process writer that follows a kill."""
+    import numpy as np
+    from lerobot_env_embodied import ObstacleEnv
+
+    from lerobot_embodied.dagger.aggregate import AggregateWriter, dagger_features
+
+    cfg = ObstacleEnv()
+    writer = AggregateWriter(root=root, repo_id=repo_id, fps=cfg.fps, features=dagger_features(cfg))
+    for e in range(n):
+        frames = []
+        for t in range(3):
+            a = np.full(2, e + t / 10, dtype=np.float32)
+            frames.append({
+                "observation.state": np.full(4, e, dtype=np.float32),
+                "observation.environment_state": np.zeros(2, dtype=np.float32),
+                "action": a, "executed_action": a,
+                "next.reward": np.zeros(1, dtype=np.float32), "next.success": np.array([t == 2]),
+                "next.done": np.array([t == 2]), "episode_seed": np.array([e], dtype=np.int64),
+                "round": np.array([e], dtype=np.int64), "beta": np.array([0.5], dtype=np.float32),
+                "labeler": "scripted_expert", "intervention": np.array([False]), "task": "reach the goal",
+            })  # fmt: skip
+        writer.write_episode(frames)
+        print(f"wrote:{e}", flush=True)

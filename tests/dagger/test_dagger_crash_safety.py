@@ -3,43 +3,20 @@ included) leaves ``root`` a complete, loadable dataset; the next writer finishes
 
 A child process appends synthetic episodes with :class:`AggregateWriter`; the ``LEROBOT_DAGGER_PAUSE`` hook stops
 it at a named stage of its third write session, where the test kills it. No sleeps: the child announces the stage.
+Recovery and the writer that follows run in the test process. All five stages run in the default tier.
 """
 
-import textwrap
+from pathlib import Path
 
 import numpy as np
 import pytest
-from dagger_helpers import kill_group, lines_until_pause, spawn
+from dagger_helpers import kill_group, lines_until_pause, spawn, write_synthetic_episodes
 
 REPO = "local/crash_safety"
 
-CHILD = textwrap.dedent(
-    """
-    import sys
-    import numpy as np
-    from lerobot_env_embodied import ObstacleEnv
-    from lerobot_embodied.dagger.aggregate import AggregateWriter, dagger_features
-
-    root, n = sys.argv[1], int(sys.argv[2])
-    cfg = ObstacleEnv()
-    writer = AggregateWriter(root=root, repo_id="local/crash_safety", fps=cfg.fps, features=dagger_features(cfg))
-    for e in range(n):
-        frames = []
-        for t in range(3):
-            a = np.full(2, e + t / 10, dtype=np.float32)
-            frames.append({
-                "observation.state": np.full(4, e, dtype=np.float32),
-                "observation.environment_state": np.zeros(2, dtype=np.float32),
-                "action": a, "executed_action": a,
-                "next.reward": np.zeros(1, dtype=np.float32), "next.success": np.array([t == 2]),
-                "next.done": np.array([t == 2]), "episode_seed": np.array([e], dtype=np.int64),
-                "round": np.array([e], dtype=np.int64), "beta": np.array([0.5], dtype=np.float32),
-                "labeler": "scripted_expert", "intervention": np.array([False]), "task": "reach the goal",
-            })
-        writer.write_episode(frames)
-        print(f"wrote:{e}", flush=True)
-    """
-)
+HERE = Path(__file__).parent
+CHILD = f"import sys; sys.path.insert(0, {str(HERE)!r}); from dagger_helpers import write_synthetic_episodes; " \
+    "write_synthetic_episodes(sys.argv[1], int(sys.argv[2]))"  # fmt: skip
 
 
 def _child(root, n, pause=None):
@@ -64,14 +41,10 @@ STAGES = {
     "ready": ("ready@3", 2, 3),  # the finished copy sits beside root: recovery promotes it
     "swapped": ("swapped@2", 3, 3),
 }
-# ~40 s each (two child processes importing LeRobot): only "saved", inside LeRobot's writer, runs by default.
-SLOW_STAGES = {"staged", "finalized", "ready", "swapped"}
 
 
 @pytest.mark.timeout(300)
-@pytest.mark.parametrize(
-    "stage", [pytest.param(s, marks=pytest.mark.slow) if s in SLOW_STAGES else s for s in STAGES]
-)
+@pytest.mark.parametrize("stage", list(STAGES))
 def test_kill_at_each_write_stage_keeps_root_loadable(tmp_path, stage):
     from lerobot_embodied.dagger.aggregate import recover
 
@@ -92,10 +65,9 @@ def test_kill_at_each_write_stage_keeps_root_loadable(tmp_path, stage):
     assert [p.name for p in tmp_path.iterdir()] == ["ds"]
     assert _episodes(root) == [0.0, 1.0, 2.0][:after]
 
-    # A new writer (what `resume=true` does) appends after whatever survived, with no gap and no duplicate.
-    proc = _child(root, 1)
-    out, _ = proc.communicate(timeout=120)
-    assert proc.returncode == 0 and "wrote:0" in out
+    # A new writer (what `resume=true` does) appends after whatever survived, with no gap and no duplicate (in this
+    # process: one child per stage keeps all five stages in the default tier).
+    write_synthetic_episodes(root, 1)
     assert _episodes(root) == [*[0.0, 1.0, 2.0][:after], 0.0]
     assert [p.name for p in tmp_path.iterdir()] == ["ds"]
 
@@ -105,9 +77,7 @@ def test_recover_prefers_the_copy_with_most_episodes(tmp_path):
     from lerobot_embodied.dagger.aggregate import recover
 
     root = tmp_path / "ds"
-    proc = _child(root, 2)
-    proc.communicate(timeout=120)
-    assert proc.returncode == 0
+    write_synthetic_episodes(root, 2)
     staging = tmp_path / ".ds.staging-dead"
     staging.mkdir()
     (staging / "junk").write_text("half written")

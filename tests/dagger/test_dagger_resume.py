@@ -4,27 +4,27 @@
 import json
 
 import pytest
-from dagger_helpers import TINY_LEARNER_TOKENS, kill_group, lines_until_pause, spawn
+from dagger_helpers import kill_group, lines_until_pause, spawn
 
 from lerobot_embodied.dagger.aggregate import episodes_per_round
 
 TOKENS = [
     "env=fetch",
     "env.task=FetchReach-v4",
-    *TINY_LEARNER_TOKENS,
+    "policy.learner.type=mlp",  # the loop's resume is the claim: the cheapest learner
+    "policy.learner.hidden_dims=[32,32]",
     "rounds=1",
     "demo_episodes=2",
     "episodes_per_round=4",
     "beta=constant:0.5",
     "steps_per_round=3",
     "batch_size=8",
-    "eval_episodes=2",
+    "eval_episodes=1",
     "n_envs=1",
     "repo_id=local/dagger_resume",
 ]
 
 
-@pytest.mark.slow  # ~100 s: a full tiny run twice; the writer-level kill tests run in the default tier
 @pytest.mark.timeout(420)
 def test_kill_mid_round_then_resume(tmp_path):
     """Killed inside LeRobot's writer (parquet files open) while round 1's 2nd episode is being written."""

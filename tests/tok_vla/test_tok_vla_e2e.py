@@ -1,8 +1,8 @@
 """End to end: `lerobot-train --policy.type=tok_vla` -> load -> act; on FetchReach pixels -> rollout / lerobot-eval.
 
-Default tier: a synthetic two-task pixel dataset through lerobot-train (2 steps), the checkpoint loads and acts.
-Slow tier: recorded FetchReach pixel demos, the env's instruction (`task_description`) reaches the prompt in
-LeRobot's own rollout loop, and `lerobot-eval` runs two episodes.
+Default tier: a synthetic two-task pixel dataset through lerobot-train (2 steps), the checkpoint loads and acts;
+recorded FetchReach pixel demos through lerobot-train, and LeRobot's own rollout loop (`eval_policy`) on fetch with
+the env's instruction (`task_description`) reaching the prompt. Slow tier: the `lerobot-eval` command on two episodes.
 """
 
 from __future__ import annotations
@@ -84,7 +84,6 @@ def checkpoint(tmp_path_factory) -> Path:
     return _train(recorded_fetch(), "local/fetch_px", tmp_path_factory.mktemp("tok_vla_e2e"))
 
 
-@pytest.mark.slow
 def test_lerobot_train_on_fetch_writes_a_loadable_checkpoint(checkpoint):
     names = {p.name for p in checkpoint.iterdir()}
     assert {
@@ -109,7 +108,6 @@ def test_lerobot_train_on_fetch_writes_a_loadable_checkpoint(checkpoint):
     assert json.loads((checkpoint / "train_config.json").read_text())["policy"]["type"] == "tok_vla"
 
 
-@pytest.mark.slow
 def test_instruction_reaches_the_prompt_in_lerobot_rollouts(checkpoint, monkeypatch):
     from lerobot.envs.configs import EnvConfig
     from lerobot.envs.factory import make_env, make_env_pre_post_processors
@@ -145,7 +143,7 @@ def test_instruction_reaches_the_prompt_in_lerobot_rollouts(checkpoint, monkeypa
     assert all(t.startswith(f"What action should the robot take to {INSTRUCTION}? State: ") for t in seen)
 
 
-@pytest.mark.slow
+@pytest.mark.slow  # ~30 s of lerobot-eval start-up; LeRobot's own rollout loop runs on fetch in the default tier above
 def test_lerobot_eval_on_fetch(checkpoint, tmp_path):
     _run(
         [
