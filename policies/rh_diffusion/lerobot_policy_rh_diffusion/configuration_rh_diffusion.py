@@ -6,6 +6,7 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamConfig, DiffuserSchedulerConfig
 
 DENOISERS = ("unet", "transformer")
+IMAGE_POOLS = ("spatial_softmax", "avg")
 IMAGE_ENCODERS = ("conv", "resnet18")
 SAMPLERS = ("ddim", "dpmsolver++", "ddpm")
 PREDICTION_TYPES = ("epsilon", "sample")
@@ -75,6 +76,12 @@ class RhDiffusionConfig(PreTrainedConfig):
     image_encoder_weights_path: str | None = None
     # Width of the per-camera image feature.
     image_feature_dim: int = 64
+    # How the conv encoder turns its last feature map into a vector: "spatial_softmax" (LeRobot's SpatialSoftmax:
+    # the expected (x, y) of `spatial_softmax_num_keypoints` learned keypoints, so *where* something is survives)
+    # or "avg" (global average pooling: what is in view, not where; FetchReach from 64 px: 14/100 against
+    # spatial_softmax's result in bench/RESULTS.md).
+    image_pool: str = "spatial_softmax"
+    spatial_softmax_num_keypoints: int = 32
 
     # Denoiser.
     # Denoiser network: "unet" (1D temporal conv U-Net with FiLM) or "transformer".
@@ -172,6 +179,7 @@ class RhDiffusionConfig(PreTrainedConfig):
         for name, value, allowed in (
             ("denoiser", self.denoiser, DENOISERS),
             ("image_encoder", self.image_encoder, IMAGE_ENCODERS),
+            ("image_pool", self.image_pool, IMAGE_POOLS),
             ("sampler", self.sampler, SAMPLERS),
             ("prediction_type", self.prediction_type, PREDICTION_TYPES),
             ("execution_mode", self.execution_mode, EXECUTION_MODES),

@@ -133,18 +133,43 @@ def _mlp(in_dim: int, dim: int) -> nn.Sequential:
 
 
 class SmallConvImageEncoder(nn.Module):
-    """Image (B, C, Hi, Wi) -> (B, out_dim): four stride-2 3x3 convs with GroupNorm, global average pool."""
+    """Image (B, C, Hi, Wi) -> (B, out_dim): 3x3 convs with GroupNorm, then a pool and a Linear.
 
-    def __init__(self, in_channels: int, out_dim: int, widths: tuple[int, ...] = (16, 32, 64, 64)):
+    ``pool="spatial_softmax"`` (default): stride 2 in all but the last conv (64 px -> an 8 x 8 map), then LeRobot's
+    :class:`SpatialSoftmax` gives the expected (x, y) of ``num_keypoints`` learned keypoints, so the position of a
+    small object (FetchReach's 2-pixel target) reaches the policy. ``pool="avg"``: stride 2 in every conv and a
+    global average pool (position is averaged away).
+    """
+
+    def __init__(
+        self,
+        in_channels: int,
+        out_dim: int,
+        image_hw: tuple[int, int] = (64, 64),
+        widths: tuple[int, ...] = (16, 32, 64, 64),
+        pool: str = "spatial_softmax",
+        num_keypoints: int = 32,
+    ):
         super().__init__()
         layers, c = [], in_channels
-        for w in widths:
-            layers += [nn.Conv2d(c, w, 3, stride=2, padding=1), nn.GroupNorm(min(8, w), w), nn.ReLU()]
+        for i, w in enumerate(widths):
+            stride = 1 if pool == "spatial_softmax" and i == len(widths) - 1 else 2
+            layers += [nn.Conv2d(c, w, 3, stride=stride, padding=1), nn.GroupNorm(min(8, w), w), nn.ReLU()]
             c = w
-        self.net = nn.Sequential(*layers, nn.AdaptiveAvgPool2d(1), nn.Flatten(), nn.Linear(c, out_dim))
+        self.convs = nn.Sequential(*layers)
+        if pool == "spatial_softmax":
+            from lerobot.policies.diffusion.modeling_diffusion import SpatialSoftmax
+
+            with torch.no_grad():
+                fmap = self.convs(torch.zeros(1, in_channels, *image_hw)).shape[1:]  # (C, h, w)
+            self.pool = nn.Sequential(SpatialSoftmax(fmap, num_kp=num_keypoints), nn.Flatten())  # (B, K * 2)
+            self.proj = nn.Linear(num_keypoints * 2, out_dim)
+        else:
+            self.pool = nn.Sequential(nn.AdaptiveAvgPool2d(1), nn.Flatten())  # (B, C)
+            self.proj = nn.Linear(c, out_dim)
 
     def forward(self, x: Tensor) -> Tensor:
-        return self.net(x)
+        return self.proj(self.pool(self.convs(x)))
 
 
 class ResNet18ImageEncoder(nn.Module):
@@ -196,7 +221,11 @@ class ObservationEncoder(nn.Module):
                     config.image_encoder_weights_path, config.image_feature_dim
                 )
             else:
-                self.image_encoder = SmallConvImageEncoder(channels, config.image_feature_dim)
+                shape = next(iter(config.image_features.values())).shape  # (C, Hi, Wi)
+                self.image_encoder = SmallConvImageEncoder(
+                    channels, config.image_feature_dim, image_hw=tuple(shape[1:]), pool=config.image_pool,
+                    num_keypoints=config.spatial_softmax_num_keypoints,
+                )  # fmt: skip
             per_step += len(config.image_features) * config.image_feature_dim
         self.out_dim = config.n_obs_steps * per_step
 
