@@ -260,7 +260,39 @@ def plot(doc: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def render(doc: dict, command: str) -> str:
+def _run_paragraph(run: dict) -> str:
+    return (
+        f"Command: `{run['command']}`; {run['date']}; {run['cpus']} visible cores, {run['threads']} torch thread(s) "
+        f"per process, 1-min load {run['load'][0]:.1f} at the start and {run['load'][1]:.1f} at the end; demos "
+        f"recorded once per task (seed {run['seed']}; {', '.join(f'{t} {n}' for t, n in run['demos'].items())}).\n"
+    )
+
+
+def merge_runs(docs: Sequence[dict]) -> dict:
+    """One document from several runs' ``--json`` outputs, later runs first in precedence.
+
+    A task measured by a later run replaces that task's rows, floor and demos from earlier ones; each run keeps its
+    header (command, date, load, ...) under ``runs``, so the section says which command produced which rows.
+
+    Raises:
+        ValueError: if the runs used different evaluation seeds or thread counts (their rows are not comparable).
+    """
+    out: dict = {"rows": [], "floors": {}, "demos": {}, "skipped": {}, "failed": {}, "runs": []}
+    for doc in docs:
+        for key in ("eval_episodes", "threads"):
+            if key in out and out[key] != doc[key]:
+                raise ValueError(f"cannot merge runs with different {key}: {out[key]} and {doc[key]}.")
+            out[key] = doc[key]
+        tasks = set(doc["floors"])
+        out["rows"] = [r for r in out["rows"] if r["task"] not in tasks] + doc["rows"]
+        out["runs"] = [run for run in out["runs"] if not set(run["demos"]) <= tasks] + doc["runs"]
+        for key in ("floors", "demos", "skipped", "failed"):
+            out[key].update(doc[key])
+        out["quick"] = out.get("quick", False) or doc["quick"]
+    return out
+
+
+def render(doc: dict) -> str:
     """The ``learning`` section of RESULTS.md (with its markers)."""
     lines = [
         begin_marker(SECTION, "python bench/learning.py --write-results"),
@@ -268,14 +300,12 @@ def render(doc: dict, command: str) -> str:
         "## Learning: success against training budget"
         + (" (--quick: plumbing only)" if doc["quick"] else ""),
         "",
-        f"Command: `{command}`; {doc['date']}; {doc['cpus']} visible cores, {doc['threads']} torch thread(s) per "
-        f"process, 1-min load {doc['load'][0]:.1f} at the start and {doc['load'][1]:.1f} at the end. Demos recorded "
-        f"once per task (seed {doc['seed']}; {', '.join(f'{t} {n}' for t, n in doc['demos'].items())}); one "
-        "`lerobot train` run per policy (batch 64, CPU) checkpointing at every budget; every checkpoint evaluated "
-        f"by `lerobot eval` on seeds {EVAL_SEED}..{EVAL_SEED + doc['eval_episodes'] - 1}. Training s: from the "
-        "training loop's first log line to the checkpoint's weights on disk. Floor: the zero action on the same "
-        "seeds; beyond floor: successes on the seeds the floor does not solve. p: McNemar exact, paired by seed, "
-        f"against the {REFERENCE} checkpoint closest in training seconds.",
+        *[_run_paragraph(run) for run in doc["runs"]],
+        "Every run: one `lerobot train` run per policy (batch 64, CPU) checkpointing at every budget; every "
+        f"checkpoint evaluated by `lerobot eval` on seeds {EVAL_SEED}..{EVAL_SEED + doc['eval_episodes'] - 1}. "
+        "Training s: from the training loop's first log line to the checkpoint's weights on disk. Floor: the zero "
+        "action on the same seeds; beyond floor: successes on the seeds the floor does not solve. p: McNemar exact, "
+        f"paired by seed, against the {REFERENCE} checkpoint closest in training seconds.",
         "",
         "![success against training wall-clock](learning.png)",
         "",
@@ -401,6 +431,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--json", help="write the rows (and per-seed outcomes) to this JSON file")
     ap.add_argument("--quick", action="store_true", help="tiny settings (FetchReach state): plumbing only")
     ap.add_argument(
+        "--merge", nargs="+", metavar="JSON",
+        help="earlier runs' --json files to show beside this run's tasks (this run's tasks replace theirs)",
+    )  # fmt: skip
+    ap.add_argument(
         "--write-results", action="store_true", help="the learning section of bench/RESULTS.md + PNG"
     )
     args = ap.parse_args(argv)
@@ -426,13 +460,16 @@ def main(argv: list[str] | None = None) -> int:
     work.mkdir(parents=True, exist_ok=True)
     load0 = os.getloadavg()[0]
     doc = run(args, work)
-    doc.update(quick=args.quick, eval_episodes=args.eval_episodes, budgets=sorted(args.budgets), seed=args.seed,
-               threads=args.threads, cpus=os.cpu_count(), load=[load0, os.getloadavg()[0]],
-               date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"))  # fmt: skip
     command = "python bench/learning.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    doc.update(quick=args.quick, eval_episodes=args.eval_episodes, threads=args.threads)
+    doc["runs"] = [dict(command=command.strip(), budgets=sorted(args.budgets), seed=args.seed, threads=args.threads,
+                        cpus=os.cpu_count(), load=[load0, os.getloadavg()[0]], demos=dict(doc["demos"]),
+                        date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"))]  # fmt: skip
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(doc, indent=1))
+    if args.merge:
+        doc = merge_runs([*(json.loads(Path(f).read_text()) for f in args.merge), doc])
     png = BENCH / "learning.png" if args.write_results else (
         Path(args.json).with_suffix(".png") if args.json else work / "learning.png")  # fmt: skip
     if doc["rows"]:
@@ -440,7 +477,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plot: {png}")
     if args.write_results:
         RESULTS.write_text(write_marked_section(RESULTS.read_text() if RESULTS.exists() else "", SECTION,
-                                                render(doc, command.strip())))  # fmt: skip
+                                                render(doc)))  # fmt: skip
         print(f"wrote the {SECTION} section of {RESULTS}")
     return 1 if doc["failed"] else 0
 

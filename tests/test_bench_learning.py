@@ -124,3 +124,40 @@ def test_quick_rows_are_complete_and_consistent(quick):
     # every printed row carries its interval and the floor
     line = learning.describe(doc["rows"][0])
     assert "[" in line and "floor" in line and "beyond floor" in line
+
+
+def _run_doc(task: str, successes: int, eval_episodes: int = 4) -> dict:
+    row = {"task": task, "policy": "mlp", "steps": 10, "train_s": 1.0, "successes": successes,
+           "trials": eval_episodes, "floor": 0, "beyond_k": successes, "beyond_n": eval_episodes,
+           "outcomes": [1] * successes + [0] * (eval_episodes - successes), "vs_steps": None, "vs_train_s": None,
+           "mcnemar_p": None}  # fmt: skip
+    run = {"command": f"python bench/learning.py --tasks {task}", "date": "d", "cpus": 2, "threads": 1,
+           "load": [1.0, 1.0], "seed": 0, "demos": {task: 5}, "budgets": [10]}  # fmt: skip
+    return {"rows": [row], "floors": {task: [0] * eval_episodes}, "demos": {task: 5}, "skipped": {}, "failed": {},
+            "quick": False, "eval_episodes": eval_episodes, "threads": 1, "runs": [run]}  # fmt: skip
+
+
+def test_merged_runs_keep_each_task_from_its_latest_run_and_refuse_unpaired_seeds(load_bench):
+    learning = load_bench("learning")
+    merged = learning.merge_runs([_run_doc("A", 1), _run_doc("B", 2), _run_doc("A", 3)])
+    assert [(r["task"], r["successes"]) for r in merged["rows"]] == [("B", 2), ("A", 3)]
+    assert [run["command"] for run in merged["runs"]] == [
+        "python bench/learning.py --tasks B", "python bench/learning.py --tasks A"]  # fmt: skip
+    text = learning.render(merged)
+    assert text.count("Command: `") == 2 and "| A | mlp | 10 |" in text and "| B | mlp | 10 |" in text
+    with pytest.raises(ValueError, match="different eval_episodes"):
+        learning.merge_runs([_run_doc("A", 1), _run_doc("B", 1, eval_episodes=5)])
+
+
+def test_committed_learning_runs_render_the_rows_results_cites(load_bench):
+    """bench/learning_*.json are the runs behind the learning section: re-rendered, every row is in RESULTS.md."""
+    from pathlib import Path
+
+    learning = load_bench("learning")
+    bench = Path(__file__).resolve().parents[1] / "bench"
+    docs = [json.loads(p.read_text()) for p in sorted(bench.glob("learning_*.json"))]
+    assert docs, "no committed learning runs"
+    text = learning.render(learning.merge_runs(docs))
+    results = (bench / "RESULTS.md").read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| Fetch") or line.startswith("| Obstacle")]
+    assert rows and all(line in results for line in rows), [line for line in rows if line not in results]
