@@ -78,8 +78,8 @@ class RhDiffusionConfig(PreTrainedConfig):
     image_feature_dim: int = 64
     # How the conv encoder turns its last feature map into a vector: "spatial_softmax" (LeRobot's SpatialSoftmax:
     # the expected (x, y) of `spatial_softmax_num_keypoints` learned keypoints, so *where* something is survives)
-    # or "avg" (global average pooling: what is in view, not where; FetchReach from 64 px: 14/100 against
-    # spatial_softmax's result in bench/RESULTS.md).
+    # or "avg" (global average pooling: what is in view, not where; FetchReach from 64 px after 5000 steps: 14/100
+    # against spatial_softmax's 31/100, bench/RESULTS.md).
     image_pool: str = "spatial_softmax"
     spatial_softmax_num_keypoints: int = 32
 
