@@ -79,3 +79,40 @@ def test_two_process_training_writes_a_checkpoint_that_evaluates(tmp_path):
         )
         == 1
     )
+
+
+@pytest.mark.slow  # three training processes (two of them DDP ranks), ~2 min on 2 cores
+@pytest.mark.timeout(900)
+def test_two_ranks_of_batch_b_train_like_one_process_of_batch_2b(tmp_path):
+    """DDP averages the two ranks' gradients of b samples each; accelerate hands rank r every other batch of
+    LeRobot's sample order, so the first 2b samples are the single process's first batch of 2b. For the
+    deterministic mlp (no noise, no dropout) the weights after 3 steps are the same up to float rounding."""
+    from lerobot_env_embodied import FetchEnv
+    from safetensors.torch import load_file
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    root, _ = record_demos(RecordDemosConfig(env=FetchEnv(task="FetchReach-v4"), episodes=2, repo_id="local/reach",
+                                             root=str(tmp_path / "reach"), seed=0))  # fmt: skip
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    # no warm-up, so the three steps move the weights at the full lr (1e-3)
+    common = ["policy=mlp", "policy.hidden_dims=[32,32]", "policy.scheduler_warmup_steps=0",
+              "dataset.repo_id=local/reach", f"dataset.root={root}",
+              "steps=3", "save_freq=1", "log_freq=1", "seed=0", "num_workers=0"]  # fmt: skip
+    runs = {"two": ["launcher=accelerate", "num_processes=2", "batch_size=4"],
+            "one": ["fast_data=false", "batch_size=8"]}  # fmt: skip
+    for name, extra in runs.items():
+        proc = subprocess.run([str(BIN / "lerobot"), "train", *common, *extra, f"output_dir={tmp_path / name}"],
+                              env=env, capture_output=True, text=True, timeout=600)  # fmt: skip
+        assert proc.returncode == 0, (proc.stdout + proc.stderr)[-3000:]
+
+    def weights(name: str, step: int) -> dict:
+        return load_file(
+            tmp_path / name / "checkpoints" / f"{step:06d}" / "pretrained_model" / "model.safetensors"
+        )
+
+    two, one, first = weights("two", 3), weights("one", 3), weights("one", 1)
+    assert two.keys() == one.keys()
+    gap = max(float((two[k] - one[k]).abs().max()) for k in one)
+    moved = max(float((one[k] - first[k]).abs().max()) for k in one)
+    assert gap < 1e-6 and moved > 1e-3, (gap, moved)  # the same steps, and the steps did something
