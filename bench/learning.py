@@ -434,6 +434,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--merge", nargs="+", metavar="JSON",
         help="earlier runs' --json files to show beside this run's tasks (this run's tasks replace theirs)",
     )  # fmt: skip
+    ap.add_argument("--render", nargs="+", metavar="JSON",
+                    help="run nothing: merge these runs' --json files into the PNG (and with --write-results the "
+                         "section), later files winning per task")  # fmt: skip
     ap.add_argument(
         "--write-results", action="store_true", help="the learning section of bench/RESULTS.md + PNG"
     )
@@ -456,20 +459,24 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark; print a line per row; write JSON, PNG and (optionally) the RESULTS.md section."""
     args = parse_args(argv)
-    work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="bench_learning_"))
-    work.mkdir(parents=True, exist_ok=True)
-    load0 = os.getloadavg()[0]
-    doc = run(args, work)
-    command = "python bench/learning.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    doc.update(quick=args.quick, eval_episodes=args.eval_episodes, threads=args.threads)
-    doc["runs"] = [dict(command=command.strip(), budgets=sorted(args.budgets), seed=args.seed, threads=args.threads,
-                        cpus=os.cpu_count(), load=[load0, os.getloadavg()[0]], demos=dict(doc["demos"]),
-                        date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"))]  # fmt: skip
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(doc, indent=1))
-    if args.merge:
-        doc = merge_runs([*(json.loads(Path(f).read_text()) for f in args.merge), doc])
+    if args.render:  # no run: the section and PNG from earlier runs' JSON
+        doc = merge_runs([json.loads(Path(f).read_text()) for f in args.render])
+        work = Path(args.render[-1]).parent
+    else:
+        work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="bench_learning_"))
+        work.mkdir(parents=True, exist_ok=True)
+        load0 = os.getloadavg()[0]
+        doc = run(args, work)
+        command = "python bench/learning.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        doc.update(quick=args.quick, eval_episodes=args.eval_episodes, threads=args.threads)
+        doc["runs"] = [dict(command=command.strip(), budgets=sorted(args.budgets), seed=args.seed,
+                            threads=args.threads, cpus=os.cpu_count(), load=[load0, os.getloadavg()[0]],
+                            demos=dict(doc["demos"]), date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"))]  # fmt: skip
+        if args.json:
+            Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+            Path(args.json).write_text(json.dumps(doc, indent=1))
+        if args.merge:
+            doc = merge_runs([*(json.loads(Path(f).read_text()) for f in args.merge), doc])
     png = BENCH / "learning.png" if args.write_results else (
         Path(args.json).with_suffix(".png") if args.json else work / "learning.png")  # fmt: skip
     if doc["rows"]:

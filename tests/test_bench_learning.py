@@ -161,3 +161,12 @@ def test_committed_learning_runs_render_the_rows_results_cites(load_bench):
     results = (bench / "RESULTS.md").read_text()
     rows = [line for line in text.splitlines() if line.startswith("| Fetch") or line.startswith("| Obstacle")]
     assert rows and all(line in results for line in rows), [line for line in rows if line not in results]
+
+
+def test_render_runs_nothing_and_plots_the_merged_runs(load_bench, tmp_path):
+    learning = load_bench("learning")
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    a.write_text(json.dumps(_run_doc("A", 1)))
+    b.write_text(json.dumps(_run_doc("B", 2)))
+    assert learning.main(["--render", str(a), str(b)]) == 0
+    assert (tmp_path / "learning.png").stat().st_size > 0
