@@ -38,6 +38,19 @@ def _run(cmd, cwd):
     return proc.stdout + proc.stderr
 
 
+def _assert_every_index_equal(ds, win) -> None:
+    """``win.batch([i])`` is ``ds[i]`` with a batch axis, key for key, dtype and value, on every index."""
+    for i in range(len(ds)):
+        item, got = ds[i], win.batch([i])
+        assert set(got) == set(item), set(got) ^ set(item)
+        for key, value in item.items():
+            if isinstance(value, str):
+                assert got[key] == [value]
+            else:
+                assert got[key].dtype == value.dtype, key
+                assert torch.equal(got[key][0], value), (key, i)
+
+
 @pytest.mark.parametrize("n_obs, horizon", [(2, 16), (1, 8), (3, 5)])
 def test_windows_equal_lerobot_dataset_items_on_every_index(demos, n_obs, horizon):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
@@ -54,15 +67,7 @@ def test_windows_equal_lerobot_dataset_items_on_every_index(demos, n_obs, horizo
     ds = LeRobotDataset("local/push", root=demos, delta_timestamps=delta)
     win = InMemoryWindows(ds)
     assert len(win) == len(ds)
-    for i in range(len(ds)):
-        item, got = ds[i], win.batch([i])
-        assert set(got) == set(item), set(got) ^ set(item)
-        for key, value in item.items():
-            if isinstance(value, str):
-                assert got[key] == [value]
-            else:
-                assert got[key].dtype == value.dtype, key
-                assert torch.equal(got[key][0], value), (key, i)
+    _assert_every_index_equal(ds, win)
     rng = np.random.default_rng(0)
     idx = rng.integers(0, len(ds), size=17).tolist()
     ref = default_collate([ds[i] for i in idx])
@@ -99,15 +104,7 @@ def test_camera_image_windows_equal_lerobot_dataset_items_on_every_index(pixel_d
     ds = LeRobotDataset("local/px", root=pixel_demos, delta_timestamps=delta)
     win = InMemoryWindows(ds)
     assert win.columns["observation.image"].dtype == torch.uint8
-    for i in range(len(ds)):
-        item, got = ds[i], win.batch([i])
-        assert set(got) == set(item), set(got) ^ set(item)
-        for key, value in item.items():
-            if isinstance(value, str):
-                assert got[key] == [value]
-            else:
-                assert got[key].dtype == value.dtype, key
-                assert torch.equal(got[key][0], value), (key, i)
+    _assert_every_index_equal(ds, win)
     assert win.batch([3])["observation.image"].shape == (1, 2, 3, 16, 16)  # (B, T, C, H, W)
 
 
