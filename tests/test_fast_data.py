@@ -174,12 +174,16 @@ def test_configs_the_fast_path_does_not_reproduce_are_refused(monkeypatch):
 
     from lerobot_embodied import fast_data
 
-    def cfg(**policy):
-        return SimpleNamespace(policy=SimpleNamespace(**policy), dataset=SimpleNamespace(streaming=False),
+    def cfg(augment=False, **policy):
+        dataset = SimpleNamespace(streaming=False, image_transforms=SimpleNamespace(enable=augment))
+        return SimpleNamespace(policy=SimpleNamespace(**policy), dataset=dataset,
                                peft=None, env=None, env_eval_freq=0, steps=10, wandb=SimpleNamespace(enable=False),
                                job=SimpleNamespace(is_remote=False))  # fmt: skip
 
     assert fast_data.fast_path_blockers(cfg()) == []
+    assert fast_data.fast_path_blockers(cfg(augment=True)) == [
+        "image augmentation (dataset.image_transforms.enable=true)"
+    ]
     assert fast_data.fast_path_blockers(cfg(use_relative_actions=True)) == [
         "relative actions (policy.use_relative_actions: lerobot-train's relative/absolute processors)"
     ]

@@ -37,7 +37,8 @@ def test_threads_token_is_taken_out_and_checked():
 
 def _cfg(env_eval_freq: int, steps: int, env=True):
     return SimpleNamespace(
-        is_reward_model_training=False, dataset=SimpleNamespace(streaming=False), peft=None,
+        is_reward_model_training=False, peft=None,
+        dataset=SimpleNamespace(streaming=False, image_transforms=SimpleNamespace(enable=False)),
         env=object() if env else None, env_eval_freq=env_eval_freq, steps=steps,
         wandb=SimpleNamespace(enable=False), job=SimpleNamespace(is_remote=False),
     )  # fmt: skip
