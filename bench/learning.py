@@ -1,7 +1,7 @@
 """Success against training budget: rh_diffusion, mlp, LeRobot diffusion and a small ACT on the suite's tasks.
 
 Per task, the scripted expert's demos are recorded once (``lerobot_embodied.record.record_demos``, seed ``--seed``);
-each policy trains ONE ``lerobot train`` run (fast data path where the data is low-dimensional; batch 64, CPU,
+each policy trains ONE ``lerobot train`` run (fast data path where the data fits in memory; batch 64, CPU,
 ``OMP_NUM_THREADS=--threads``) that checkpoints at every budget; every checkpoint is evaluated by ``lerobot eval`` on
 the same seeds 1000 .. 1000 + N - 1. A row: steps, training seconds (from the first log line of the training loop to
 the checkpoint's weights on disk, so start-up is left out and earlier checkpoint writes are in), success k/N with its
@@ -26,6 +26,9 @@ Full run (the lead's: several hours on 2 cores)::
 episodes (a few minutes). ``--quick``: FetchReach-v4 state, 5 demos, budgets 20 40, 5 eval episodes, rh_diffusion +
 mlp (plumbing only; the test runs it). ``--write-results`` writes the ``learning`` section of ``bench/RESULTS.md``
 (between its markers) and ``bench/learning.png``; otherwise the PNG goes next to ``--json`` (or into ``--work``).
+Runs are kept per task as JSON (``bench/learning_<task>.json``, committed): ``--merge A.json ...`` shows earlier
+runs beside this one's tasks, ``--render A.json B.json --write-results`` rebuilds the section from them without
+running anything (a later file's task replaces an earlier one's).
 """
 
 from __future__ import annotations

@@ -31,11 +31,6 @@ LOW_DIM_DTYPES = frozenset({"float32", "float64", "int64", "int32", "bool"})
 MAX_IMAGE_BYTES = 2 * 1024**3
 
 
-def low_dimensional(features: dict[str, dict]) -> bool:
-    """True when no feature of a dataset is an image or video (every one is a small numeric vector)."""
-    return all(ft["dtype"] in LOW_DIM_DTYPES or ft["dtype"] == "string" for ft in features.values())
-
-
 def in_memory_blockers(features: dict[str, dict], num_frames: int) -> list[str]:
     """Reasons a dataset's features cannot be held by :class:`InMemoryWindows` (empty list = they can).
 

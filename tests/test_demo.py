@@ -235,3 +235,41 @@ def test_tiny_demo_end_to_end(tmp_path):
     # The paragraph for a newcomer names the pushed id and how to remove it.
     assert "`lerobot hub rm test/demo_tiny`" in report
     assert "lerobot hub rm test/demo_tiny" in proc.stdout
+
+
+def _stable(res: dict) -> dict:
+    """demo.json without what a rerun may change: clocks, loads, log paths and the overwrite flag itself."""
+    res = json.loads(json.dumps(res))
+    for key in ("wall_seconds", "load_average"):
+        res.pop(key, None)
+    res["config"].pop("overwrite", None)
+    for step in res["steps"]:
+        step.pop("seconds", None)
+    return res
+
+
+def _episodes(path) -> list[dict]:
+    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    return [{k: v for k, v in r.items() if "time" not in k and "second" not in k} for r in rows]
+
+
+@pytest.mark.slow  # two tiny demos (~8 min on 2 cores)
+@pytest.mark.timeout(3600)
+def test_rerun_with_overwrite_is_idempotent(tmp_path):
+    """The same demo twice into the same folder and Hub cache, the second with overwrite=true: the same results,
+    the same episodes, the same files, and nothing of the first run left behind."""
+    out, hf_home = tmp_path / "demo_out", tmp_path / "hf_home"
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HOME": str(hf_home), "HF_HUB_OFFLINE": "1"}
+    cmd = [str(BIN / "lerobot"), "demo", "tiny=true", f"out={out}", "seed=0", "hub_id=test/demo_tiny"]
+    runs = []
+    for extra in ([], ["overwrite=true"]):
+        proc = subprocess.run([*cmd, *extra], env=env, capture_output=True, text=True, timeout=1700)
+        assert proc.returncode == 0, f"STDOUT\n{proc.stdout[-4000:]}\nSTDERR\n{proc.stderr[-4000:]}"
+        files = sorted(str(p.relative_to(out)) for p in out.rglob("*") if "logs" not in p.parts)
+        runs.append((_stable(json.loads((out / "demo.json").read_text())), _episodes(out / "compare" / "episodes.jsonl"),
+                     files))  # fmt: skip
+    (first, first_eps, first_files), (second, second_eps, second_files) = runs
+    assert second == first
+    assert second_eps == first_eps and len(first_eps) == 2 * TINY["trials"]
+    assert second_files == first_files
+    assert (hf_home / "hub" / "models--test--demo_tiny" / "refs" / "main").is_file()
