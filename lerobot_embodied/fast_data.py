@@ -35,7 +35,8 @@ def in_memory_blockers(features: dict[str, dict], num_frames: int) -> list[str]:
     """Reasons a dataset's features cannot be held by :class:`InMemoryWindows` (empty list = they can).
 
     Numeric vectors and strings always can; ``image`` features (RGB frames stored in the parquet files) can while
-    all frames together stay under :data:`MAX_IMAGE_BYTES` as uint8; ``video`` features and anything else cannot.
+    all frames together stay under :data:`MAX_IMAGE_BYTES` as uint8; ``video`` and depth-map features and anything
+    else cannot.
 
     Args:
         features: ``dataset.meta.features``.
@@ -46,6 +47,9 @@ def in_memory_blockers(features: dict[str, dict], num_frames: int) -> list[str]:
     if video:
         reasons.append(f"video features {video} (decoded per sample by LeRobot; record with video=false)")
     images = {k: ft for k, ft in features.items() if ft["dtype"] == "image"}
+    depth = [k for k, ft in images.items() if (ft.get("info") or {}).get("is_depth_map")]
+    if depth:
+        reasons.append(f"depth-map features {depth} (LeRobot converts their units per sample)")
     other = [k for k, ft in features.items()
              if ft["dtype"] not in LOW_DIM_DTYPES | {"string", "image", "video"}]  # fmt: skip
     if other:

@@ -118,6 +118,8 @@ def test_video_augmentation_and_oversized_frames_are_refused_with_the_fix(pixel_
     assert "video features ['observation.image']" in why and "video=false" in why
     img = {"observation.image": {"dtype": "image", "shape": [64, 64, 3]}}
     assert fast_data.in_memory_blockers(img, 5000) == []
+    depth = {"observation.depth": {"dtype": "image", "shape": [64, 64, 1], "info": {"is_depth_map": True}}}
+    assert "depth-map features ['observation.depth']" in fast_data.in_memory_blockers(depth, 10)[0]
     monkeypatch.setattr(fast_data, "MAX_IMAGE_BYTES", 64 * 64 * 3 * 4999)
     (why,) = fast_data.in_memory_blockers(img, 5000)
     assert "too large to hold in memory" in why
