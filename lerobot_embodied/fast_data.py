@@ -170,7 +170,8 @@ class InMemoryWindows:
             ``{key: (B, T, D) windows for delta keys, (B, D) or (B,) otherwise, key_is_pad: (B, T) bool, task: list}``.
         """
         idx = torch.as_tensor(rel_indices, dtype=torch.long)  # (B,)
-        out: dict = {name: col[idx] for name, col in self.columns.items()}
+        # keys with windows are gathered once, below (not as single frames first: for images that is a copy)
+        out: dict = {name: col[idx] for name, col in self.columns.items() if name not in self.delta_indices}
         abs_idx = self.columns["index"][idx].long()  # (B,)
         ep = self.columns["episode_index"][idx].long()  # (B,)
         start = self._episodes.start[ep][:, None]  # (B, 1)
