@@ -41,7 +41,7 @@ import time
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
-from lerobot_embodied.args import CliError
+from lerobot_embodied.args import CliError, given_keys, parse_config
 from lerobot_embodied.outputs import mark_run, safe_remove_output
 
 #: The embedded default task every step runs on.
@@ -103,54 +103,17 @@ class DemoConfig:
         return (self.rounds + 1) * self.steps_per_round
 
 
-_INT_FIELDS = (
-    "seed",
-    "demos",
-    "rounds",
-    "episodes_per_round",
-    "steps_per_round",
-    "trials",
-    "eval_episodes",
-    "dagger_eval_episodes",
-    "batch_size",
-)
-_BOOL_WORDS = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
-
-
 def parse_demo_args(tokens: list[str]) -> DemoConfig:
-    """``key=value`` tokens -> :class:`DemoConfig`; raises :class:`CliError` naming the bad token and the fix."""
-    known = {f.name for f in fields(DemoConfig)}
-    given: dict[str, str] = {}
-    for tok in tokens:
-        key, eq, value = tok.lstrip("-").partition("=")
-        if not eq or not key:
-            raise CliError(f"Malformed argument {tok!r}: expected key=value, e.g. out=demo_out or tiny=true.")
-        if key not in known:
-            raise CliError(f"Unknown option {key!r}. Valid options: {', '.join(sorted(known))}.")
-        given[key] = value
-    values: dict[str, object] = {}
-    if _bool_value("tiny", given.get("tiny", "false")):
-        values.update(TINY)
-    for key, value in given.items():
-        if key in _INT_FIELDS:
-            try:
-                values[key] = int(value)
-            except ValueError:
-                raise CliError(f"{key} must be an integer, got {value!r} (e.g. {key}=10).") from None
-        elif key in ("tiny", "overwrite"):
-            values[key] = _bool_value(key, value)
-        else:
-            values[key] = value
-    cfg = DemoConfig(**values)
+    """``key=value`` tokens -> :class:`DemoConfig`; raises :class:`CliError` naming the bad token and the fix.
+
+    ``tiny=true`` starts from :data:`TINY`'s settings; options given explicitly override them.
+    """
+    cfg = parse_config(DemoConfig, tokens, command="demo")
+    if cfg.tiny:
+        explicit = {key: getattr(cfg, key) for key in given_keys(tokens)}
+        cfg = DemoConfig(**{**TINY, **explicit})
     _validate(cfg)
     return cfg
-
-
-def _bool_value(key: str, value: str) -> bool:
-    try:
-        return _BOOL_WORDS[value.strip().lower()]
-    except KeyError:
-        raise CliError(f"{key} must be true or false, got {value!r}.") from None
 
 
 def _validate(cfg: DemoConfig) -> None:

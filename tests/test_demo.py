@@ -35,10 +35,10 @@ BIN = Path(sys.executable).parent
 @pytest.mark.parametrize(
     "tokens, match",
     [
-        (["bogus=1"], "Unknown option 'bogus'"),
+        (["bogus=1"], "unknown option 'bogus'"),
         (["steps"], "expected key=value"),
-        (["demos=ten"], "demos must be an integer"),
-        (["tiny=maybe"], "tiny must be true or false"),
+        (["demos=ten"], "demos=.ten.: Couldn.t parse"),
+        (["tiny=maybe"], "tiny=.maybe.*write booleans true/false"),
         (["demos=0"], "demos must be >= 1"),
         (["trials=-3"], "trials must be >= 1"),
         (["hub_id=no_slash"], "Invalid repo id"),
@@ -73,7 +73,7 @@ def test_front_door_exit_status_2_on_a_bad_option(capsys):
     from lerobot_embodied.cli import main
 
     assert main(["demo", "rounds=two"]) == 2
-    assert "rounds must be an integer" in capsys.readouterr().err
+    assert "rounds='two': Couldn't parse" in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------------------------------------------------

@@ -33,7 +33,7 @@ USAGE = "usage: lerobot experiment {" + ",".join(EXPERIMENTS) + "} [key=value ..
 
 def main(argv: list[str] | None = None) -> int:
     """``lerobot experiment NAME [key=value ...]``: run one experiment and print where its report went."""
-    from lerobot_embodied.experiments.common import options_help, parse_options
+    from lerobot_embodied.args import parse_config
 
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] in ("-h", "--help", "help"):
@@ -45,12 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     module = importlib.import_module(EXPERIMENTS[name][0])
     cls = getattr(module, EXPERIMENTS[name][1])
     if any(t in ("-h", "--help") for t in tokens):
-        print(
-            f"usage: lerobot experiment {name} [key=value ...]\n\n{(module.__doc__ or '').strip()}\n\noptions:"
-        )
-        print(options_help(cls))
-        return 0
-    cfg = parse_options(cls, tokens)
+        print(f"usage: lerobot experiment {name} [key=value ...]\n\n{(module.__doc__ or '').strip()}\n")
+    try:
+        cfg = parse_config(cls, tokens, command=f"experiment {name}")
+    except SystemExit as e:  # --help: draccus listed every option with its default
+        return e.code if isinstance(e.code, int) else 0
     result = module.run(cfg)
     print(f"{name}: report {result['report_md']}, data {result['report_json']}, plot {result['plot']}")
     for line in result.get("verdict", []):

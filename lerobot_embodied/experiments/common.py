@@ -1,4 +1,4 @@
-"""Pieces every experiment shares: ``key=value`` options, demo data in memory, a seeded training loop, obstacle
+"""Pieces every experiment shares (its ``key=value`` options parse with :func:`lerobot_embodied.args.parse_config`): demo data in memory, a seeded training loop, obstacle
 evaluation, Wilson intervals, report writing.
 
 All stochastic pieces take explicit seeds; nothing reads or changes global RNG state except the one documented
@@ -11,63 +11,11 @@ import dataclasses
 import json
 import math
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from lerobot_embodied.args import CliError
-
-
-# --------------------------------------------------------------------------------------------------------------
-# Options
-# --------------------------------------------------------------------------------------------------------------
-def _coerce(name: str, text: str, default: Any, annotation: Any) -> Any:
-    """Turn ``text`` into the type of the field ``name`` (bool, int, float, str or a list of floats)."""
-    kind = annotation if isinstance(annotation, str) else getattr(annotation, "__name__", str(annotation))
-    try:
-        if isinstance(default, bool) or "bool" in kind:
-            low = text.lower()
-            if low not in ("true", "false", "1", "0", "yes", "no"):
-                raise ValueError(text)
-            return low in ("true", "1", "yes")
-        if isinstance(default, int) or kind == "int":
-            return int(text)
-        if isinstance(default, float) or kind == "float":
-            return float(text)
-        if isinstance(default, (list, tuple)) or "list" in kind or "tuple" in kind:
-            items = [t for t in text.strip("[]()").split(",") if t.strip()]
-            inner = int if "int" in kind.split("[", 1)[-1] else float
-            return tuple(inner(t) for t in items)
-    except ValueError:
-        raise CliError(f"option {name}={text!r}: expected a {kind} (e.g. {name}={default!r}).") from None
-    return text
-
-
-def parse_options(cls: type, tokens: Iterable[str]):
-    """Build the dataclass ``cls`` from ``key=value`` tokens (``--key=value`` works too).
-
-    Raises:
-        CliError: on a token without ``=`` or an unknown key (the message lists the valid keys).
-    """
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    defaults = cls()
-    values: dict[str, Any] = {}
-    for tok in tokens:
-        if "=" not in tok:
-            raise CliError(f"expected key=value, got {tok!r}. Options: {', '.join(fields)}.")
-        key, text = tok.lstrip("-").split("=", 1)
-        if key not in fields:
-            raise CliError(f"unknown option {key!r}. Options: {', '.join(fields)}.")
-        values[key] = _coerce(key, text, getattr(defaults, key), fields[key].type)
-    return cls(**values)
-
-
-def options_help(cls: type) -> str:
-    """One line per option: ``key=default``."""
-    d = cls()
-    return "\n".join(f"  {f.name}={getattr(d, f.name)!r}" for f in dataclasses.fields(cls))
 
 
 # --------------------------------------------------------------------------------------------------------------

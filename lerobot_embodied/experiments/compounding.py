@@ -52,7 +52,7 @@ class CompoundingConfig:
 
     # Horizons T (at least 3, increasing); the log-log fit runs over all of them.
     horizons: tuple[int, ...] = (5, 10, 20, 40, 80)
-    # Std of the noise on the drift reading z (sets the learner's per-step error eps; 0.18 gives eps ~ 0.4%).
+    # Std of the noise on the drift reading z (sets the learner's per-step error eps; 0.18 gives eps ~ 0.004).
     obs_noise: float = 0.18
     # DAgger mixture rounds after round 0 (BC gets the same total number of labels).
     rounds: int = 4

@@ -16,19 +16,24 @@ from lerobot_embodied.args import CliError
 from lerobot_embodied.cli import main
 from lerobot_embodied.experiments import EXPERIMENTS
 from lerobot_embodied.experiments import compounding as comp
-from lerobot_embodied.experiments.common import parse_options, wilson
+from lerobot_embodied.args import parse_config
+from lerobot_embodied.experiments.common import wilson
 from lerobot_embodied.experiments.ensembling import EnsemblingConfig, reaction_lag
 from lerobot_embodied.experiments.multimodality import MultimodalityConfig
 from lerobot_embodied.experiments.randomization import RandomizationExperimentConfig
 
 
 # -- options and errors ----------------------------------------------------------------------------------------
+def parse_options(cls, tokens):
+    return parse_config(cls, tokens, command="experiment x")
+
+
 def test_parse_options_coerces_types_and_accepts_dashes():
     cfg = parse_options(comp.CompoundingConfig, ["horizons=[4,8,16]", "--obs_noise=0.2", "beta=exp:0.7",
                                                  "rounds=2", "out=/tmp/x"])  # fmt: skip
     assert cfg.horizons == (4, 8, 16) and all(isinstance(h, int) for h in cfg.horizons)
     assert cfg.obs_noise == 0.2 and cfg.beta == "exp:0.7" and cfg.rounds == 2 and cfg.out == "/tmp/x"
-    r = parse_options(RandomizationExperimentConfig, ["train_friction=0.5,2", "eval_frictions=[1]"])
+    r = parse_options(RandomizationExperimentConfig, ["train_friction=[0.5,2]", "eval_frictions=[1]"])
     assert r.train_friction == (0.5, 2.0) and r.eval_frictions == (1.0,)
     e = parse_options(EnsemblingConfig, ["decays=[0,1]"])
     assert e.decays == (0.0, 1.0)
@@ -38,7 +43,8 @@ def test_parse_options_coerces_types_and_accepts_dashes():
     ("cls", "token", "needle"),
     [
         (MultimodalityConfig, "demoz=5", "unknown option 'demoz'"),
-        (MultimodalityConfig, "demos", "expected key=value, got 'demos'"),
+        (MultimodalityConfig, "demos", "Malformed argument 'demos': expected key=value"),
+        (RandomizationExperimentConfig, "train_friction=0.5,2", "train_friction='0.5,2'"),
         (MultimodalityConfig, "demos=many", "demos='many'"),
         (comp.CompoundingConfig, "horizons=[10,5,20]", "horizons=[10, 5, 20]"),
         (comp.CompoundingConfig, "beta=sometimes", "beta='sometimes'"),
@@ -75,7 +81,7 @@ def test_help_lists_every_experiment_and_its_options(capsys):
     for name in EXPERIMENTS:
         assert main(["experiment", name, "--help"]) == 0
         out = capsys.readouterr().out
-        assert "options:" in out and "out=" in out and "seed=" in out
+        assert "options" in out and "out=" in out and "seed=" in out
 
 
 # -- the pieces the claims rest on ----------------------------------------------------------------------------
