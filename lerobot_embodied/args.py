@@ -249,7 +249,9 @@ def config_help(cls: type, defaults: object | None = None, prefix: str = "") -> 
             choice = getattr(type(value), "get_choice_name", None)
             if choice is not None:
                 with contextlib.suppress(Exception):
-                    lines.append(f"  {key}={choice(type(value))}  (a registered type; `lerobot info` lists them)")
+                    lines.append(
+                        f"  {key}={choice(type(value))}  (a registered type; `lerobot info` lists them)"
+                    )
             lines.append(config_help(type(value), value, key + "."))
             continue
         doc = get_attribute_docstring(cls, f.name)

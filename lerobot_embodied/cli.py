@@ -355,20 +355,15 @@ def cmd_eval(tokens: list[str]) -> int:
 
 def _check_compare_layouts(tokens: list[str]) -> None:
     """Refuse a compare arm trained on another observation layout than the env, before any rollout."""
-    from lerobot.envs.configs import EnvConfig
-
     from lerobot_embodied.compare import parse_args
     from lerobot_embodied.obs_layout import check_policy_on_env
-    from lerobot_embodied.plugins import register_plugins
 
     try:
         args = parse_args(tokens)
-        register_plugins()
-        env_cfg = EnvConfig.get_choice_class(args.env)(**args.env_kwargs)
     except (Exception, SystemExit):  # malformed arguments: compare itself reports them, with its own message
         return
     for arm in (args.policy_a, args.policy_b):
-        check_policy_on_env(arm, env_cfg)
+        check_policy_on_env(arm, args.env)
 
 
 def cmd_compare(tokens: list[str]) -> int:
@@ -390,15 +385,11 @@ def cmd_compare(tokens: list[str]) -> int:
         return code
     from pathlib import Path
 
-    from lerobot.envs.configs import EnvConfig
-
     from lerobot_embodied.compare import parse_args
-    from lerobot_embodied.plugins import register_plugins
     from lerobot_embodied.viz import record_rollout
 
-    register_plugins()
     args = parse_args(rest)
-    env_cfg = EnvConfig.get_choice_class(args.env)(**args.env_kwargs)
+    env_cfg = args.env
     for arm in ("policy_a", "policy_b"):
         path = Path(rerun_dir) / f"{arm}.rrd"
         rec = record_rollout(getattr(args, arm), env_cfg, seed=args.seed, save=path)

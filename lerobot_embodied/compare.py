@@ -24,8 +24,8 @@ Protocol:
 
 Policies load with LeRobot's own ``PreTrainedConfig.from_pretrained`` + ``make_policy`` +
 ``make_pre_post_processors`` from a ``pretrained_model`` directory written by ``lerobot-train`` or a Hub id;
-the env from its registered ``EnvConfig`` type (installed plugins are imported first). lerobot and torch are
-imported only inside :func:`compare_main`.
+the env from its registered ``EnvConfig`` type (installed plugins are imported first), parsed by draccus as
+lerobot-eval parses ``env.*``. torch and the policies are imported only when episodes run.
 """
 
 from __future__ import annotations
@@ -39,153 +39,130 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from lerobot.envs.configs import EnvConfig
 from lerobot_embodied_eval import report as report_mod
 from lerobot_embodied_eval.identity import describe_differences, differing_keys
 from lerobot_embodied_eval.sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
 
+from lerobot_embodied.args import CliError
+
 ARMS = ("a", "b")
-_TRUE = {"1", "true", "yes", "on"}
-_FALSE = {"0", "false", "no", "off"}
-
-
-class CompareError(ValueError):
-    """A ``lerobot compare`` argument or state problem; the message says what to do."""
 
 
 @dataclass
 class CompareArgs:
-    """Parsed ``key=value`` options of ``lerobot compare`` (see the module docstring)."""
+    """Options of ``lerobot compare`` (see the module docstring), parsed by :func:`parse_args`."""
 
-    policy_a: str
-    policy_b: str
-    env: str
-    env_kwargs: dict
+    # The two arms: a `pretrained_model` folder written by lerobot-train, or a Hub(-cache) id.
+    policy_a: str | None = None
+    policy_b: str | None = None
+    # The env (a registered type, `env=fetch`; its keys as env.<key>=VALUE).
+    env: EnvConfig | None = None
+    # Paired blocks: each runs one episode of both arms on env seed `seed + block`.
     trials: int = 100
+    # Stop as soon as the sequential test decides (at most max_discordant discordant pairs).
     sequential: bool = False
+    # Output folder (episodes.jsonl, report.md/json, plots); default outputs/compare/<time>.
     out: str | None = None
+    # The first env seed; also seeds the arm order within each block.
     seed: int = 1000
+    # torch device of both policies (default: what the checkpoints say).
     device: str | None = None
+    # Confidence level of the intervals.
     level: float = 0.95
+    # Significance level of the tests.
     alpha: float = 0.05
+    # Power the sequential design is planned for.
     power: float = 0.8
+    # The sequential design's cap on discordant pairs (default: trials).
     max_discordant: int | None = None
+    # Exit status 1 when policy_a is significantly worse than policy_b (also written --fail-if-worse).
     fail_if_worse: bool = False
+    # Names of the arms in reports and plots (default: policy type and path).
     name_a: str | None = None
     name_b: str | None = None
+
+    @property
+    def env_type(self) -> str:
+        """The env's registered type name (``fetch``)."""
+        return self.env.type
+
+    @property
+    def env_kwargs(self) -> dict:
+        """The env settings that differ from its type's defaults, nested as given (``{"task": ..., ...}``)."""
+        import draccus
+
+        return _dict_diff(draccus.encode(self.env), draccus.encode(type(self.env)()))
+
+    @property
+    def task(self) -> str:
+        """The env's task name, or its type when it has none."""
+        return str(getattr(self.env, "task", None) or self.env_type)
 
     def identity(self) -> dict:
         """What must match for a resume: the arms, env, seeds and trial budget."""
         return {
             "policy_a": self.policy_a,
             "policy_b": self.policy_b,
-            "env": self.env,
+            "env": self.env_type,
             "env_kwargs": self.env_kwargs,
             "seed": self.seed,
             "trials": self.trials,
         }
 
 
-def _literal(value: str):
-    v = value.strip()
-    if v.lower() in ("true", "false"):
-        return v.lower() == "true"
-    if v.lower() in ("none", "null"):
-        return None
-    try:
-        return json.loads(v)
-    except json.JSONDecodeError:
-        return v
-
-
-def _bool(key: str, value: str) -> bool:
-    v = value.strip().lower()
-    if v in _TRUE:
-        return True
-    if v in _FALSE:
-        return False
-    raise CompareError(f"`{key}` must be true or false. Got {value!r}.")
+def _dict_diff(value: dict, default: dict) -> dict:
+    """The entries of ``value`` that differ from ``default``, recursing into nested dicts."""
+    out = {}
+    for key, v in value.items():
+        d = default.get(key)
+        if isinstance(v, dict) and isinstance(d, dict):
+            sub = _dict_diff(v, d)
+            if sub:
+                out[key] = sub
+        elif v != d:
+            out[key] = v
+    return out
 
 
 def parse_args(argv: list[str]) -> CompareArgs:
-    """Parse the raw ``key=value`` tokens (plus ``--fail-if-worse``) into :class:`CompareArgs`."""
-    opts: dict[str, str] = {}
-    env_kwargs: dict = {}
-    fail = False
-    for tok in argv:
-        if tok in ("--fail-if-worse", "--fail_if_worse"):
-            fail = True
-            continue
-        if tok in ("-h", "--help"):
-            raise CompareError(__doc__.split("Protocol:")[0].strip())
-        key, eq, value = tok.partition("=")
-        key = key.lstrip("-")
-        if not eq or not key:
-            raise CompareError(
-                f"Expected key=value, got {tok!r}. Example: lerobot compare policy_a=DIR policy_b=DIR env=fetch "
-                "env.task=FetchPush-v4 trials=100"
-            )
-        if key.startswith("env."):
-            node = env_kwargs
-            parts = key.split(".")[1:]
-            for p in parts[:-1]:
-                node = node.setdefault(p, {})
-            node[parts[-1]] = _literal(value)
-        else:
-            opts[key] = value
-    known = {"policy_a", "policy_b", "env", "trials", "sequential", "out", "seed", "device", "level", "alpha",
-             "power", "max_discordant", "fail_if_worse", "name_a", "name_b"}  # fmt: skip
-    unknown = sorted(set(opts) - known)
-    if unknown:
-        raise CompareError(f"Unknown option(s) {unknown}. Valid: {sorted(known)} and env.<field>=VALUE.")
+    """Parse the raw ``key=value`` tokens (plus ``--fail-if-worse``) into :class:`CompareArgs`.
+
+    Raises:
+        CliError: a malformed or unknown option, a missing arm or env, or a value out of range.
+        SystemExit: for ``--help`` (every key with its default).
+    """
+    from lerobot_embodied.args import parse_config
+    from lerobot_embodied.plugins import register_plugins, validate_choice
+
+    tokens = ["fail_if_worse=true" if t in ("--fail-if-worse", "--fail_if_worse") else t for t in argv]
+    register_plugins()
+    for tok in tokens:
+        if tok.lstrip("-").startswith("env=") or tok.startswith("--env.type="):
+            validate_choice("env", tok.split("=", 1)[1])
+    args = parse_config(CompareArgs, tokens, command="compare", choice_keys=frozenset({"env"}))
     for req in ("policy_a", "policy_b", "env"):
-        if not opts.get(req):
-            raise CompareError(
-                f"Missing `{req}=...`. Example: policy_a=outputs/a/checkpoints/last/pretrained_model"
+        if not getattr(args, req):
+            example = (
+                "env=fetch env.task=FetchPush-v4"
+                if req == "env"
+                else f"{req}=outputs/a/checkpoints/last/pretrained_model"
             )
-
-    def num(key, cast, default):
-        if key not in opts:
-            return default
-        try:
-            return cast(opts[key])
-        except ValueError:
-            raise CompareError(f"`{key}` must be a {cast.__name__}. Got {opts[key]!r}.") from None
-
-    args = CompareArgs(
-        policy_a=opts["policy_a"],
-        policy_b=opts["policy_b"],
-        env=opts["env"],
-        env_kwargs=env_kwargs,
-        trials=num("trials", int, 100),
-        sequential=_bool("sequential", opts["sequential"]) if "sequential" in opts else False,
-        out=opts.get("out"),
-        seed=num("seed", int, 1000),
-        device=opts.get("device"),
-        name_a=opts.get("name_a") or None,
-        name_b=opts.get("name_b") or None,
-        level=num("level", float, 0.95),
-        alpha=num("alpha", float, 0.05),
-        power=num("power", float, 0.8),
-        max_discordant=num("max_discordant", int, None),
-        fail_if_worse=fail
-        or (_bool("fail_if_worse", opts["fail_if_worse"]) if "fail_if_worse" in opts else False),
-    )
+            raise CliError(f"Missing `{req}=...`. Example: {example}")
     if args.trials < 1:
-        raise CompareError(f"`trials` must be >= 1 (episodes per policy). Got {args.trials}.")
+        raise CliError(f"`trials` must be >= 1 (episodes per policy). Got {args.trials}.")
     if args.seed < 0:
-        raise CompareError(
-            f"`seed` must be >= 0 (the first env seed; block i runs seed + i). Got {args.seed}."
-        )
+        raise CliError(f"`seed` must be >= 0 (the first env seed; block i runs seed + i). Got {args.seed}.")
     if args.sequential and (args.max_discordant or 0) > SEQUENTIAL_MAX_LOOKS:
-        raise CompareError(
+        raise CliError(
             f"`max_discordant` must be <= {SEQUENTIAL_MAX_LOOKS} with sequential=true (the design's cost grows as "
             f"its square). Got {args.max_discordant}."
         )
     for key in ("level", "alpha", "power"):
         if not 0 < getattr(args, key) < 1:
-            raise CompareError(f"`{key}` must be in (0, 1). Got {getattr(args, key)}.")
+            raise CliError(f"`{key}` must be in (0, 1). Got {getattr(args, key)}.")
     if args.max_discordant is not None and args.max_discordant < 1:
-        raise CompareError(f"`max_discordant` must be >= 1. Got {args.max_discordant}.")
+        raise CliError(f"`max_discordant` must be >= 1. Got {args.max_discordant}.")
     return args
 
 
@@ -292,7 +269,7 @@ def analyse_records(
         trials.append(
             report_mod.Trials(
                 policy=name,
-                task=str(args.env_kwargs.get("task", args.env)),
+                task=args.task,
                 success=np.array([int(bool(r["success"])) for r in recs], dtype=np.int64),
                 keys=[r["seed"] for r in recs],
                 returns=np.array([float(r.get("return", math.nan)) for r in recs]),
@@ -301,7 +278,7 @@ def analyse_records(
         )
     an = report_mod.analyze(trials, level=args.level) if pairs else report_mod.Analysis(args.level, "wilson")
     an.notes.append(
-        f"policy_a = {args.policy_a}; policy_b = {args.policy_b}; env = {args.env} {args.env_kwargs}."
+        f"policy_a = {args.policy_a}; policy_b = {args.policy_b}; env = {args.env_type} {args.env_kwargs}."
     )
     an.notes.append(
         f"Paired design: block i ran both policies on env seed {args.seed} + i, arm order randomized per block."
@@ -341,29 +318,17 @@ def _load_policy(spec: str, env_cfg, device: str | None):
     try:
         return load_policy(spec, env_cfg, device=device)
     except Exception as e:  # a missing dir, a Hub id not in the offline cache, a bad config.json
-        raise CompareError(
+        raise CliError(
             f"Cannot load policy {spec!r}: {e}. Pass a `pretrained_model` directory written by lerobot-train "
             "(outputs/.../checkpoints/<step>/pretrained_model) or a Hub id available offline."
         ) from e
 
 
 def _make_env(args: CompareArgs):
-    from lerobot.envs.configs import EnvConfig
+    """``(env_cfg, env)``: one env of ``args.env`` through LeRobot's ``make_env`` (the first task group's)."""
     from lerobot.envs.factory import make_env
-    from lerobot.utils.import_utils import register_third_party_plugins
 
-    register_third_party_plugins()
-    try:
-        cls = EnvConfig.get_choice_class(args.env)
-    except Exception:
-        known = sorted(EnvConfig.get_known_choices())
-        raise CompareError(
-            f"Unknown env type {args.env!r}. Registered: {', '.join(known)}. Is its plugin installed?"
-        ) from None
-    try:
-        env_cfg = cls(**args.env_kwargs)
-    except TypeError as e:
-        raise CompareError(f"Bad env.* option for env={args.env}: {e}") from e
+    env_cfg = args.env
     envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
     groups = [(g, tid, e) for g, d in envs.items() for tid, e in d.items()]
     for _, _, extra in groups[1:]:
@@ -416,7 +381,7 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
         old = json.loads(cfg_path.read_text())
         recorded = old.get("identity") or {}
         if differing_keys(recorded, args.identity()):
-            raise CompareError(
+            raise CliError(
                 f"{out} holds a different comparison ({describe_differences(recorded, args.identity())}); "
                 "pass a new out=DIR or the recorded values."
             )
@@ -434,7 +399,7 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
     if records:
         log(f"resuming: {len(records)} episodes already in {ep_path}")
 
-    task = str(args.env_kwargs.get("task", args.env))
+    task = args.task
     todo = [s for s in schedule(args.trials, args.seed) if (s[0], s[2]) not in done_keys]
     if todo and not (test is not None and test.stopped):
         env_cfg, env = _make_env(args)
@@ -471,7 +436,7 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
     an = analyse_records(records, args, test)
     _add_floor(an, args, records, test)
     report_mod.write_report(
-        an, out, title=f"lerobot compare: {args.env} {args.env_kwargs.get('task', '')}".strip()
+        an, out, title=f"lerobot compare: {args.env_type} {getattr(args.env, 'task', '')}".strip()
     )
     return an, test, out
 
@@ -482,7 +447,6 @@ def _add_floor(an, args, records: list[dict], test) -> None:
     ``{"solved": f, "trials": N, "rate": f / N, "beyond": {arm name: successes on the seeds the floor misses}}``,
     over the same pairs as :func:`analyse_records` (those before an early stop).
     """
-    from lerobot.envs.configs import EnvConfig
     from lerobot_env_embodied import do_nothing_floor
 
     from lerobot_embodied.floors import SUITE_ENV_TYPES
@@ -490,16 +454,16 @@ def _add_floor(an, args, records: list[dict], test) -> None:
     pairs = _complete_pairs(records)
     if test is not None and test.stopped:
         pairs = dict(list(pairs.items())[: test.n_pairs])
-    if args.env not in SUITE_ENV_TYPES or not pairs:
+    if args.env_type not in SUITE_ENV_TYPES or not pairs:
         return
     seeds = [int(p["a"]["seed"]) for p in pairs.values()]
-    solved = do_nothing_floor(EnvConfig.get_choice_class(args.env)(**args.env_kwargs), seeds)
+    solved = do_nothing_floor(args.env, seeds)
     beyond = {
         name: sum(1 for p, z in zip(pairs.values(), solved) if p[arm]["success"] and not z)
         for arm, name in zip(("a", "b"), arm_labels(args))
     }
     n, f = len(seeds), sum(solved)
-    task = str(args.env_kwargs.get("task", args.env))
+    task = args.task
     an.floors[task] = {"solved": f, "trials": n, "rate": f / n, "beyond": beyond}
 
 
@@ -510,8 +474,14 @@ def compare_main(argv: list[str]) -> int:
     """
     try:
         args = parse_args(list(argv))
+    except SystemExit as e:  # --help: every key with its default
+        return e.code if isinstance(e.code, int) else 0
+    except CliError as e:
+        print(f"lerobot compare: error: {e}", file=sys.stderr)
+        return 2
+    try:
         an, test, out = run_compare(args)
-    except CompareError as e:
+    except CliError as e:
         print(f"lerobot compare: error: {e}", file=sys.stderr)
         return 2
     if test is not None:

@@ -8,7 +8,8 @@ from lerobot_env_embodied import FetchEnv
 from lerobot_policy_mlp import MlpConfig, make_mlp_pre_post_processors
 from lerobot_policy_mlp.modeling_mlp import MlpPolicy
 
-from lerobot_embodied.compare import CompareError, _load_policy
+from lerobot_embodied.args import CliError
+from lerobot_embodied.compare import _load_policy
 from lerobot_embodied.dagger.rollout import load_learner
 from lerobot_embodied.loading import LoadedPolicy, load_policy
 
@@ -42,5 +43,5 @@ def test_one_loader_for_compare_dagger_and_the_rerun_recorder(checkpoint):
 
 
 def test_compare_names_a_missing_checkpoint(tmp_path):
-    with pytest.raises(CompareError, match="Cannot load policy"):
+    with pytest.raises(CliError, match="Cannot load policy"):
         _load_policy(str(tmp_path / "missing"), FetchEnv(task="FetchReach-v4"), None)

@@ -154,8 +154,10 @@ def test_bad_arguments(argv, needle, capsys):
 
 def test_env_kwargs_nesting_and_literals():
     a = parse_args([*BASE, "env.episode_length=20", "env.randomize.friction=[0.5,1.5]", "seed=3"])
-    assert a.env_kwargs == {
-        "task": "FetchPush-v4",
+    assert (
+        a.env.task == "FetchPush-v4" and a.env.episode_length == 20
+    )  # draccus, as lerobot-eval parses env.*
+    assert a.env_kwargs == {  # what differs from the env type's defaults (FetchPush-v4 is the default task)
         "episode_length": 20,
         "randomize": {"friction": [0.5, 1.5]},
     }

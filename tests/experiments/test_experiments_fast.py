@@ -12,11 +12,10 @@ import math
 import numpy as np
 import pytest
 
-from lerobot_embodied.args import CliError
+from lerobot_embodied.args import CliError, parse_config
 from lerobot_embodied.cli import main
 from lerobot_embodied.experiments import EXPERIMENTS
 from lerobot_embodied.experiments import compounding as comp
-from lerobot_embodied.args import parse_config
 from lerobot_embodied.experiments.common import wilson
 from lerobot_embodied.experiments.ensembling import EnsemblingConfig, reaction_lag
 from lerobot_embodied.experiments.multimodality import MultimodalityConfig
