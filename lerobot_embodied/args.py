@@ -168,7 +168,7 @@ def parse_flags(cls: type, flags: list[str], *, command: str):
                 f"(`lerobot {command} --help` lists them with their defaults)."
             )
     try:
-        return draccus.parse(cls, args=flags)
+        return draccus.parse(cls, args=_quote_strings(cls, flags))
     except draccus.utils.DecodingError as e:
         inner = _wrapped_user_error(e)
         if inner is not None:  # a config's own __post_init__ check, which names the value and the fix
@@ -188,6 +188,61 @@ def parse_flags(cls: type, flags: list[str], *, command: str):
         if inner is None:
             raise
         raise inner from None
+
+
+def _field_type(cls: type, path: list[str], flags: list[str]):
+    """The annotated type of the dotted field ``path`` of the dataclass ``cls``, or None when it is not known.
+
+    A draccus choice field (``env``) resolves to the class its ``--env.type=NAME`` flag names.
+    """
+    import dataclasses
+    import typing
+
+    prefix: list[str] = []
+    current: object = cls
+    for name in path:
+        if not (isinstance(current, type) and dataclasses.is_dataclass(current)):
+            return None
+        try:
+            hints = typing.get_type_hints(current)
+        except Exception:  # an annotation that does not resolve here: leave the value to draccus
+            return None
+        if name not in hints:
+            return None
+        current = hints[name]
+        prefix.append(name)
+        args = [a for a in typing.get_args(current) if a is not type(None)]
+        if typing.get_origin(current) in (typing.Union, getattr(__import__("types"), "UnionType", None)):
+            current = args[0] if len(args) == 1 else current
+        if isinstance(current, type) and hasattr(current, "get_choice_class"):
+            chosen = flag_value(flags, ".".join([*prefix, "type"]))
+            if chosen is None:
+                return None
+            try:
+                current = current.get_choice_class(chosen)
+            except Exception:  # an unknown type: draccus names it
+                return None
+    return current
+
+
+def _quote_strings(cls: type, flags: list[str]) -> list[str]:
+    """``flags`` with every value of a ``str`` field quoted, so draccus's YAML reading keeps it as written.
+
+    Unquoted, YAML turns ``out=on`` into ``"True"`` and ``episodes=1:30`` into ``"90"`` (a base-60 integer);
+    ``null`` still means None for an optional string.
+    """
+    import typing
+
+    out = []
+    for f in flags:
+        key, eq, value = f[2:].partition("=") if f.startswith("--") else ("", "", "")
+        hint = _field_type(cls, key.split("."), flags) if eq and key != "type" else None
+        plain = [a for a in typing.get_args(hint) if a is not type(None)] if hint is not None else []
+        is_str = hint is str or plain == [str]
+        if is_str and value not in ("null", "~") and not value.startswith(("'", '"')):
+            f = f"--{key}='" + value.replace("'", "''") + "'"
+        out.append(f)
+    return out
 
 
 def _wrapped_user_error(e: BaseException) -> ValueError | None:

@@ -440,7 +440,7 @@ COMMANDS: dict[str, Callable[[list[str]], int]] = {
     "hub": _lazy("lerobot_embodied.hub_cli:hub_main"),
     "view": _lazy("lerobot_embodied.viz:view_main"),
     "demo": _lazy("lerobot_embodied.demo:main"),
-    "tokenizer": _lazy("lerobot_policy_tok_vla.tokenizers.cli:main"),
+    "tokenizer": _lazy("lerobot_embodied.tokenizer_cli:main"),
     "dagger": _lazy("lerobot_embodied.dagger.cli:main"),
     "experiment": _lazy("lerobot_embodied.experiments:main"),
 }

@@ -250,8 +250,7 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
 
 def parse_config(tokens: list[str]) -> RecordDemosConfig:
     """Parse ``record-demos`` tokens (``obs_type=X`` is a shortcut for ``env.obs_type=X``)."""
-    import draccus
-
+    from lerobot_embodied.args import parse_flags
     from lerobot_embodied.plugins import register_plugins, validate_choice, validate_env_task
 
     tokens = [f"env.obs_type={t.split('=', 1)[1]}" if t.startswith("obs_type=") else t for t in tokens]
@@ -265,7 +264,7 @@ def parse_config(tokens: list[str]) -> RecordDemosConfig:
         task = flag_value(flags, "env.task")
         if task is not None:
             validate_env_task(env_type, task)
-    return draccus.parse(RecordDemosConfig, args=flags)
+    return parse_flags(RecordDemosConfig, flags, command="record-demos")
 
 
 def main(tokens: list[str]) -> int:

@@ -33,9 +33,7 @@ def _register_teleoperators() -> None:
 
 def parse_config(tokens: list[str]):
     """Parse ``dagger`` tokens into a :class:`DaggerRunConfig` (raises CliError on a malformed token)."""
-    import draccus
-
-    from lerobot_embodied.args import CliError, flag_value, has_flag, translate_args
+    from lerobot_embodied.args import CliError, flag_value, has_flag, parse_flags, translate_args
     from lerobot_embodied.plugins import register_plugins, validate_choice, validate_env_task
 
     from .loop import DaggerRunConfig
@@ -68,7 +66,7 @@ def parse_config(tokens: list[str]):
             raise CliError("policy=dagger needs policy.learner.type=<type> (the policy DAgger should train).")
     if wants_help or any(f.startswith("--teleop.") for f in flags):
         _register_teleoperators()
-    cfg = draccus.parse(DaggerRunConfig, args=flags)
+    cfg = parse_flags(DaggerRunConfig, flags, command="dagger")
     cfg.policy.device = cfg.device
     if hasattr(cfg.policy, "sync_learner"):
         cfg.policy.sync_learner()

@@ -23,84 +23,96 @@ them. Chunks never cross episode boundaries. The entry point is ``main(argv)`` w
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+
+from lerobot_embodied.args import CliError, parse_config
 
 USAGE = __doc__.split("Usage::", 1)[1].split("``holdout=N``")[0].rstrip()
 
-_FIT_KEYS = {"dataset.repo_id", "dataset.root", "tokenizer", "chunk", "out", "holdout", "episodes", "stride",
-             "action_key"}  # fmt: skip
-_REPORT_KEYS = {"dataset.repo_id", "dataset.root", "out", "heldout", "episodes", "stride", "gripper_dim",
-                "action_key", "chunk", "repeats"}  # fmt: skip
+
+@dataclass
+class DatasetRef:
+    """The LeRobotDataset the chunks come from."""
+
+    repo_id: str | None = None
+    root: str | None = None
 
 
-class UsageError(ValueError):
-    """A command-line argument that cannot be used; the message says what to write instead."""
+@dataclass
+class FitConfig:
+    """Options of ``lerobot tokenizer fit`` (the tokenizer's own options come from its constructor)."""
+
+    dataset: DatasetRef = field(default_factory=DatasetRef)
+    # uniform, quantile, rvq or fast.
+    tokenizer: str | None = None
+    # Chunk length H (actions per chunk).
+    chunk: int = 16
+    # Where the fitted tokenizer is saved.
+    out: str | None = None
+    # Keep the last N episodes out of fitting (recorded for `report ... heldout=true`).
+    holdout: int = 0
+    # Episodes to use: a range A:B (end excluded) or a list [0,1,5]; default all.
+    episodes: str | None = None
+    # Step between chunk starts.
+    stride: int = 1
+    # The action column.
+    action_key: str = "action"
 
 
-def parse_kv(tokens: list[str]) -> tuple[list[str], dict[str, str]]:
-    """Split tokens into positionals and ``key=value`` options (``--key=value`` accepted too)."""
-    pos, opts = [], {}
+@dataclass
+class ReportConfig:
+    """Options of ``lerobot tokenizer report TOKENIZER_DIR...``."""
+
+    dataset: DatasetRef = field(default_factory=DatasetRef)
+    # Where report.md / report.json / error_vs_tokens.png go.
+    out: str | None = None
+    # Evaluate on the episodes the tokenizers were fitted without (they must share one holdout=N).
+    heldout: bool = False
+    # Episodes to use: a range A:B (end excluded) or a list [0,1,5]; default all.
+    episodes: str | None = None
+    # Step between chunk starts.
+    stride: int = 1
+    # The gripper's action dimension (its sign flips are counted); null for none.
+    gripper_dim: int | None = -1
+    # The action column.
+    action_key: str = "action"
+    # Chunk length H (default: the tokenizers' own).
+    chunk: int | None = None
+    # Timing repeats of encode/decode.
+    repeats: int = 3
+
+
+def tokenizer_options_class(kind: str) -> type:
+    """A dataclass of ``kind``'s constructor options and their defaults (what ``fit`` accepts besides its own)."""
+    from lerobot_policy_tok_vla.tokenizers import TOKENIZER_KINDS, tokenizer_class
+
+    if kind not in TOKENIZER_KINDS:
+        raise CliError(f"Unknown tokenizer={kind!r}; choose one of {', '.join(TOKENIZER_KINDS)}.")
+    params = [p for n, p in inspect.signature(tokenizer_class(kind).__init__).parameters.items() if n != "self"]
+    return dataclasses.make_dataclass(
+        f"{kind.capitalize()}TokenizerOptions",
+        [(p.name, type(p.default), field(default=p.default)) for p in params],
+    )
+
+
+def split_fit_tokens(tokens: list[str]) -> tuple[list[str], list[str]]:
+    """``fit`` tokens -> (its own options, the tokenizer's options with any ``tokenizer.`` prefix removed)."""
+    own = {f.name for f in dataclasses.fields(FitConfig)}
+    mine, theirs = [], []
     for tok in tokens:
-        body = tok[2:] if tok.startswith("--") else tok
-        if "=" in body:
-            key, value = body.split("=", 1)
-            if not key:
-                raise UsageError(f"Malformed argument {tok!r}: expected key=value.")
-            opts[key] = value
-        elif tok.startswith("-"):
-            raise UsageError(f"Unknown flag {tok!r}: options are key=value (e.g. chunk=16).")
+        body = tok.lstrip("-")
+        key = body.split("=", 1)[0]
+        if key.startswith("tokenizer."):
+            theirs.append(body.removeprefix("tokenizer."))
+        elif key.split(".", 1)[0] in own or "=" not in tok:
+            mine.append(tok)
         else:
-            pos.append(tok)
-    return pos, opts
-
-
-def _to_bool(key: str, value: str) -> bool:
-    v = value.strip().lower()
-    if v in ("1", "true", "yes", "on"):
-        return True
-    if v in ("0", "false", "no", "off"):
-        return False
-    raise UsageError(f"{key}={value!r}: expected true or false.")
-
-
-def _to_int(key: str, value: str) -> int:
-    try:
-        return int(value)
-    except ValueError:
-        raise UsageError(f"{key}={value!r}: expected an integer.") from None
-
-
-def tokenizer_options(kind: str, opts: dict[str, str]) -> dict[str, Any]:
-    """Cast ``key=value`` strings to the tokenizer constructor's parameter types (from its defaults)."""
-    from lerobot_policy_tok_vla.tokenizers import tokenizer_class
-
-    params = {
-        n: p for n, p in inspect.signature(tokenizer_class(kind).__init__).parameters.items() if n != "self"
-    }
-    out: dict[str, Any] = {}
-    for key, value in opts.items():
-        name = key.removeprefix("tokenizer.")
-        if name not in params:
-            raise UsageError(
-                f"Unknown option {key!r} for tokenizer={kind}; its options are {', '.join(params)} "
-                f"(and for fit: {', '.join(sorted(_FIT_KEYS))})."
-            )
-        default = params[name].default
-        if isinstance(default, bool):
-            out[name] = _to_bool(key, value)
-        elif isinstance(default, int):
-            out[name] = _to_int(key, value)
-        elif isinstance(default, float):
-            try:
-                out[name] = float(value)
-            except ValueError:
-                raise UsageError(f"{key}={value!r}: expected a number.") from None
-        else:
-            out[name] = value
-    return out
+            theirs.append(body)
+    return mine, theirs
 
 
 def parse_episodes(value: str) -> list[int]:
@@ -112,13 +124,13 @@ def parse_episodes(value: str) -> list[int]:
             return list(range(int(a), int(b)))
         return [int(x) for x in v.split(",") if x.strip()]
     except ValueError:
-        raise UsageError(f"episodes={value!r}: expected a range A:B or a list 0,1,5.") from None
+        raise CliError(f"episodes={value!r}: expected a range A:B or a list [0,1,5].") from None
 
 
-def _require(opts: dict[str, str], key: str, example: str) -> str:
-    if not opts.get(key):
-        raise UsageError(f"Missing {key}=...: e.g. {key}={example}.")
-    return opts[key]
+def _require(value: object, key: str, example: str) -> object:
+    if value in (None, ""):
+        raise CliError(f"Missing {key}=...: e.g. {key}={example}.")
+    return value
 
 
 def _dataset_episode_ids(repo_id: str, root: str | None) -> list[int]:
@@ -133,25 +145,21 @@ def cmd_fit(tokens: list[str]) -> int:
     from lerobot_policy_tok_vla.tokenizers import TOKENIZER_KINDS, make_tokenizer
     from lerobot_policy_tok_vla.tokenizers.data import load_action_chunks
 
-    pos, opts = parse_kv(tokens)
-    if pos:
-        raise UsageError(f"fit takes only key=value options; got {pos}.")
-    repo_id = _require(opts, "dataset.repo_id", "local/fetch_push")
-    kind = _require(opts, "tokenizer", "|".join(TOKENIZER_KINDS))
-    if kind not in TOKENIZER_KINDS:
-        raise UsageError(f"Unknown tokenizer={kind!r}; choose one of {', '.join(TOKENIZER_KINDS)}.")
-    out = Path(_require(opts, "out", "outputs/tokenizers/rvq"))
-    root = opts.get("dataset.root")
-    chunk = _to_int("chunk", opts.get("chunk", "16"))
-    stride = _to_int("stride", opts.get("stride", "1"))
-    holdout = _to_int("holdout", opts.get("holdout", "0"))
-    action_key = opts.get("action_key", "action")
-    tok_opts = tokenizer_options(kind, {k: v for k, v in opts.items() if k not in _FIT_KEYS})
+    own, options = split_fit_tokens(tokens)
+    if any("=" not in t and not t.startswith("-") for t in own):
+        raise CliError(f"fit takes only key=value options; got {[t for t in own if '=' not in t]}.")
+    cfg = parse_config(FitConfig, own, command="tokenizer fit")
+    repo_id = _require(cfg.dataset.repo_id, "dataset.repo_id", "local/fetch_push")
+    kind = _require(cfg.tokenizer, "tokenizer", "|".join(TOKENIZER_KINDS))
+    opts_cls = tokenizer_options_class(kind)
+    tok_opts = dataclasses.asdict(parse_config(opts_cls, options, command=f"tokenizer fit tokenizer={kind}"))
+    out = Path(_require(cfg.out, "out", "outputs/tokenizers/rvq"))
+    root, chunk, stride, holdout, action_key = cfg.dataset.root, cfg.chunk, cfg.stride, cfg.holdout, cfg.action_key
     tok = make_tokenizer(kind, **tok_opts)
 
-    episodes = parse_episodes(opts["episodes"]) if "episodes" in opts else _dataset_episode_ids(repo_id, root)
+    episodes = parse_episodes(cfg.episodes) if cfg.episodes else _dataset_episode_ids(repo_id, root)
     if holdout < 0 or holdout >= len(episodes):
-        raise UsageError(f"holdout={holdout} must be in [0, {len(episodes) - 1}] ({len(episodes)} episodes).")
+        raise CliError(f"holdout={holdout} must be in [0, {len(episodes) - 1}] ({len(episodes)} episodes).")
     fit_eps, held = (episodes[:-holdout], episodes[-holdout:]) if holdout else (episodes, [])
     data = load_action_chunks(
         repo_id, root, chunk=chunk, stride=stride, episodes=fit_eps, action_key=action_key
@@ -179,38 +187,33 @@ def cmd_fit(tokens: list[str]) -> int:
 
 def cmd_report(tokens: list[str]) -> int:
     """``report``: evaluate saved tokenizers side by side on a dataset's chunks; write the report into ``out``."""
-    from tqdm.auto import tqdm
-
     from lerobot_policy_tok_vla.tokenizers import load_tokenizer
     from lerobot_policy_tok_vla.tokenizers.data import load_action_chunks
     from lerobot_policy_tok_vla.tokenizers.report import evaluate_tokenizer, write_report
+    from tqdm.auto import tqdm
 
-    dirs, opts = parse_kv(tokens)
+    dirs = [t for t in tokens if "=" not in t and not t.startswith("-")]
     if not dirs:
-        raise UsageError(
+        raise CliError(
             "report needs at least one TOKENIZER_DIR (written by `lerobot tokenizer fit ... out=DIR`)."
         )
-    unknown = sorted(set(opts) - _REPORT_KEYS)
-    if unknown:
-        raise UsageError(
-            f"Unknown report option(s) {unknown}; report takes {', '.join(sorted(_REPORT_KEYS))}."
-        )
-    repo_id = _require(opts, "dataset.repo_id", "local/fetch_push")
-    out = Path(_require(opts, "out", "outputs/tokenizer_report"))
-    root = opts.get("dataset.root")
+    cfg = parse_config(ReportConfig, [t for t in tokens if t not in dirs], command="tokenizer report")
+    repo_id = _require(cfg.dataset.repo_id, "dataset.repo_id", "local/fetch_push")
+    out = Path(_require(cfg.out, "out", "outputs/tokenizer_report"))
+    root = cfg.dataset.root
     toks = [load_tokenizer(d) for d in dirs]
     names = []
     for d in dirs:
         n = Path(d).name or str(d)
         names.append(n if n not in names else f"{n}_{len(names)}")
     episodes = None
-    if "episodes" in opts:
-        episodes = parse_episodes(opts["episodes"])
-    heldout = _to_bool("heldout", opts.get("heldout", "false"))
+    if cfg.episodes:
+        episodes = parse_episodes(cfg.episodes)
+    heldout = cfg.heldout
     if heldout:
         sets = {tuple(t.meta.get("heldout_episodes", [])) for t in toks}
         if len(sets) != 1 or not next(iter(sets)):
-            raise UsageError(
+            raise CliError(
                 "heldout=true needs tokenizers fitted with the same holdout=N (held-out episodes recorded in "
                 f"tokenizer_config.json); these have {[t.meta.get('heldout_episodes', []) for t in toks]}. "
                 "Use episodes=A:B instead."
@@ -218,21 +221,19 @@ def cmd_report(tokens: list[str]) -> int:
         episodes = list(next(iter(sets)))
     horizons = {t.horizon for t in toks if t.kind in ("rvq", "fast")}
     chunk = (
-        _to_int("chunk", opts["chunk"])
-        if "chunk" in opts
+        cfg.chunk
+        if cfg.chunk is not None
         else (horizons.pop() if len(horizons) == 1 else toks[0].horizon)
     )
     for t, n in zip(toks, names):
         if t.kind in ("rvq", "fast") and t.horizon != chunk:
-            raise UsageError(
+            raise CliError(
                 f"Tokenizer {n} ({t.kind}) was fitted on chunk={t.horizon}, the report uses chunk={chunk}."
             )
-    gd = opts.get("gripper_dim", "-1")
-    gripper_dim = None if gd.lower() in ("none", "") else _to_int("gripper_dim", gd)
-    stride = _to_int("stride", opts.get("stride", "1"))
+    gripper_dim, stride = cfg.gripper_dim, cfg.stride
     data = load_action_chunks(repo_id, root, chunk=chunk, stride=stride, episodes=episodes,
-                              action_key=opts.get("action_key", "action"))  # fmt: skip
-    repeats = _to_int("repeats", opts.get("repeats", "3"))
+                              action_key=cfg.action_key)  # fmt: skip
+    repeats = cfg.repeats
     results = [
         {
             **evaluate_tokenizer(t, data.chunks, name=n, gripper_dim=gripper_dim, repeats=repeats),
@@ -241,7 +242,7 @@ def cmd_report(tokens: list[str]) -> int:
         for t, n, d in tqdm(list(zip(toks, names, dirs)), desc="report", leave=False)
     ]
     dataset = {"repo_id": repo_id, "root": root, "chunk": chunk, "stride": stride, "n_chunks": len(data.chunks),
-               "episodes": "held-out" if heldout else (opts.get("episodes") or "all")}  # fmt: skip
+               "episodes": "held-out" if heldout else (cfg.episodes or "all")}  # fmt: skip
     paths = write_report(results, out, dataset=dataset)
     for r in results:
         print(f"{r['name']:>16}  K={r['tokens_per_chunk']:6.1f}  mean abs err={r['mean_abs_error_all']:.3g}  "
@@ -266,8 +267,15 @@ def main(argv: list[str]) -> int:
             file=sys.stderr,
         )
         return 2
-    if any(t in ("-h", "--help") for t in rest):
-        print("usage:" + USAGE)
+    if any(t in ("-h", "--help") for t in rest):  # the usage, then every key with its default
+        from lerobot_embodied.args import config_help
+
+        print("usage:" + USAGE + f"\n\n{sub} options (each key=its default):")
+        print(config_help(FitConfig if sub == "fit" else ReportConfig))
+        kind = next((t.split("=", 1)[1] for t in rest if t.lstrip("-").startswith("tokenizer=")), None)
+        if sub == "fit" and kind:
+            print(f"tokenizer={kind} options:")
+            print(config_help(tokenizer_options_class(kind)))
         return 0
     try:
         return COMMANDS[sub](rest)

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 from lerobot_policy_tok_vla.tokenizers import load_tokenizer
-from lerobot_policy_tok_vla.tokenizers.cli import main
+
+from lerobot_embodied.tokenizer_cli import main
 
 DS = ["dataset.repo_id=local/tok_test"]
 RVQ_TINY = ["levels=3", "codebook_size=16", "latents=2", "latent_dim=4", "hidden=16", "steps=40", "batch_size=32",
@@ -82,9 +83,9 @@ def test_front_door_reaches_the_cli(fitted_dirs, tiny_dataset, tmp_path):
     [
         (["fit", "tokenizer=uniform", "out=X"], "dataset.repo_id"),
         (["fit", *DS, "tokenizer=bins", "out=X"], "Unknown tokenizer='bins'"),
-        (["fit", *DS, "tokenizer=uniform", "out=X", "n_bin=3"], "Unknown option 'n_bin'"),
-        (["fit", *DS, "tokenizer=uniform", "out=X", "n_bins=many"], "expected an integer"),
-        (["fit", *DS, "tokenizer=rvq", "out=X", "quantizer_dropout=maybe"], "true or false"),
+        (["fit", *DS, "tokenizer=uniform", "out=X", "n_bin=3"], "unknown option 'n_bin'"),
+        (["fit", *DS, "tokenizer=uniform", "out=X", "n_bins=many"], "n_bins='many': Couldn't parse"),
+        (["fit", *DS, "tokenizer=rvq", "out=X", "quantizer_dropout=maybe"], "write booleans true/false"),
         (["fit", *DS, "tokenizer=uniform", "out=X", "chunk=41"], "longer than every episode"),
         (["report", *DS, "out=X"], "TOKENIZER_DIR"),
         (["shrink"], "unknown subcommand"),
@@ -104,6 +105,9 @@ def test_fit_on_dataset_without_action_names_the_column(no_action_dataset, tmp_p
     )
     assert rc == 2 and "no 'action' column" in capsys.readouterr().err
     assert main(["--help"]) == 0 and "lerobot tokenizer fit" in capsys.readouterr().out
+    assert main(["fit", "tokenizer=rvq", "--help"]) == 0
+    out = capsys.readouterr().out
+    assert "dataset.repo_id=null" in out and "chunk=16" in out and "quantizer_dropout=true" in out
 
 
 def test_report_decodes_what_fit_saw(fitted_dirs, tiny_dataset):
