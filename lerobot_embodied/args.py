@@ -314,3 +314,28 @@ def config_help(cls: type, defaults: object | None = None, prefix: str = "") -> 
         shown = "(required)" if value is dataclasses.MISSING else spell(value)
         lines.append(f"  {key}={shown}" + (f"  {text}" if text else ""))
     return "\n".join(line for line in lines if line)
+
+
+def split_own(cls: type, tokens: list[str], *, command: str, aliases: dict[str, str] | None = None):
+    """Take the front door's own keys (the fields of the dataclass ``cls``) out of tokens bound for LeRobot.
+
+    ``lerobot train threads=1 policy=mlp ...``: ``threads`` is the front door's, the rest is lerobot-train's.
+    ``aliases`` maps a spelling users write (``rerun.spawn``) to its field (``rerun_spawn``).
+
+    Returns:
+        ``(config, rest)``: ``cls`` parsed by :func:`parse_config` from the own tokens, and the other tokens in
+        their order.
+    """
+    import dataclasses
+
+    aliases = aliases or {}
+    own_keys = {f.name for f in dataclasses.fields(cls)}
+    own, rest = [], []
+    for tok in tokens:
+        key, eq, value = tok.lstrip("-").partition("=")
+        key = aliases.get(key, key)
+        if eq and key in own_keys:
+            own.append(f"{key}={value}")
+        else:
+            rest.append(tok)
+    return parse_config(cls, own, command=command), rest

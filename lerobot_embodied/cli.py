@@ -20,8 +20,9 @@ import logging
 import os
 import sys
 from collections.abc import Callable
+from dataclasses import dataclass
 
-from lerobot_embodied.args import CliError, flag_value, has_flag, translate_args
+from lerobot_embodied.args import CliError, flag_value, has_flag, split_own, translate_args
 
 USAGE = """usage: lerobot <command> [key=value ...] [--native-flag=value ...]
 
@@ -106,20 +107,53 @@ SMALL_POLICIES = frozenset({"rh_diffusion", "mlp"})
 SMALL_POLICY_BATCH = 64
 
 
-def _split_threads(tokens: list[str]) -> tuple[list[str], int | None]:
-    """Take ``threads=N`` (torch intra-op threads of the training process) out of the tokens."""
-    rest, threads = [], None
-    for tok in tokens:
-        if tok.lstrip("-").startswith("threads="):
-            value = tok.split("=", 1)[1]
-            if not value.isdigit() or int(value) < 1:
-                raise CliError(
-                    f"threads must be a positive integer (torch threads); got {value!r}. E.g. threads=1."
-                )
-            threads = int(value)
-        else:
-            rest.append(tok)
-    return rest, threads
+@dataclass
+class TrainOptions:
+    """The front door's own keys of ``lerobot train`` (everything else is lerobot-train's)."""
+
+    # torch intra-op threads of the training process (default: 1 for the suite's small policies on CPU).
+    threads: int | None = None
+    # The in-memory data path: auto (when the dataset fits and the config is one it reproduces), true or false.
+    fast_data: str = "auto"
+    # none (this process) or accelerate (num_processes ranks).
+    launcher: str = "none"
+    # Ranks under launcher=accelerate.
+    num_processes: int = 1
+
+    def __post_init__(self) -> None:
+        if self.threads is not None and self.threads < 1:
+            raise CliError(
+                f"threads must be a positive integer (torch threads); got {self.threads}. E.g. threads=1."
+            )
+        if self.fast_data not in ("true", "false", "auto"):
+            raise CliError(f"fast_data must be true, false or auto; got {self.fast_data!r}.")
+        if self.launcher not in ("accelerate", "none"):
+            raise CliError(
+                f"launcher must be accelerate or none; got {self.launcher!r}. E.g. launcher=accelerate."
+            )
+        if self.num_processes < 1:
+            raise CliError(
+                f"num_processes must be a positive integer; got {self.num_processes}. E.g. num_processes=2."
+            )
+        if self.num_processes > 1 and self.launcher == "none":
+            raise CliError(
+                f"num_processes={self.num_processes} needs launcher=accelerate (one process trains without a launcher)."
+            )
+
+
+@dataclass
+class EvalOptions:
+    """The front door's own keys of ``lerobot eval`` (everything else is lerobot-eval's)."""
+
+    # Also log one rollout to this Rerun recording (.rrd).
+    rerun: str | None = None
+    # Open the Rerun viewer for it (also written rerun.spawn=true).
+    rerun_spawn: bool = False
+    # The recorded rollout's env seed (also written rerun.seed=N; default: the eval seed).
+    rerun_seed: int | None = None
+
+
+RERUN_ALIASES = {"rerun.spawn": "rerun_spawn", "rerun.seed": "rerun_seed"}
 
 
 def train_threads(flags: list[str], threads: int | None) -> int | None:
@@ -164,45 +198,6 @@ def eval_flags(tokens: list[str]) -> list[str]:
     return flags
 
 
-def _split_fast_data(tokens: list[str]) -> tuple[list[str], str]:
-    """Take ``fast_data=true|false|auto`` out of the tokens (default auto)."""
-    rest, value = [], "auto"
-    for tok in tokens:
-        if tok.lstrip("-").startswith("fast_data="):
-            value = tok.split("=", 1)[1].lower()
-            if value not in ("true", "false", "auto"):
-                raise CliError(f"fast_data must be true, false or auto; got {value!r}.")
-        else:
-            rest.append(tok)
-    return rest, value
-
-
-def _split_launcher(tokens: list[str]) -> tuple[list[str], str | None, int]:
-    """Take ``launcher=accelerate`` and ``num_processes=N`` out of the tokens (default: this process, no launcher)."""
-    rest, launcher, n = [], None, 1
-    for tok in tokens:
-        key, _, value = tok.lstrip("-").partition("=")
-        if key == "launcher":
-            if value not in ("accelerate", "none"):
-                raise CliError(
-                    f"launcher must be accelerate or none; got {value!r}. E.g. launcher=accelerate."
-                )
-            launcher = None if value == "none" else value
-        elif key == "num_processes":
-            if not value.isdigit() or int(value) < 1:
-                raise CliError(
-                    f"num_processes must be a positive integer; got {value!r}. E.g. num_processes=2."
-                )
-            n = int(value)
-        else:
-            rest.append(tok)
-    if n > 1 and launcher is None:
-        raise CliError(
-            f"num_processes={n} needs launcher=accelerate (one process trains without a launcher)."
-        )
-    return rest, launcher, n
-
-
 def launch_command(flags: list[str], num_processes: int, *, gpus: int) -> list[str]:
     """The multi-process ``lerobot-train`` command ``lerobot train launcher=accelerate`` runs.
 
@@ -245,9 +240,9 @@ def cmd_train(tokens: list[str]) -> int:
     """
     from lerobot_embodied.plugins import register_plugins
 
-    tokens, fast = _split_fast_data(tokens)
-    tokens, threads = _split_threads(tokens)
-    tokens, launcher, num_processes = _split_launcher(tokens)
+    own, tokens = split_own(TrainOptions, tokens, command="train")
+    fast, threads, num_processes = own.fast_data, own.threads, own.num_processes
+    launcher = None if own.launcher == "none" else own.launcher
     flags = train_flags(tokens)
     register_plugins()
     helping = any(f in ("-h", "--help") for f in flags)
@@ -288,18 +283,6 @@ def cmd_train(tokens: list[str]) -> int:
     return _run_lerobot_script("lerobot-train", "lerobot.scripts.lerobot_train", flags)
 
 
-def _split_rerun(tokens: list[str]) -> tuple[list[str], dict[str, str]]:
-    """Take ``rerun=PATH``, ``rerun.spawn=true`` and ``rerun.seed=N`` out of the tokens given to lerobot-eval."""
-    rest, opts = [], {}
-    for tok in tokens:
-        key = tok.lstrip("-").split("=", 1)[0]
-        if key in ("rerun", "rerun.spawn", "rerun.seed") and "=" in tok:
-            opts[key] = tok.split("=", 1)[1]
-        else:
-            rest.append(tok)
-    return rest, opts
-
-
 def _env_config_from_flags(flags: list[str]):
     """The EnvConfig that ``--env.*`` flags describe, parsed by draccus exactly as lerobot-eval parses it."""
     import draccus
@@ -313,7 +296,7 @@ def cmd_eval(tokens: list[str]) -> int:
     """``lerobot eval ...`` -> LeRobot's lerobot-eval; ``rerun=out.rrd`` also logs one rollout to Rerun."""
     from lerobot_embodied.plugins import register_plugins
 
-    tokens, rerun = _split_rerun(tokens)
+    rerun, tokens = split_own(EvalOptions, tokens, command="eval", aliases=RERUN_ALIASES)
     flags = eval_flags(tokens)
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
@@ -335,17 +318,17 @@ def cmd_eval(tokens: list[str]) -> int:
         if info is not None:
             seed = int(flag_value(flags, "seed") or 1000)  # lerobot-eval's default seed
             print(floors.eval_floor_line(info, _env_config_from_flags(flags), seed))
-    if code != 0 or not rerun:
+    if code != 0 or not (rerun.rerun or rerun.rerun_spawn):
         return code
     from lerobot_embodied.viz import record_rollout
 
     policy_path = flag_value(flags, "policy.path")
     if policy_path is None or flag_value(flags, "env.type") is None:
         raise CliError("rerun= needs policy.path=... and env=... to replay a rollout.")
-    seed = int(rerun.get("rerun.seed", flag_value(flags, "seed") or 1000))
-    spawn = rerun.get("rerun.spawn", "false").lower() in ("1", "true", "yes")
+    seed = rerun.rerun_seed if rerun.rerun_seed is not None else int(flag_value(flags, "seed") or 1000)
+    spawn = rerun.rerun_spawn
     record = record_rollout(policy_path, _env_config_from_flags(flags), seed=seed,
-                            save=rerun.get("rerun") or None, spawn=spawn)  # fmt: skip
+                            save=rerun.rerun or None, spawn=spawn)  # fmt: skip
     print(
         f"Rerun: logged 1 rollout (seed {seed}, {record.steps} steps, success={record.success}, "
         f"{record.plans} planned chunks)" + (f" to {record.path}" if record.path else "")

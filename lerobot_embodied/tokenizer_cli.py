@@ -92,7 +92,9 @@ def tokenizer_options_class(kind: str) -> type:
 
     if kind not in TOKENIZER_KINDS:
         raise CliError(f"Unknown tokenizer={kind!r}; choose one of {', '.join(TOKENIZER_KINDS)}.")
-    params = [p for n, p in inspect.signature(tokenizer_class(kind).__init__).parameters.items() if n != "self"]
+    params = [
+        p for n, p in inspect.signature(tokenizer_class(kind).__init__).parameters.items() if n != "self"
+    ]
     return dataclasses.make_dataclass(
         f"{kind.capitalize()}TokenizerOptions",
         [(p.name, type(p.default), field(default=p.default)) for p in params],
@@ -154,7 +156,13 @@ def cmd_fit(tokens: list[str]) -> int:
     opts_cls = tokenizer_options_class(kind)
     tok_opts = dataclasses.asdict(parse_config(opts_cls, options, command=f"tokenizer fit tokenizer={kind}"))
     out = Path(_require(cfg.out, "out", "outputs/tokenizers/rvq"))
-    root, chunk, stride, holdout, action_key = cfg.dataset.root, cfg.chunk, cfg.stride, cfg.holdout, cfg.action_key
+    root, chunk, stride, holdout, action_key = (
+        cfg.dataset.root,
+        cfg.chunk,
+        cfg.stride,
+        cfg.holdout,
+        cfg.action_key,
+    )
     tok = make_tokenizer(kind, **tok_opts)
 
     episodes = parse_episodes(cfg.episodes) if cfg.episodes else _dataset_episode_ids(repo_id, root)
@@ -221,9 +229,7 @@ def cmd_report(tokens: list[str]) -> int:
         episodes = list(next(iter(sets)))
     horizons = {t.horizon for t in toks if t.kind in ("rvq", "fast")}
     chunk = (
-        cfg.chunk
-        if cfg.chunk is not None
-        else (horizons.pop() if len(horizons) == 1 else toks[0].horizon)
+        cfg.chunk if cfg.chunk is not None else (horizons.pop() if len(horizons) == 1 else toks[0].horizon)
     )
     for t, n in zip(toks, names):
         if t.kind in ("rvq", "fast") and t.horizon != chunk:

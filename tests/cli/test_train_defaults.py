@@ -6,8 +6,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from lerobot_embodied.args import CliError
-from lerobot_embodied.cli import SMALL_POLICY_BATCH, _split_threads, train_flags, train_threads
+from lerobot_embodied.args import CliError, split_own
+from lerobot_embodied.cli import SMALL_POLICY_BATCH, TrainOptions, train_flags, train_threads
 from lerobot_embodied.fast_data import fast_path_blockers
 
 
@@ -30,9 +30,12 @@ def test_one_thread_for_small_policies_on_cpu_unless_the_user_chose(monkeypatch)
 
 
 def test_threads_token_is_taken_out_and_checked():
-    assert _split_threads(["policy=mlp", "threads=2", "steps=3"]) == (["policy=mlp", "steps=3"], 2)
-    with pytest.raises(CliError, match=r"threads must be a positive integer.*'0'"):
-        _split_threads(["threads=0"])
+    own, rest = split_own(TrainOptions, ["policy=mlp", "threads=2", "steps=3"], command="train")
+    assert rest == ["policy=mlp", "steps=3"] and own.threads == 2
+    with pytest.raises(CliError, match=r"threads must be a positive integer.*got 0"):
+        split_own(TrainOptions, ["threads=0"], command="train")
+    with pytest.raises(CliError, match=r"threads='two'"):
+        split_own(TrainOptions, ["threads=two"], command="train")
 
 
 def _cfg(env_eval_freq: int, steps: int, env=True):

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from lerobot_embodied.args import CliError
-from lerobot_embodied.cli import _split_launcher, launch_command
+from lerobot_embodied.args import CliError, split_own
+from lerobot_embodied.cli import TrainOptions, launch_command
 
 BIN = Path(sys.executable).parent
 
@@ -31,15 +31,14 @@ def test_cpu_uses_torchrun_and_gpus_use_accelerate():
 )  # fmt: skip
 def test_bad_launcher_options_name_the_fix(tokens, needle):
     with pytest.raises(CliError, match=needle):
-        _split_launcher(tokens)
+        split_own(TrainOptions, tokens, command="train")
 
 
 def test_launcher_tokens_are_taken_out():
-    assert _split_launcher(["steps=2", "launcher=accelerate", "num_processes=2"]) == (
-        ["steps=2"],
-        "accelerate",
-        2,
+    own, rest = split_own(
+        TrainOptions, ["steps=2", "launcher=accelerate", "num_processes=2"], command="train"
     )
+    assert rest == ["steps=2"] and (own.launcher, own.num_processes) == ("accelerate", 2)
 
 
 @pytest.mark.slow  # two training processes and a lerobot-eval
