@@ -47,8 +47,6 @@ IMITATION_NOTE = (
 #: Scripts run_all leaves out on purpose, with the reason (shown in the table's script list).
 SEPARATE = {
     "dagger_imitation.py": "installs imitation and its pins into its own venv (/tmp/imit-venv); run it yourself",
-    "dagger_probe_mlp.py": "a diagnostic probe of FetchPush's expert (DAgger vs BC with a plain MLP), not a benchmark",
-    "tok_vla_goal_probe.py": "a diagnostic (can tok_vla's tiny vision tower read FetchReach's goal from pixels?), not a benchmark",
 }
 
 

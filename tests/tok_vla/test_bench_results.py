@@ -46,14 +46,3 @@ def test_compressibility_on_known_chunks(load_bench):
     assert c["jitter"] < 1e-9  # ramps are monotone: median-3 changes nothing
     errs = [d["mae"] for d in c["dpcm"]]
     assert errs == sorted(errs) and c["dpcm_at_target"]["mae"] <= 0.01
-
-
-def test_multitask_rewrite_keeps_diagnostic_subsections(load_bench):
-    """`bench/tok_vla.py --multitask --write-results` replaces its generated text, not the `###` subsections
-    that diagnostics (goal probe, early-frame oversampling) appended to the section, nor the next section."""
-    b = load_bench("tok_vla")
-    text = "# R\n\n## tok_vla multi-task\n\nold\n\n### goal readout\n\nG\n\n## zeta\n\nZ\n"
-    new = b.replace_section(text, "## tok_vla multi-task\n\nnew\n", "## tok_vla multi-task")
-    assert new == "# R\n\n## tok_vla multi-task\n\nnew\n\n### goal readout\n\nG\n\n## zeta\n\nZ\n"
-    appended = b.replace_section("# R\n", "## tok_vla multi-task\n\nnew\n", "## tok_vla multi-task")
-    assert appended == "# R\n\n## tok_vla multi-task\n\nnew\n"
