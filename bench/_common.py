@@ -1,4 +1,4 @@
-"""Pieces the bench scripts share: `lerobot train` / `lerobot eval` as subprocesses, and the RESULTS.md markers.
+"""Pieces the bench scripts share: `lerobot train` / `lerobot eval` as subprocesses, and the one RESULTS.md writer.
 
 Not a bench itself (``bench/run_all.py`` skips files starting with ``_``). Scripts import it with the bench folder
 on ``sys.path`` (``python bench/x.py`` puts it there; ``import_common()`` in a script loaded by path does too).
@@ -120,7 +120,10 @@ def evaluate(
 
 
 # --------------------------------------------------------------------------------------------------------------------
-# RESULTS.md: generated sections between markers.
+# RESULTS.md: generated blocks between markers. Every bench script writes through ``write_results_block``.
+
+#: The results file every bench script writes its generated block into.
+RESULTS = Path(__file__).resolve().with_name("RESULTS.md")
 
 
 def begin_marker(name: str, command: str) -> str:
@@ -133,20 +136,54 @@ def end_marker(name: str) -> str:
     return f"<!-- END {name} -->"
 
 
-def write_marked_section(text: str, name: str, section: str, *, at_top: bool = False) -> str:
-    """``text`` (RESULTS.md) with the section between ``name``'s markers replaced by ``section``.
+def marked_block(name: str, command: str, body: str) -> str:
+    """``body`` between ``name``'s BEGIN (naming ``command``) and END markers, ending in one newline."""
+    return f"{begin_marker(name, command)}\n{body.strip(chr(10))}\n{end_marker(name)}\n"
 
-    ``section`` carries its own markers. Where ``text`` has none yet, it goes right under the ``# `` title
-    (``at_top``) or at the end; everything outside the markers stays as it is.
+
+def write_marked_section(text: str, name: str, section: str, *, at_top: bool = False) -> str:
+    """``text`` (RESULTS.md) with the block between ``name``'s markers replaced by ``section``.
+
+    ``section`` carries its own markers (``marked_block``). Where ``text`` has none yet, it goes right under the
+    ``# `` title (``at_top``) or at the end; everything outside the markers stays as it is.
+
+    Raises:
+        ValueError: ``text`` holds ``name``'s markers other than exactly one BEGIN followed by one END (a block
+            cut by hand, or two copies): nothing is guessed, the markers are to be fixed by hand.
     """
-    begin, end = f"<!-- BEGIN {name}", end_marker(name)
-    if begin in text and end in text:
+    begin, end = f"<!-- BEGIN {name}:", end_marker(name)
+    n_begin, n_end = text.count(begin), text.count(end)
+    if (n_begin, n_end) == (1, 1) and text.index(begin) < text.index(end):
         start = text.index(begin)
         stop = text.index(end) + len(end)
         return text[:start] + section.rstrip("\n") + text[stop:]
+    if (n_begin, n_end) != (0, 0):
+        raise ValueError(
+            f"the results file has {n_begin} '{begin}' and {n_end} '{end}' markers, or END before BEGIN; "
+            f"expected one of each, BEGIN first. Fix the {name!r} block's markers by hand, then rerun."
+        )
     if not at_top:
         return (text.rstrip("\n") + "\n\n" if text.strip() else "# Benchmark results\n\n") + section
     lines = text.splitlines(keepends=True)
     if lines and lines[0].startswith("# "):
         return lines[0] + "\n" + section + "\n" + "".join(lines[1:]).lstrip("\n")
     return "# Benchmark results\n\n" + section + "\n" + text
+
+
+def write_results_block(
+    name: str, command: str, body: str, *, at_top: bool = False, path: Path = RESULTS
+) -> Path:
+    """Replace (or add) the generated block ``name`` of ``path`` (``bench/RESULTS.md``) with ``body``; return ``path``.
+
+    The one writer of RESULTS.md: ``body`` goes between ``marked_block``'s markers, text outside every block (dated
+    findings) is kept. The file is written to a hidden sibling and renamed, so a crash leaves the old file whole.
+
+    Raises:
+        ValueError: the file's markers for ``name`` are malformed (see ``write_marked_section``).
+    """
+    old = path.read_text() if path.exists() else ""
+    new = write_marked_section(old, name, marked_block(name, command, body), at_top=at_top)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(new.rstrip("\n") + "\n")
+    tmp.replace(path)
+    return path

@@ -15,8 +15,8 @@ Records the demos of ``--task`` with ``lerobot_embodied.record.record_demos`` (s
 holds them, fits every tokenizer on the first episodes, evaluates on the held-out ones with
 ``lerobot_policy_tok_vla.tokenizers.report`` (the same code as ``lerobot tokenizer report``), and measures how
 compressible the held-out chunks are at all (:func:`compressibility`: PCA and DCT truncation, jumps, physics
-jitter, a predictive-coding bit estimate). With ``--write-results`` it replaces the task's ``### <task>``
-subsection of the ``## tokenizers`` section of ``bench/RESULTS.md`` (other subsections and sections kept).
+jitter, a predictive-coding bit estimate). With ``--write-results`` it replaces the task's generated block
+``tokenizers/<task>`` of ``bench/RESULTS.md`` (``_common.write_results_block``; the rest of the file is kept).
 """
 
 from __future__ import annotations
@@ -32,9 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_results_block  # the bench folder (not a package)
+
 REPO = Path(__file__).resolve().parents[1]
 RESULTS = REPO / "bench" / "RESULTS.md"
-SECTION = "## tokenizers"
 
 
 TASKS = ("FetchPush-v4", "FetchReach-v4", "FetchPickAndPlace-v4")
@@ -61,43 +63,6 @@ def parse_opts(s: str) -> dict:
         k, v = kv.split("=", 1)
         out[k] = v.lower() == "true" if v.lower() in ("true", "false") else (float(v) if "." in v else int(v))
     return out
-
-
-def replace_section(text: str, body: str) -> str:
-    """``text`` with the ``## tokenizers`` section (up to the next ``## `` heading) replaced by ``body``."""
-    lines = text.splitlines()
-    if SECTION not in lines:
-        return text.rstrip() + "\n\n" + body.rstrip() + "\n"
-    i = lines.index(SECTION)
-    j = next((k for k in range(i + 1, len(lines)) if lines[k].startswith("## ")), len(lines))
-    return (
-        "\n".join([*lines[:i], *body.rstrip().splitlines(), *([""] if j < len(lines) else []), *lines[j:]])
-        + "\n"
-    )
-
-
-def replace_subsection(text: str, heading: str, body: str) -> str:
-    """``text`` with the ``heading`` (``### <task>``) subsection of ``## tokenizers`` replaced by ``body``.
-
-    The subsection runs to the next ``### `` or ``## `` heading; a missing one is appended at the end of the
-    ``## tokenizers`` section (created if missing). Text of the section outside its subsections is kept.
-    """
-    lines = text.splitlines()
-    if SECTION not in lines:
-        return text.rstrip() + "\n\n" + SECTION + "\n\n" + body.rstrip() + "\n"
-    i = lines.index(SECTION)
-    end = next((k for k in range(i + 1, len(lines)) if lines[k].startswith("## ")), len(lines))
-    start = next((k for k in range(i + 1, end) if lines[k] == heading), None)
-    if start is None:
-        head = lines[:end]
-        while head and not head[-1].strip():
-            head.pop()
-        new = [*head, "", *body.rstrip().splitlines()]
-    else:
-        stop = next((k for k in range(start + 1, end) if lines[k].startswith(("### ", "## "))), end)
-        new = [*lines[:start], *body.rstrip().splitlines()]
-        end = stop
-    return "\n".join([*new, *([""] if end < len(lines) else []), *lines[end:]]) + "\n"
 
 
 def _entropy_bits(values: np.ndarray) -> np.ndarray:
@@ -332,12 +297,9 @@ def main(argv: list[str] | None = None) -> int:
     print(body)
     (out / "report" / "compressibility.json").write_text(json.dumps(comp, indent=2) + "\n")
     if args.write_results:
-        RESULTS.write_text(
-            replace_subsection(
-                RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n", f"### {args.task}", body
-            )
-        )
-        print(f"wrote the {SECTION} / ### {args.task} subsection of {RESULTS}", file=sys.stderr)
+        command = f"python bench/action_tokenizers.py --task {args.task} --write-results"
+        write_results_block(f"tokenizers/{args.task}", command, body, path=RESULTS)
+        print(f"wrote the tokenizers/{args.task} block of {RESULTS}", file=sys.stderr)
     return 0
 
 

@@ -11,7 +11,8 @@ BC: the same learner trained from scratch on expert demonstrations only, one run
 (``steps``; ``(k + 1) * steps`` with ``--warm-start``); it is ``run_dagger`` with ``rounds=0``, so recording, training and
 evaluation (same seeds) are identical code. Every run uses the same tiny rh_diffusion learner.
 
-``--write-results`` appends (or replaces) the ``## dagger`` section of ``bench/RESULTS.md``.
+``--write-results`` replaces (or adds) the run's generated block of ``bench/RESULTS.md``: ``dagger/<task>``, or
+``dagger/<task>/<learner>/<k>-seeds`` for a multi-seed run (``_common.write_results_block``).
 imitation's DAgger cannot be installed beside lerobot; ``bench/dagger_imitation.py`` measures it in its own venv.
 """
 
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import time
 from pathlib import Path
@@ -196,7 +196,7 @@ def main(argv: list[str] | None = None) -> int:
                            summary.get("load", float("nan")), summary.get("when", ""))  # fmt: skip
         print(section)
         if args.write_results:
-            _write_results(section, args.task)
+            _write_results(section, f"dagger/{args.task}")
         return 0
 
     import logging
@@ -246,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
     section = _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when)
     print(section)
     if args.write_results:
-        _write_results(section, args.task)
+        _write_results(section, f"dagger/{args.task}")
     return 0
 
 
@@ -369,25 +369,14 @@ def target_verdict(dagger: list[dict], bc: list[dict]) -> str:
     )
 
 
-def merge_results(text: str, section: str, task: str) -> str:
-    """``text`` (RESULTS.md) with ``section`` as the ``### task`` subsection of ``## dagger``; other sections kept."""
-    top = re.compile(r"^## dagger\n.*?(?=^## |\Z)", re.S | re.M)
-    m = top.search(text)
-    if m is None:
-        return text.rstrip("\n") + "\n\n## dagger\n\n" + section.rstrip("\n") + "\n"
-    block = m.group(0)
-    sub = re.compile(rf"^### {re.escape(task)}\n.*?(?=^### |\Z)", re.S | re.M)
-    if sub.search(block):
-        block = sub.sub(lambda _m: section.rstrip("\n") + "\n\n", block)
-    else:
-        block = block.rstrip("\n") + "\n\n" + section.rstrip("\n") + "\n\n"
-    return text[: m.start()] + block + text[m.end() :]
+def _write_results(section: str, block: str) -> None:
+    """Put ``section`` into ``bench/RESULTS.md`` as the generated block ``block`` (the one writer in ``_common``)."""
+    sys.path.insert(0, str(REPO / "bench"))
+    from _common import write_results_block  # the bench folder (not a package)
 
-
-def _write_results(section: str, task: str) -> None:
-    path = REPO / "bench" / "RESULTS.md"
-    text = path.read_text() if path.exists() else "# Benchmark results\n"
-    path.write_text(merge_results(text, section, task).rstrip("\n") + "\n")
+    write_results_block(
+        block, "python bench/dagger.py --write-results", section, path=REPO / "bench" / "RESULTS.md"
+    )
 
 
 # ---- multi-seed comparison ----------------------------------------------------------------------------------
@@ -537,7 +526,7 @@ def render_seeds(summary: dict, out: Path, *, write: bool = False) -> int:
                             summary["seconds"], png)  # fmt: skip
     print(section)
     if write:
-        _write_results(section, f"{args.task}, {args.learner}, {len(args.seeds)} training seeds")
+        _write_results(section, f"dagger/{args.task}/{args.learner}/{len(args.seeds)}-seeds")
     return 0
 
 

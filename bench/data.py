@@ -21,6 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_results_block  # the bench folder (not a package)
+
 BIN = Path(sys.executable).parent
 
 
@@ -40,7 +43,7 @@ def _train(root: Path, out: Path, steps: int, batch: int, fast: bool, threads: i
 
 
 def main() -> None:
-    """Record a dataset, time both training paths, print the ratio (and optionally append to bench/RESULTS.md)."""
+    """Record a dataset, time both training paths, print the ratio (and optionally write the data block of bench/RESULTS.md)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--episodes", type=int, default=50)
     ap.add_argument("--batch", type=int, default=64)
@@ -93,7 +96,7 @@ def main() -> None:
     if args.write_results:
         load = os.getloadavg()[0]
         text = (
-            f"\n## data (end-to-end training throughput{', camera images' if args.pixels else ''})\n\n"
+            f"## data (end-to-end training throughput{', camera images' if args.pixels else ''})\n\n"
             f"Command: `python bench/data.py --episodes {args.episodes} --batch {args.batch} --steps {s1} {s2} "
             f"--threads {args.threads}{' --pixels' if args.pixels else ''} --write-results` "
             f"({platform.processor() or platform.machine()}, "
@@ -107,10 +110,9 @@ def main() -> None:
             f"| `lerobot train fast_data=true` | {rows[True][0]:.1f} | {rows[True][1]:.1f} s | {rows[True][2]:.1f} s |\n"
             f"\nRatio: **{ratio:.1f}x** (target >= 5x).\n"
         )
-        path = Path(__file__).with_name("RESULTS.md")
-        with open(path, "a", encoding="utf-8") as f:
-            f.write(text)
-        print(f"appended to {path}")
+        block = "data-pixels" if args.pixels else "data"
+        path = write_results_block(block, "python bench/data.py --write-results", text)
+        print(f"wrote the {block} block of {path}")
 
 
 if __name__ == "__main__":

@@ -47,13 +47,11 @@ from typing import NamedTuple
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import (  # the bench folder (not a package)
     DIFFUSION_SMALL,
-    begin_marker,
     checkpoint_dir,
     checkpoint_seconds,
-    end_marker,
     evaluate,
     train,
-    write_marked_section,
+    write_results_block,
 )
 
 BENCH = Path(__file__).resolve().parent
@@ -296,10 +294,8 @@ def merge_runs(docs: Sequence[dict]) -> dict:
 
 
 def render(doc: dict) -> str:
-    """The ``learning`` section of RESULTS.md (with its markers)."""
+    """The ``learning`` block of RESULTS.md (``write_results_block`` adds its markers)."""
     lines = [
-        begin_marker(SECTION, "python bench/learning.py --write-results"),
-        "",
         "## Learning: success against training budget"
         + (" (--quick: plumbing only)" if doc["quick"] else ""),
         "",
@@ -330,7 +326,6 @@ def render(doc: dict) -> str:
         lines.append(
             f"\n{name}: FAILED (`{why.strip().splitlines()[-1] if why.strip() else '?'}`; log in the JSON)."
         )
-    lines += ["", end_marker(SECTION)]
     return "\n".join(lines) + "\n"
 
 
@@ -486,8 +481,7 @@ def main(argv: list[str] | None = None) -> int:
         plot(doc, png)
         print(f"plot: {png}")
     if args.write_results:
-        RESULTS.write_text(write_marked_section(RESULTS.read_text() if RESULTS.exists() else "", SECTION,
-                                                render(doc)))  # fmt: skip
+        write_results_block(SECTION, "python bench/learning.py --write-results", render(doc), path=RESULTS)
         print(f"wrote the {SECTION} section of {RESULTS}")
     return 1 if doc["failed"] else 0
 

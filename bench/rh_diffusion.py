@@ -11,7 +11,7 @@ Measures, in one run and on the same data:
 
 Usage (default run is short, ~2-3 min on 2 cores):
     python bench/rh_diffusion.py                      # print
-    python bench/rh_diffusion.py --write-results      # also rewrite the `## rh_diffusion` section of RESULTS.md
+    python bench/rh_diffusion.py --write-results      # also rewrite RESULTS.md's `rh_diffusion` block
     python bench/rh_diffusion.py --act --json r.json  # also LeRobot's act at its defaults; numbers as JSON
 """
 
@@ -26,6 +26,9 @@ from pathlib import Path
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_results_block  # the bench folder (not a package)
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 SECTION = "## rh_diffusion"
@@ -196,21 +199,6 @@ def obstacle_report() -> str:
     return f"{lines[-1] if lines else 'no report line'} -> test {status}"
 
 
-def write_results(text: str) -> None:
-    """Replace (or append) the `## rh_diffusion` section of bench/RESULTS.md, leaving other sections alone."""
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    lines, out, skipping = old.splitlines(keepends=True), [], False
-    for line in lines:
-        if line.startswith("## "):
-            skipping = line.strip() == SECTION
-            if skipping:
-                continue
-        if not skipping:
-            out.append(line)
-    body = "".join(out).rstrip("\n") + "\n\n" + text.rstrip("\n") + "\n"
-    RESULTS.write_text(body)
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--threads", type=int, default=2)
@@ -344,8 +332,10 @@ def main(argv=None) -> int:
                "seams": {k: {"seam": v[0], "inner": v[1]} for k, v in seams.items()}}  # fmt: skip
         Path(args.json).write_text(json.dumps(doc, indent=2))
     if args.write_results:
-        write_results(text)
-        print(f"wrote {RESULTS}")
+        write_results_block(
+            "rh_diffusion", "python bench/rh_diffusion.py --write-results", text, path=RESULTS
+        )
+        print(f"wrote the rh_diffusion block of {RESULTS}")
     return 0
 
 

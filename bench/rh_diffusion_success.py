@@ -20,7 +20,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import DIFFUSION_SMALL, evaluate, train  # the bench folder (not a package)
+from _common import DIFFUSION_SMALL, evaluate, train, write_results_block  # the bench folder (not a package)
 
 POLICIES = {"rh_diffusion": ["policy=rh_diffusion"], "diffusion down_dims=[64,128,256]": DIFFUSION_SMALL}
 ENV = ["env=fetch", "env.task=FetchPush-v4"]
@@ -95,7 +95,7 @@ def main() -> None:
         Path(args.json).write_text(json.dumps(doc, indent=2))
     if args.write_results:
         lines = [
-            "\n## rh_diffusion vs diffusion: FetchPush success at the same wall-clock budget\n",
+            "## rh_diffusion vs diffusion: FetchPush success at the same wall-clock budget\n",
             f"Command: `python bench/rh_diffusion_success.py --budget {args.budget:.0f} --episodes {args.episodes} "
             f"--eval-episodes {args.eval_episodes} --threads {args.threads} --write-results` "
             f"({os.cpu_count()} visible cores, {args.threads} torch threads, 1-min load {os.getloadavg()[0]:.1f} at "
@@ -111,8 +111,8 @@ def main() -> None:
                          f"[{ci.low:.2f}, {ci.high:.2f}] | {n_floor}/{len(succ)} | "
                          f"{beyond[name]}/{len(succ) - n_floor} |")  # fmt: skip
         lines.append(f"\nPaired by seed, McNemar exact p = {p}.\n")
-        with open(Path(__file__).with_name("RESULTS.md"), "a", encoding="utf-8") as f:
-            f.write("\n".join(lines))
+        command = "python bench/rh_diffusion_success.py --write-results"
+        write_results_block("rh_diffusion_success", command, "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -14,7 +14,7 @@ Ratios printed: rvq over uniform (fewer decode steps) and parallel over autoregr
 Usage (~3-6 min on 2 shared cores):
     python bench/tok_vla.py                       # print
     python bench/tok_vla.py --json r.json         # also the numbers as {"rows": [...]} (bench/run_all.py)
-    python bench/tok_vla.py --write-results       # also rewrite the `## tok_vla` section of RESULTS.md
+    python bench/tok_vla.py --write-results       # also rewrite RESULTS.md's `tok_vla` block
 
 The multi-task study (one policy on FetchReach + FetchPush with their instructions, a goal head, an early-frame
 sampler) that lived here until 28f2a33 is recorded, with its commands and numbers, in docs/notes/tok_vla-multitask.md.
@@ -35,6 +35,9 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("TOKENIZERS_PARALLELISM", "false")
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_results_block  # the bench folder (not a package)
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 SECTION = "## tok_vla"
@@ -251,20 +254,8 @@ def main(argv: list[str] | None = None) -> int:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"rows": rows_json, "results": results}, indent=2) + "\n")
     if args.write_results:
-        write_results(text)
+        write_results_block("tok_vla", "python bench/tok_vla.py --write-results", text, path=RESULTS)
     return 0
-
-
-def write_results(text: str) -> None:
-    """Replace the `## tok_vla` section of RESULTS.md (up to the next `## `), or append it."""
-    old = RESULTS.read_text() if RESULTS.exists() else "# Benchmark results\n"
-    lines = old.splitlines(keepends=True)
-    start = next((i for i, ln in enumerate(lines) if ln.rstrip() == SECTION), None)
-    if start is None:
-        RESULTS.write_text(old.rstrip("\n") + "\n\n" + text)
-        return
-    end = next((i for i in range(start + 1, len(lines)) if lines[i].startswith("## ")), len(lines))
-    RESULTS.write_text("".join(lines[:start]) + text + "\n" + "".join(lines[end:]))
 
 
 if __name__ == "__main__":

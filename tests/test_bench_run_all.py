@@ -1,4 +1,4 @@
-"""``bench/run_all.py`` (make bench): every bench script is covered, the generated section replaces only itself."""
+"""``bench/run_all.py`` (make bench): every bench script is covered, the rows are oriented (the writer: test_bench_results_writer.py)."""
 
 import importlib.util
 import json
@@ -25,16 +25,6 @@ def test_every_bench_script_but_itself_runs(run_all):
     expected = {p.name for p in BENCH.glob("*.py") if p.name != "run_all.py" and not p.name.startswith("_")}
     assert set(run_all.SEPARATE) <= expected and all(run_all.SEPARATE.values())
     assert scripts == expected - set(run_all.SEPARATE)
-
-
-def test_section_is_inserted_under_the_title_then_replaced_and_history_kept(run_all):
-    history = "# Benchmark results\n\n## rh_diffusion\n\nhand-written numbers\n"
-    first = run_all.write_section(history, f"{run_all.BEGIN}\nrun one\n{run_all.END}\n")
-    assert first.startswith("# Benchmark results\n\n" + run_all.BEGIN)
-    assert first.rstrip().endswith("hand-written numbers")
-    second = run_all.write_section(first, f"{run_all.BEGIN}\nrun two\n{run_all.END}\n")
-    assert "run two" in second and "run one" not in second
-    assert second.count(run_all.BEGIN) == 1 and second.count("hand-written numbers") == 1
 
 
 def test_rows_are_oriented_so_that_above_one_means_ours_is_better(run_all, tmp_path):

@@ -1,29 +1,8 @@
-"""bench/action_tokenizers.py rewrites only its own ``## tokenizers`` section of bench/RESULTS.md."""
+"""bench/action_tokenizers.py: the compressibility measures on chunks with known answers."""
 
 from __future__ import annotations
 
 import pytest
-
-
-def test_replace_section_keeps_the_other_sections(load_bench):
-    b = load_bench("action_tokenizers")
-    text = "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nold\n\n## zeta\n\nZ\n"
-    new = b.replace_section(text, "## tokenizers\n\nnew\n")
-    assert new == "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nnew\n\n## zeta\n\nZ\n"
-    appended = b.replace_section("# Benchmark results\n\n## rh_diffusion\n\nA\n", "## tokenizers\n\nnew\n")
-    assert appended == "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nnew\n"
-    assert b.replace_section(appended, "## tokenizers\n\nnewer\n").count("## tokenizers") == 1
-
-
-def test_replace_subsection_rewrites_only_its_task(load_bench):
-    b = load_bench("action_tokenizers")
-    text = "# R\n\n## a\n\nA\n\n## tokenizers\n\nintro\n\n### FetchPush-v4\n\nold push\n\n### FetchReach-v4\n\nold reach\n\n## zeta\n\nZ\n"
-    new = b.replace_subsection(text, "### FetchPush-v4", "### FetchPush-v4\n\nnew\n")
-    assert new == text.replace("old push", "new")
-    added = b.replace_subsection(text, "### FetchPickAndPlace-v4", "### FetchPickAndPlace-v4\n\nP\n")
-    assert added == text.replace("old reach\n\n", "old reach\n\n### FetchPickAndPlace-v4\n\nP\n\n")
-    fresh = b.replace_subsection("# R\n", "### FetchReach-v4", "### FetchReach-v4\n\nr\n")
-    assert fresh == "# R\n\n## tokenizers\n\n### FetchReach-v4\n\nr\n"
 
 
 def test_compressibility_on_known_chunks(load_bench):
