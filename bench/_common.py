@@ -1,7 +1,8 @@
 """Pieces the bench scripts share: `lerobot train` / `lerobot eval` as subprocesses, and the one RESULTS.md writer.
 
 Not a bench itself (``bench/run_all.py`` skips files starting with ``_``). Scripts import it with the bench folder
-on ``sys.path`` (``python bench/x.py`` puts it there; ``import_common()`` in a script loaded by path does too).
+on ``sys.path`` (``python bench/x.py`` puts it there; each script also inserts its own folder, so loading one by
+path works too).
 """
 
 from __future__ import annotations
