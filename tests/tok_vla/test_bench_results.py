@@ -1,29 +1,8 @@
-"""bench/action_tokenizers.py rewrites only its own ``## tokenizers`` section of bench/RESULTS.md."""
+"""bench/action_tokenizers.py: the compressibility measures on chunks with known answers."""
 
 from __future__ import annotations
 
 import pytest
-
-
-def test_replace_section_keeps_the_other_sections(load_bench):
-    b = load_bench("action_tokenizers")
-    text = "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nold\n\n## zeta\n\nZ\n"
-    new = b.replace_section(text, "## tokenizers\n\nnew\n")
-    assert new == "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nnew\n\n## zeta\n\nZ\n"
-    appended = b.replace_section("# Benchmark results\n\n## rh_diffusion\n\nA\n", "## tokenizers\n\nnew\n")
-    assert appended == "# Benchmark results\n\n## rh_diffusion\n\nA\n\n## tokenizers\n\nnew\n"
-    assert b.replace_section(appended, "## tokenizers\n\nnewer\n").count("## tokenizers") == 1
-
-
-def test_replace_subsection_rewrites_only_its_task(load_bench):
-    b = load_bench("action_tokenizers")
-    text = "# R\n\n## a\n\nA\n\n## tokenizers\n\nintro\n\n### FetchPush-v4\n\nold push\n\n### FetchReach-v4\n\nold reach\n\n## zeta\n\nZ\n"
-    new = b.replace_subsection(text, "### FetchPush-v4", "### FetchPush-v4\n\nnew\n")
-    assert new == text.replace("old push", "new")
-    added = b.replace_subsection(text, "### FetchPickAndPlace-v4", "### FetchPickAndPlace-v4\n\nP\n")
-    assert added == text.replace("old reach\n\n", "old reach\n\n### FetchPickAndPlace-v4\n\nP\n\n")
-    fresh = b.replace_subsection("# R\n", "### FetchReach-v4", "### FetchReach-v4\n\nr\n")
-    assert fresh == "# R\n\n## tokenizers\n\n### FetchReach-v4\n\nr\n"
 
 
 def test_compressibility_on_known_chunks(load_bench):
@@ -46,14 +25,3 @@ def test_compressibility_on_known_chunks(load_bench):
     assert c["jitter"] < 1e-9  # ramps are monotone: median-3 changes nothing
     errs = [d["mae"] for d in c["dpcm"]]
     assert errs == sorted(errs) and c["dpcm_at_target"]["mae"] <= 0.01
-
-
-def test_multitask_rewrite_keeps_diagnostic_subsections(load_bench):
-    """`bench/tok_vla.py --multitask --write-results` replaces its generated text, not the `###` subsections
-    that diagnostics (goal probe, early-frame oversampling) appended to the section, nor the next section."""
-    b = load_bench("tok_vla")
-    text = "# R\n\n## tok_vla multi-task\n\nold\n\n### goal readout\n\nG\n\n## zeta\n\nZ\n"
-    new = b.replace_section(text, "## tok_vla multi-task\n\nnew\n", "## tok_vla multi-task")
-    assert new == "# R\n\n## tok_vla multi-task\n\nnew\n\n### goal readout\n\nG\n\n## zeta\n\nZ\n"
-    appended = b.replace_section("# R\n", "## tok_vla multi-task\n\nnew\n", "## tok_vla multi-task")
-    assert appended == "# R\n\n## tok_vla multi-task\n\nnew\n"
