@@ -20,6 +20,7 @@ import shutil
 from pathlib import Path
 
 from lerobot_embodied import hub
+from lerobot_embodied.args import CliError
 
 
 def push_policy(
@@ -116,9 +117,17 @@ def _human(n: int) -> str:
     return str(n)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse for the positional ``push SRC ID`` / ``hub ls [ID]`` forms; a usage error is the front door's
+    one error type (:class:`~lerobot_embodied.args.CliError`, one line, exit status 2) like every other command."""
+
+    def error(self, message: str):
+        raise CliError(f"{message}; see `{self.prog} --help`.")
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="lerobot", description="Hub-style local cache for policies.")
-    sub = p.add_subparsers(dest="cmd", required=True)
+    p = _Parser(prog="lerobot", description="Hub-style local cache for policies.")
+    sub = p.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
     push = sub.add_parser("push", help="push a trained policy (or a LeRobotDataset folder) as a new revision")
     push.add_argument(
         "src",

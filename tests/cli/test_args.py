@@ -1,8 +1,10 @@
-"""The front door's key=value translation (pure, no LeRobot import)."""
+"""The front door's key=value translation (pure, no LeRobot import) and its one parser (parse_config)."""
+
+import dataclasses
 
 import pytest
 
-from lerobot_embodied.args import CliError, flag_value, has_flag, translate_args
+from lerobot_embodied.args import CliError, flag_value, has_flag, parse_config, split_own, translate_args
 from lerobot_embodied.cli import eval_flags, train_flags
 
 
@@ -59,3 +61,63 @@ def test_train_adds_offline_defaults_unless_given():
 def test_eval_defaults_to_sync_envs_unless_given():
     assert "--eval.use_async_envs=false" in eval_flags(["env=fetch"])
     assert eval_flags(["env=fetch", "eval.use_async_envs=true"]).count("--eval.use_async_envs=true") == 1
+
+
+# -- the one parser of the suite's own commands ------------------------------------------------------------------
+@dataclasses.dataclass
+class _Inner:
+    root: str | None = None
+
+
+@dataclasses.dataclass
+class _Options:
+    # A flag.
+    flag: bool = False
+    xs: tuple[int, ...] = (1,)
+    n: int | None = None
+    name: str = "x"
+    inner: _Inner = dataclasses.field(default_factory=_Inner)
+
+    def __post_init__(self) -> None:
+        if self.n is not None and self.n < 0:
+            raise CliError(f"n must be >= 0, got {self.n}.")
+
+
+def test_parse_config_spells_values_like_lerobot():
+    cfg = parse_config(
+        _Options, ["flag=on", "xs=[2,3]", "n=null", "name=1:30", "--inner.root=it's"], command="t"
+    )
+    assert cfg == _Options(flag=True, xs=(2, 3), n=None, name="1:30", inner=_Inner(root="it's"))
+    assert parse_config(_Options, ["name=on"], command="t").name == "on"  # a string stays as written
+
+
+@pytest.mark.parametrize(
+    ("tokens", "needle"),
+    [
+        (["flag=1"], "flag='1': Couldn't parse '1' into a bool; write booleans true/false"),
+        (["xs=1,2"], "xs='1,2'"),
+        (["bogus=3"], "unknown option 'bogus' for `lerobot t`; its options are flag, inner, n, name, xs"),
+        (["n=-1"], "n must be >= 0, got -1."),  # the config's own check, not draccus's wrapper
+        (["justaword"], "Malformed argument 'justaword'"),
+    ],
+)
+def test_parse_config_errors_name_the_key_value_and_fix(tokens, needle):
+    with pytest.raises(CliError) as e:
+        parse_config(_Options, tokens, command="t")
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_help_lists_every_key_with_its_default(capsys):
+    with pytest.raises(SystemExit) as e:
+        parse_config(_Options, ["--help"], command="t")
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    for line in ("flag=false  A flag.", "xs=[1]", "n=null", "name=x", "inner.root=null"):
+        assert line in out
+
+
+def test_split_own_takes_the_front_doors_keys_and_leaves_the_rest():
+    own, rest = split_own(
+        _Options, ["policy=mlp", "flag=true", "in.x=1", "n=2"], command="t", aliases={"in.x": "n"}
+    )
+    assert rest == ["policy=mlp"] and own.flag and own.n == 2
