@@ -185,7 +185,7 @@ def seam_report(policy, pre, ds, train_steps: int, batch_size: int, episodes: in
 
 
 def obstacle_report() -> str:
-    """Run the slow statistical obstacle test (tests/rh_diffusion/test_rh_obstacle_learning.py) and return its
+    """Run the slow statistical obstacle test (tests/policies/rh_diffusion/test_rh_obstacle_learning.py) and return its
     report line; the test holds the one implementation of that experiment."""
     import subprocess
 
@@ -321,7 +321,7 @@ def main(argv=None) -> int:
             "",
             "Obstacle (bimodal demos, 50 demos, 2500 training steps, 40 seeded episodes; an MLP chunk policy of"
             " similar size trained with MSE as baseline), from `pytest -m slow"
-            " tests/rh_diffusion/test_rh_obstacle_learning.py` (1 thread):",
+            " tests/policies/rh_diffusion/test_rh_obstacle_learning.py` (1 thread):",
             "",
             f"    {obstacle_report()}",
         ]

@@ -37,18 +37,9 @@ def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def push_demos(tmp_path_factory):
-    from lerobot.envs.configs import EnvConfig
-
-    from lerobot_embodied.plugins import register_plugins
-    from lerobot_embodied.record import RecordDemosConfig, record_demos
-
-    register_plugins()
-    root = tmp_path_factory.mktemp("data") / "fetch_push"
-    env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchPush-v4")
-    cfg = RecordDemosConfig(env=env_cfg, episodes=3, repo_id="local/fetch_push", root=str(root), seed=7)
-    root, summary = record_demos(cfg)
-    return root, summary
+def push_demos(recorded_demos):
+    d = recorded_demos("FetchPush-v4", 3, 7, repo_id="local/fetch_push")
+    return d.root, d.summary
 
 
 def test_recorded_dataset_loads_with_features_episodes_and_seeds(push_demos):
@@ -188,20 +179,14 @@ def test_native_lerobot_train_and_eval_with_env_type_fetch(push_demos, tmp_path)
 
 
 @pytest.fixture(scope="module")
-def act_checkpoint(push_demos, tmp_path_factory):
+def act_checkpoint(recorded_demos, tiny_checkpoint):
     """A tiny ACT trained 2 steps through the front door (`lerobot train`)."""
-    root, _ = push_demos
-    work = tmp_path_factory.mktemp("act")
-    out = work / "out"
-    _run(
-        [str(BIN / "lerobot"), "train", "policy=act", "policy.dim_model=32", "policy.n_heads=2",
-         "policy.dim_feedforward=64", "policy.n_encoder_layers=1", "policy.n_decoder_layers=1",
-         "policy.chunk_size=4", "policy.n_action_steps=4", "policy.use_vae=false", "policy.device=cpu",
-         "dataset.repo_id=local/fetch_push", f"dataset.root={root}", "steps=2", "batch_size=4",
-         "num_workers=0", f"output_dir={out}"],
-        cwd=work,
-    )  # fmt: skip
-    return out
+    demos = recorded_demos("FetchPush-v4", 3, 7, repo_id="local/fetch_push")
+    return tiny_checkpoint(demos, ["policy=act", "policy.dim_model=32", "policy.n_heads=2",
+                                   "policy.dim_feedforward=64", "policy.n_encoder_layers=1",
+                                   "policy.n_decoder_layers=1", "policy.chunk_size=4", "policy.n_action_steps=4",
+                                   "policy.use_vae=false", "policy.device=cpu", "batch_size=4", "num_workers=0"],
+                           2).out  # fmt: skip
 
 
 def test_front_door_train_then_eval(act_checkpoint, tmp_path):

@@ -1,11 +1,11 @@
-"""Fixtures for the tokenizer tests: a tiny synthetic LeRobotDataset written with LeRobot's own writer."""
+"""A tiny synthetic LeRobotDataset of action chunks written with LeRobot's own writer (the tokenizer tests' data;
+the root conftest's ``tiny_dataset`` / ``no_action_dataset`` fixtures)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 
 def write_dataset(
@@ -42,14 +42,3 @@ def write_dataset(
         ds.save_episode()
     ds.finalize()
     return root
-
-
-@pytest.fixture(scope="session")
-def tiny_dataset(tmp_path_factory) -> Path:
-    """6 episodes x 40 frames, 4-D actions."""
-    return write_dataset(tmp_path_factory.mktemp("tok") / "ds")
-
-
-@pytest.fixture(scope="session")
-def no_action_dataset(tmp_path_factory) -> Path:
-    return write_dataset(tmp_path_factory.mktemp("tok") / "noact", episodes=1, length=10, with_action=False)

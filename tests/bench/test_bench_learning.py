@@ -89,7 +89,7 @@ def quick(tmp_path_factory):
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "bench" / "learning.py"
+    path = Path(__file__).resolve().parents[2] / "bench" / "learning.py"
     spec = importlib.util.spec_from_file_location("bench_learning_quick", path)
     learning = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(learning)
@@ -154,7 +154,7 @@ def test_committed_learning_runs_render_the_rows_results_cites(load_bench):
     from pathlib import Path
 
     learning = load_bench("learning")
-    bench = Path(__file__).resolve().parents[1] / "bench"
+    bench = Path(__file__).resolve().parents[2] / "bench"
     docs = [json.loads(p.read_text()) for p in sorted(bench.glob("learning_*.json"))]
     assert docs, "no committed learning runs"
     text = learning.render(learning.merge_runs(docs))

@@ -2,25 +2,15 @@
 
 from __future__ import annotations
 
-TINY_LEARNER_FIELDS: dict[str, object] = {
-    "horizon": 8,
-    "n_action_steps": 4,
-    "n_obs_steps": 2,
-    "down_dims": (32, 64),
-    "state_encoder_dim": 32,
-    "diffusion_step_embed_dim": 32,
-    "num_inference_steps": 3,
-}
+from tiny import TINY_RH_DIFFUSION, tokens
+
+#: The tiny rh_diffusion of every test, with 3 sampling steps (a round samples every step of its episodes).
+TINY_LEARNER_FIELDS: dict[str, object] = {**TINY_RH_DIFFUSION, "num_inference_steps": 3}
 
 # The same learner as front-door tokens.
 TINY_LEARNER_TOKENS: list[str] = [
     "policy.learner.type=rh_diffusion",
-    "policy.learner.horizon=8",
-    "policy.learner.n_action_steps=4",
-    "policy.learner.down_dims=[32,64]",
-    "policy.learner.state_encoder_dim=32",
-    "policy.learner.diffusion_step_embed_dim=32",
-    "policy.learner.num_inference_steps=3",
+    *tokens("policy.learner", TINY_LEARNER_FIELDS),
 ]
 
 

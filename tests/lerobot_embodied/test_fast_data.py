@@ -20,15 +20,8 @@ TINY_DIFFUSION = [
 
 
 @pytest.fixture(scope="module")
-def demos(tmp_path_factory):
-    from lerobot_env_embodied import FetchEnv
-
-    from lerobot_embodied.record import RecordDemosConfig, record_demos
-
-    root = tmp_path_factory.mktemp("fast") / "push"
-    cfg = RecordDemosConfig(env=FetchEnv(task="FetchPush-v4"), episodes=4, repo_id="local/push", root=str(root),
-                            seed=11, action_noise=0.05)  # fmt: skip
-    return record_demos(cfg)[0]
+def demos(recorded_demos):
+    return recorded_demos("FetchPush-v4", 4, 11, action_noise=0.05, repo_id="local/push").root
 
 
 def _run(cmd, cwd):
@@ -80,16 +73,9 @@ def test_windows_equal_lerobot_dataset_items_on_every_index(demos, n_obs, horizo
 
 
 @pytest.fixture(scope="module")
-def pixel_demos(tmp_path_factory):
-    from lerobot_env_embodied import FetchEnv
-
-    from lerobot_embodied.record import RecordDemosConfig, record_demos
-
-    env = FetchEnv(
-        task="FetchReach-v4", obs_type="pixels_agent_pos", observation_height=16, observation_width=16
-    )
-    root = tmp_path_factory.mktemp("fast_px") / "px"
-    return record_demos(RecordDemosConfig(env=env, episodes=2, repo_id="local/px", root=str(root), seed=5))[0]
+def pixel_demos(recorded_demos):
+    return recorded_demos("FetchReach-v4", 2, 5, repo_id="local/px", obs_type="pixels_agent_pos",
+                          observation_height=16, observation_width=16).root  # fmt: skip
 
 
 def test_camera_image_windows_equal_lerobot_dataset_items_on_every_index(pixel_demos):

@@ -14,7 +14,7 @@ from dagger_helpers import kill_group, lines_until_pause, spawn, write_synthetic
 
 REPO = "local/crash_safety"
 
-HERE = Path(__file__).parent
+HERE = Path(__file__).resolve().parents[2] / "helpers"  # dagger_helpers, for the killed child
 CHILD = f"import sys; sys.path.insert(0, {str(HERE)!r}); from dagger_helpers import write_synthetic_episodes; " \
     "write_synthetic_episodes(sys.argv[1], int(sys.argv[2]))"  # fmt: skip
 

@@ -11,6 +11,14 @@ import pytest
 import torch
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
+
+@pytest.fixture(scope="module")
+def reach_demos_2(recorded_demos) -> tuple[str, Path]:
+    """(repo_id, root) of 2 FetchReach-v4 expert episodes (seeds 0, 1)."""
+    d = recorded_demos("FetchReach-v4", 2, 0, repo_id="local/mlp_reach2")
+    return d.repo_id, d.root
+
+
 BIN = Path(sys.executable).parent
 
 
@@ -24,17 +32,13 @@ def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
 
 
 @pytest.fixture(scope="module")
-def mlp_checkpoint(reach_demos_2, tmp_path_factory) -> Path:
-    repo_id, root = reach_demos_2
-    work = tmp_path_factory.mktemp("mlp_train")
-    proc = _run(
-        [str(BIN / "lerobot"), "train", "policy=mlp", "policy.device=cpu", f"dataset.repo_id={repo_id}",
-         f"dataset.root={root}", "steps=20", "batch_size=16", "save_freq=20", "num_workers=0",
-         f"output_dir={work / 'out'}"],
-        cwd=work,
-    )  # fmt: skip
-    assert "fast data path" in proc.stdout + proc.stderr
-    return work / "out" / "checkpoints" / "000020" / "pretrained_model"
+def mlp_checkpoint(recorded_demos, tiny_checkpoint) -> Path:
+    demos = recorded_demos("FetchReach-v4", 2, 0, repo_id="local/mlp_reach2")
+    trained = tiny_checkpoint(
+        demos, ["policy=mlp", "policy.device=cpu", "batch_size=16", "num_workers=0"], 20
+    )
+    assert "fast data path" in trained.log
+    return trained.pretrained
 
 
 def test_lerobot_train_writes_an_mlp_checkpoint_with_lerobot_processors(mlp_checkpoint):

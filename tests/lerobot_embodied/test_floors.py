@@ -11,7 +11,7 @@ from lerobot_embodied import cli, floors
 
 
 def test_do_nothing_floor_known_seeds():
-    # Of FetchPush-v4 seeds 1009..1011 only 1009 starts with the block in the goal (see tests/test_demo.py).
+    # Of FetchPush-v4 seeds 1009..1011 only 1009 starts with the block in the goal (see tests/lerobot_embodied/test_demo.py).
     assert do_nothing_floor(FetchEnv(task="FetchPush-v4"), [1009, 1010, 1011]) == [True, False, False]
 
 

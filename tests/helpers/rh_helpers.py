@@ -7,6 +7,7 @@ import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
+from tiny import TINY_RH_DIFFUSION
 
 STATE_DIM, ENV_DIM, ACTION_DIM = 4, 3, 2
 
@@ -19,13 +20,7 @@ def tiny_config(**overrides) -> RhDiffusionConfig:
             OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
         },
         "output_features": {ACTION: PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
-        "horizon": 8,
-        "n_action_steps": 4,
-        "n_obs_steps": 2,
-        "down_dims": (32, 64),
-        "state_encoder_dim": 32,
-        "diffusion_step_embed_dim": 32,
-        "num_inference_steps": 5,
+        **TINY_RH_DIFFUSION,
         "device": "cpu",
         "push_to_hub": False,
     }

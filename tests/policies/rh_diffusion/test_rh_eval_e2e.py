@@ -24,20 +24,9 @@ def _run(cmd: list[str], cwd: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def fetch_checkpoint(tmp_path_factory) -> Path:
-    import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
-    from lerobot.envs.configs import EnvConfig
-
-    from lerobot_embodied import record
-    from lerobot_embodied.plugins import register_plugins
-
-    register_plugins()
+def fetch_checkpoint(tmp_path_factory, recorded_demos) -> Path:
     work = tmp_path_factory.mktemp("rh_fetch")
-    env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchPush-v4")
-    cfg = record.RecordDemosConfig(
-        env=env_cfg, episodes=2, repo_id="local/fetch_push", root=str(work / "ds"), seed=3
-    )
-    root, _ = record.record_demos(cfg)
+    root = recorded_demos("FetchPush-v4", 2, 3, repo_id="local/fetch_push").root
     _run(
         [
             str(BIN / "lerobot-train"),

@@ -43,13 +43,8 @@ def test_launcher_tokens_are_taken_out():
 
 @pytest.mark.slow  # two training processes and a lerobot-eval
 @pytest.mark.timeout(900)
-def test_two_process_training_writes_a_checkpoint_that_evaluates(tmp_path):
-    from lerobot_env_embodied import FetchEnv
-
-    from lerobot_embodied.record import RecordDemosConfig, record_demos
-
-    root, _ = record_demos(RecordDemosConfig(env=FetchEnv(task="FetchReach-v4"), episodes=2, repo_id="local/reach",
-                                             root=str(tmp_path / "reach"), seed=0))  # fmt: skip
+def test_two_process_training_writes_a_checkpoint_that_evaluates(tmp_path, recorded_demos):
+    root = recorded_demos("FetchReach-v4", 2, 0, repo_id="local/reach").root
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     out = tmp_path / "out"
     proc = subprocess.run(
@@ -82,17 +77,13 @@ def test_two_process_training_writes_a_checkpoint_that_evaluates(tmp_path):
 
 @pytest.mark.slow  # three training processes (two of them DDP ranks), ~2 min on 2 cores
 @pytest.mark.timeout(900)
-def test_two_ranks_of_batch_b_train_like_one_process_of_batch_2b(tmp_path):
+def test_two_ranks_of_batch_b_train_like_one_process_of_batch_2b(tmp_path, recorded_demos):
     """DDP averages the two ranks' gradients of b samples each; accelerate hands rank r every other batch of
     LeRobot's sample order, so the first 2b samples are the single process's first batch of 2b. For the
     deterministic mlp (no noise, no dropout) the weights after 3 steps are the same up to float rounding."""
-    from lerobot_env_embodied import FetchEnv
     from safetensors.torch import load_file
 
-    from lerobot_embodied.record import RecordDemosConfig, record_demos
-
-    root, _ = record_demos(RecordDemosConfig(env=FetchEnv(task="FetchReach-v4"), episodes=2, repo_id="local/reach",
-                                             root=str(tmp_path / "reach"), seed=0))  # fmt: skip
+    root = recorded_demos("FetchReach-v4", 2, 0, repo_id="local/reach").root
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     # no warm-up, so the three steps move the weights at the full lr (1e-3)
     common = ["policy=mlp", "policy.hidden_dims=[32,32]", "policy.scheduler_warmup_steps=0",

@@ -5,12 +5,23 @@ and the same training on labels shuffled across frames (observations no longer t
 pass says the policy learned the observation -> action map, not that the threshold was loose.
 """
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from lerobot_policy_mlp import MlpConfig, make_mlp_pre_post_processors
 from lerobot_policy_mlp.modeling_mlp import MlpPolicy
+
+
+@pytest.fixture(scope="module")
+def reach_demos_20(recorded_demos) -> tuple[str, Path]:
+    """(repo_id, root) of 20 FetchReach-v4 expert episodes (seeds 100..119)."""
+    d = recorded_demos("FetchReach-v4", 20, 100, repo_id="local/mlp_reach20")
+    return d.repo_id, d.root
+
 
 KEYS = (OBS_STATE, OBS_ENV_STATE, ACTION)
 

@@ -1,0 +1,53 @@
+"""The one copy of the tests' tiny settings: a tiny rh_diffusion (as config fields and as front-door tokens), and the
+record of demos the root conftest's ``recorded_demos`` fixture returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+#: A tiny rh_diffusion (H=8, Ta=4, To=2, a 2-level U-Net of 32/64 channels) that samples in a few ms.
+TINY_RH_DIFFUSION: dict[str, object] = {
+    "horizon": 8,
+    "n_action_steps": 4,
+    "n_obs_steps": 2,
+    "down_dims": (32, 64),
+    "state_encoder_dim": 32,
+    "diffusion_step_embed_dim": 32,
+    "num_inference_steps": 5,
+}
+
+
+def spell(value: object) -> str:
+    """A config value as a front-door token spells it (``(32, 64)`` -> ``[32,64]``)."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(spell(v) for v in value) + "]"
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def tokens(prefix: str, fields: dict[str, object]) -> list[str]:
+    """``fields`` as front-door tokens under ``prefix`` (``tokens("policy.learner", {...})``)."""
+    return [f"{prefix}.{key}={spell(value)}" for key, value in fields.items()]
+
+
+@dataclass
+class Demos:
+    """Expert episodes recorded for a test: the LeRobotDataset's repo id and root, and the recorder's summary."""
+
+    repo_id: str
+    root: Path
+    summary: dict = field(default_factory=dict)
+
+
+@dataclass
+class Trained:
+    """A policy the root conftest's ``tiny_checkpoint`` trained: its ``output_dir``, steps and process output."""
+
+    out: Path
+    steps: int
+    log: str
+
+    @property
+    def pretrained(self) -> Path:
+        """The ``pretrained_model`` folder of the last step's checkpoint."""
+        return self.out / "checkpoints" / f"{self.steps:06d}" / "pretrained_model"
