@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rerun_readback import rrd_rows
 
 BIN = Path(sys.executable).parent
 # Our own policy through LeRobot's native scripts (issue 18 item 10: rh_diffusion through lerobot-eval in the
@@ -249,20 +250,6 @@ def test_pushed_policy_loads_offline_by_id_evaluates_and_keeps_old_revisions(act
     assert "## Evaluation" in card2 and "Wilson" in card2
 
 
-def _rrd_rows(path) -> dict[str, int]:
-    """Rows per entity in an .rrd, read back with Rerun's own reader."""
-    import re
-
-    from rerun.experimental import RrdReader
-
-    rows: dict[str, int] = {}
-    for line in str(RrdReader(str(path)).store().summary()).splitlines():
-        m = re.match(r"^(\S+) rows=(\d+)", line.strip())
-        if m:
-            rows[m.group(1)] = rows.get(m.group(1), 0) + int(m.group(2))
-    return rows
-
-
 def test_view_dataset_episode_in_rerun(tmp_path):
     from lerobot_embodied.cli import main
 
@@ -275,7 +262,7 @@ def test_view_dataset_episode_in_rerun(tmp_path):
         main(["view", "dataset.repo_id=local/reach_px", f"dataset.root={root}", "episode=1", f"save={rrd}"])
         == 0
     )
-    rows = _rrd_rows(rrd)
+    rows = rrd_rows(rrd)
     assert rows["/observation.image"] == 50
     assert (
         rows["/observation/state/gripper_x"] == 50  # the env's own entry names (Fetch's observation layout)
@@ -298,7 +285,7 @@ def test_eval_rollout_in_rerun_shows_the_planned_chunk(act_checkpoint, tmp_path)
         cwd=tmp_path,
     )  # fmt: skip
     assert "Rerun: logged 1 rollout" in proc.stdout
-    rows = _rrd_rows(rrd)
+    rows = rrd_rows(rrd)
     assert rows["/action/0"] == 50 and rows["/observation/state/0"] == 50
     plans = [e for e in rows if e.startswith("/policy/plan/chunk_")]
     # ACT with chunk_size = n_action_steps = 4 re-plans every 4 steps: 13 chunks over 50 steps.
@@ -340,5 +327,5 @@ def test_front_door_compare_writes_report_and_rerun_recordings(act_checkpoint, t
         assert (out / name).stat().st_size > 0, name
     assert "Rerun: policy_a" in proc.stdout and "Rerun: policy_b" in proc.stdout
     for arm in ("policy_a", "policy_b"):
-        rows = _rrd_rows(rr_dir / f"{arm}.rrd")
+        rows = rrd_rows(rr_dir / f"{arm}.rrd")
         assert rows["/action/0"] == 20

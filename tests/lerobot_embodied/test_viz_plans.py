@@ -6,10 +6,10 @@ with Rerun's own reader.
 """
 
 import math
-import re
 
 import pytest
 import torch
+from dagger_helpers import TINY_LEARNER_FIELDS
 from lerobot.configs.types import FeatureType
 from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils.random_utils import set_seed
@@ -18,20 +18,11 @@ from lerobot_policy_dagger import DaggerConfig
 from lerobot_policy_mlp import MlpConfig
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
 from lerobot_policy_tok_vla import TokVLAConfig
+from rerun_readback import rrd_rows
 
 from lerobot_embodied.viz import planned_chunk, planned_tokens, record_rollout
 
-TINY_RH = {
-    "horizon": 8,
-    "n_action_steps": 4,
-    "n_obs_steps": 2,
-    "down_dims": (32, 64),
-    "state_encoder_dim": 32,
-    "diffusion_step_embed_dim": 32,
-    "num_inference_steps": 3,
-    "device": "cpu",
-    "push_to_hub": False,
-}
+TINY_RH = {**TINY_LEARNER_FIELDS, "device": "cpu", "push_to_hub": False}
 IMAGE = 32
 
 
@@ -78,18 +69,6 @@ def save_untrained(cfg, env_cfg, out):
     pre.save_pretrained(out)
     post.save_pretrained(out)
     return out
-
-
-def rrd_rows(path) -> dict[str, int]:
-    """Rows per entity of an ``.rrd``, read back with Rerun's reader (entities can span several chunks)."""
-    from rerun.experimental import RrdReader
-
-    rows: dict[str, int] = {}
-    for line in str(RrdReader(str(path)).store().summary()).splitlines():
-        m = re.match(r"^(\S+) rows=(\d+)", line.strip())
-        if m:
-            rows[m.group(1)] = rows.get(m.group(1), 0) + int(m.group(2))
-    return rows
 
 
 @pytest.mark.parametrize("policy_type", ["rh_diffusion", "tok_vla", "dagger", "mlp"])
