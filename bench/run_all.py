@@ -404,6 +404,27 @@ def _no_args(a, w):
     return []
 
 
+def _startup_args(a, w):
+    return ["--repeats", "1"] if a.quick else ["--repeats", "5"]
+
+
+def _startup_rows(js: Path) -> list[Row]:
+    rows = json.loads(js.read_text())["rows"]
+    pairs = (("lerobot info", "import lerobot.policies, lerobot.envs.configs (LeRobot)", "target <= 3 s"),
+             ("lerobot stats ci 42 50", "import scipy.stats (SciPy)", "target <= 1 s"))  # fmt: skip
+    return [
+        Row(
+            "startup",
+            f"start-up s, `{ours}`",
+            f"{rows[ours]['median_s']:.2f}",
+            f"{rows[ref]['median_s']:.2f} ({ref})",
+            _ratio(rows[ref]["median_s"], rows[ours]["median_s"]),
+            note,
+        )
+        for ours, ref, note in pairs
+    ]
+
+
 def _generic_rows(name: str) -> Callable[[Path], list[Row]]:
     """Rows from a script that writes ``{"rows": [{measure, ours, reference, ratio, note}]}`` (e.g. tok_vla)."""
 
@@ -426,6 +447,7 @@ BENCHES = [
     Bench("action_tokenizers", "action_tokenizers.py", _tok_args, _tok_rows, 900),
     Bench("dagger", "dagger.py", _dagger_args, _dagger_rows, 1500),
     Bench("tok_vla", "tok_vla.py", _tok_vla_args, _generic_rows("tok_vla"), 900),
+    Bench("startup", "startup.py", _startup_args, _startup_rows, 600),
 ]
 #: Scripts with no entry above (e.g. a new bench/tok_vla.py) run with their own defaults; when a script accepts
 #: ``--json PATH`` its ``{"rows": [{measure, ours, reference, ratio, note}]}`` goes into the table, otherwise only its
