@@ -55,6 +55,60 @@ def registered_types(include_builtin: bool = False) -> list[RegisteredType]:
     return sorted(out, key=lambda t: (t.kind, t.name))
 
 
+#: LeRobot's discovery (``register_third_party_plugins``) imports every distribution named with one of these.
+PLUGIN_PREFIXES = ("lerobot_policy_", "lerobot_env_")
+_REGISTRIES = {"PreTrainedConfig": "policy", "EnvConfig": "env"}
+
+
+def declared_types() -> list[RegisteredType]:
+    """The policy and env types installed plugins register, read from their source without importing them.
+
+    LeRobot's discovery imports each ``lerobot_policy_*`` / ``lerobot_env_*`` distribution, whose config classes
+    register with ``@PreTrainedConfig.register_subclass("name")`` / ``@EnvConfig.register_subclass("name")``;
+    importing one imports LeRobot's whole policy stack (torchvision, diffusers, transformers: 10+ s of CPU). This
+    finds the same decorators in the packages' files with ``ast``, so ``lerobot info`` answers in well under a
+    second; a test checks it lists exactly what the registries hold after the imports.
+    """
+    import ast
+    import importlib.util
+    from pathlib import Path
+
+    out: list[RegisteredType] = []
+    seen: set[str] = set()
+    for dist in importlib.metadata.distributions():
+        name = dist.metadata.get("Name")
+        if not name or not name.startswith(PLUGIN_PREFIXES) or name in seen:
+            continue
+        seen.add(name)
+        spec = importlib.util.find_spec(name)
+        if spec is None or not spec.submodule_search_locations:
+            continue
+        for base in spec.submodule_search_locations:
+            for path in sorted(Path(base).rglob("*.py")):
+                try:
+                    tree = ast.parse(path.read_text(encoding="utf-8"))
+                except (
+                    OSError,
+                    SyntaxError,
+                    UnicodeDecodeError,
+                ):  # not ours to judge; the import path reports it
+                    continue
+                module = ".".join([name, *path.relative_to(base).with_suffix("").parts]).removesuffix(
+                    ".__init__"
+                )
+                for node in ast.walk(tree):
+                    if not isinstance(node, ast.ClassDef):
+                        continue
+                    for dec in node.decorator_list:
+                        if (isinstance(dec, ast.Call) and isinstance(dec.func, ast.Attribute)
+                                and dec.func.attr == "register_subclass" and isinstance(dec.func.value, ast.Name)
+                                and dec.func.value.id in _REGISTRIES and dec.args
+                                and isinstance(dec.args[0], ast.Constant)):  # fmt: skip
+                            out.append(RegisteredType(_REGISTRIES[dec.func.value.id], str(dec.args[0].value),
+                                                      module, name, dist.version))  # fmt: skip
+    return sorted(out, key=lambda t: (t.kind, t.name))
+
+
 def known_types(kind: str) -> list[str]:
     """Names of every registered type of ``kind`` ("policy" or "env"), built-ins included."""
     from lerobot.configs.policies import PreTrainedConfig
