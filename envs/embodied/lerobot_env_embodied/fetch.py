@@ -36,6 +36,7 @@ from gymnasium.envs.registration import load_env_creator
 from lerobot_env_embodied._lifecycle import track
 from lerobot_env_embodied.field_expert import push_field_action
 from lerobot_env_embodied.perturbation import normalize_perturbation, shove_offset
+from lerobot_env_embodied.planning import SimSnapshot, plan_from_snapshot
 from lerobot_env_embodied.randomization import DomainRandomizer, episode_rng, normalize_randomization
 
 # FetchSlide-v4 is left out: its stateless expert reached only ~55-70% on seeds 0..49 (the puck must be released
@@ -367,6 +368,7 @@ class FetchTaskEnv(gym.Env):
         self._randomizer = DomainRandomizer(m, normalize_randomization(randomize), **self._randomized_ids(m))
         self._closed = False
         self._tracked = False
+        self._snapshot: SimSnapshot | None = None  # expert_plan's state copy, allocated at the first plan
 
     def _randomized_ids(self, m: mujoco.MjModel) -> dict[str, list[int]]:
         def geom_of(body: str) -> list[int]:
@@ -449,6 +451,23 @@ class FetchTaskEnv(gym.Env):
         """The clean expert's action (4,) float32 for the current simulator state (``self.expert`` chooses which)."""
         agent, env_state = split_fetch_obs(self.task, self._raw._get_obs(), self.obs_layout)
         return fetch_expert_action(self.task, agent, env_state, self.expert)
+
+    def expert_plan(self, horizon: int) -> np.ndarray:
+        """(H, A) float32: the clean expert's next ``horizon`` actions from the current simulator state.
+
+        Rolled out on the raw gymnasium-robotics env (no perturbation, no step counter, no rendering) and undone
+        exactly: every byte of ``MjData`` is restored, so the episode continues as if no plan was made
+        (:mod:`lerobot_env_embodied.planning`). Row 0 is :meth:`expert_action`; the rollout may run past the
+        episode's time limit (Fetch never terminates), so every row is a real expert step.
+        """
+        raw = self._raw.unwrapped
+        if self._snapshot is None:
+            self._snapshot = SimSnapshot(raw.model, raw.data)
+        return plan_from_snapshot(self._snapshot, horizon, ACTION_DIM, self.expert_action, self._plan_step)
+
+    def _plan_step(self, action: np.ndarray) -> None:
+        """One step of the raw env as :meth:`step` takes it (float64, clipped), without perturbation or counter."""
+        self._raw.step(np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0))
 
     # -- helpers ---------------------------------------------------------------------------------------------
     def _success(self, raw_obs: dict) -> bool:

@@ -24,6 +24,7 @@ import mujoco
 import numpy as np
 
 from lerobot_env_embodied._lifecycle import track
+from lerobot_env_embodied.planning import SimSnapshot, plan_from_snapshot
 from lerobot_env_embodied.randomization import DomainRandomizer, episode_rng, normalize_randomization
 
 OBSTACLE_TASKS: tuple[str, ...] = ("Obstacle-v0",)
@@ -201,6 +202,8 @@ class ObstacleTaskEnv(gym.Env):
         self.mode: str = "left"
         self.detour_side: str | None = None
         self._collided = False
+        # expert_plan's state copy: the physics and the two flags step() latches
+        self._snapshot = SimSnapshot(self.model, self.data, self, ("detour_side", "_collided"))
 
     # -- gym API ---------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -267,6 +270,14 @@ class ObstacleTaskEnv(gym.Env):
         d = self.data
         agent = np.array([d.qpos[0], d.qpos[1], d.qvel[0], d.qvel[1]])
         return obstacle_expert_action(agent, self.goal, self.mode)
+
+    def expert_plan(self, horizon: int) -> np.ndarray:
+        """(H, A) float32: the clean expert's next ``horizon`` actions from the current state, rolled out with
+        :meth:`step` and undone exactly (``MjData`` and the latched ``detour_side`` / collision flag;
+        :mod:`lerobot_env_embodied.planning`). Row 0 is :meth:`expert_action`; the rollout continues past success
+        or a collision (the physics is defined there), so every row is a real expert step.
+        """
+        return plan_from_snapshot(self._snapshot, horizon, ACTION_DIM, self.expert_action, self.step)
 
     # -- helpers ---------------------------------------------------------------------------------------------
     def _touches_obstacle(self) -> bool:
