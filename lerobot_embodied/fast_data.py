@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from lerobot.utils.constants import ACTION
 
 LOW_DIM_DTYPES = frozenset({"float32", "float64", "int64", "int32", "bool"})
 #: The most decoded camera-frame bytes (uint8) the fast path holds in memory; larger datasets keep LeRobot's path.
@@ -102,13 +103,20 @@ class InMemoryWindows:
     Args:
         dataset: a LeRobotDataset (optionally episode-filtered) with ``delta_indices`` set as lerobot-train sets
             them (from the policy's ``observation_delta_indices`` / ``action_delta_indices``).
+        action_plan: the name of a per-frame (Hp, A) float32 column holding a plan of the next Hp actions from
+            that frame's state (DAgger's ``expert_plan``), or None. When given, the ``action`` window's entries at
+            deltas d >= 0 are ``plan[d]`` of the sampled frame and never padded (``action_is_pad`` False there);
+            entries at d < 0 (past actions, e.g. LeRobot's ``diffusion``) stay LeRobot's window; the plan column
+            itself is left out of the batch. Everything else (other keys, normalization statistics) is unchanged.
 
     Raises:
         ValueError: if the dataset has video features, image augmentation, or more camera frames than
-            :data:`MAX_IMAGE_BYTES` (:func:`in_memory_blockers`; use LeRobot's own DataLoader for those).
+            :data:`MAX_IMAGE_BYTES` (:func:`in_memory_blockers`; use LeRobot's own DataLoader for those); with
+            ``action_plan``: the column is missing, the policy has no action window, or the window reaches past
+            the plan.
     """
 
-    def __init__(self, dataset):
+    def __init__(self, dataset, *, action_plan: str | None = None):
         features = dataset.meta.features
         reasons = in_memory_blockers(features, dataset.num_frames)
         if getattr(dataset, "image_transforms", None) is not None:
@@ -137,16 +145,21 @@ class InMemoryWindows:
             if name in self.images:
                 self.columns[name] = _decode_images(col)  # (N, C, H, W) uint8
                 continue
-            if (
+            n_rows = len(col)
+            if isinstance(col, pa.ExtensionArray):  # Array2D/3D features (e.g. DAgger's (H, A) expert_plan)
+                col = col.storage
+            depth = 0
+            while (
                 pa.types.is_list(col.type)
                 or pa.types.is_fixed_size_list(col.type)
                 or pa.types.is_large_list(col.type)
             ):
-                values = (
-                    col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1)
-                )  # (N, D), dtype kept
-            else:
-                values = col.to_numpy(zero_copy_only=False)  # (N,)
+                col, depth = col.flatten(), depth + 1
+            values = col.to_numpy(zero_copy_only=False)  # (N * prod(shape),) dtype kept, or (N,)
+            if depth == 1:
+                values = values.reshape(n_rows, -1)  # (N, D)
+            elif depth > 1:
+                values = values.reshape(n_rows, *features[name]["shape"])  # (N, *shape), e.g. (N, H, A)
             self.columns[name] = torch.from_numpy(np.array(values, copy=True))  # own, writable memory
         self.tasks: list[str] = [str(t) for t in dataset.meta.tasks.index]
         self.task_order = dataset.meta.tasks["task_index"].to_numpy()
@@ -159,6 +172,9 @@ class InMemoryWindows:
             torch.as_tensor(np.asarray(eps["dataset_to_index"]), dtype=torch.long),
         )
         self._task_names = {int(i): name for name, i in zip(self.tasks, self.task_order)}
+        self.action_plan = action_plan
+        if action_plan is not None:
+            _check_action_plan(self.columns, self.delta_indices, action_plan)
 
     def __len__(self) -> int:
         return len(self.columns["index"])
@@ -183,8 +199,43 @@ class InMemoryWindows:
             out[key] = self.columns[key][self._abs_to_rel[clamped]]  # (B, T, D) or (B, T, C, H, W)
         for key in self.images:
             out[key] = out[key].float().div_(255)  # (B, C, H, W) or (B, T, C, H, W), as ToTensor
+        if self.action_plan is not None:
+            plan = out.pop(self.action_plan)  # (B, Hp, A): the plan from each sampled frame's state
+            deltas = torch.as_tensor(self.delta_indices[ACTION], dtype=torch.long)  # (T,)
+            future = deltas >= 0  # (T,): window steps at or after the sampled frame
+            out[ACTION][:, future] = plan[:, deltas[future]].to(out[ACTION].dtype)  # (B, T_future, A)
+            out[f"{ACTION}_is_pad"][:, future] = False  # a plan has all its Hp steps
         out["task"] = [self._task_names[int(t)] for t in self.columns["task_index"][idx]]
         return out
+
+
+def _check_action_plan(
+    columns: dict[str, torch.Tensor], delta_indices: dict[str, list[int]], name: str
+) -> None:
+    """Refuse an ``action_plan`` column that cannot stand in for the action window (see :class:`InMemoryWindows`)."""
+    if name not in columns or columns[name].ndim != 3:
+        have = tuple(columns[name].shape[1:]) if name in columns else None
+        raise ValueError(
+            f"action_plan={name!r} needs a per-frame (H, A) column in the dataset, found {have}: record it with "
+            "DAgger's labels=expert_plan, or train with labels=window."
+        )
+    if ACTION not in delta_indices:
+        raise ValueError(
+            f"action_plan={name!r} replaces the action window, but this policy reads a single action "
+            "(no action_delta_indices): use a chunked learner (horizon / chunk_size > 1), or labels=window."
+        )
+    horizon = int(columns[name].shape[1])
+    reach = max(delta_indices[ACTION]) + 1
+    if reach > horizon:
+        raise ValueError(
+            f"the policy's action window reaches {reach} steps ahead but the stored {name!r} plans have {horizon}: "
+            f"collect with the learner's horizon ({reach}), or lower the learner's horizon to {horizon}."
+        )
+    if columns[name].shape[2] != columns[ACTION].shape[-1]:
+        raise ValueError(
+            f"{name!r} has action dim {columns[name].shape[2]}, the dataset's action has "
+            f"{columns[ACTION].shape[-1]}: the plans were not recorded for this dataset's env."
+        )
 
 
 #: sha256 of ``inspect.getsource(lerobot.scripts.lerobot_train.train)`` in the LeRobot release that
@@ -245,7 +296,7 @@ def fast_path_blockers(cfg) -> list[str]:
     return reasons
 
 
-def fast_train(cfg, *, keep_pretrained_stats: bool = False) -> list[float]:
+def fast_train(cfg, *, keep_pretrained_stats: bool = False, action_plan: str | None = None) -> list[float]:
     """Train like ``lerobot.scripts.lerobot_train.train`` (single process) with in-memory batches.
 
     Same config, seeding, policy/processor/optimizer construction, sample order (EpisodeAwareSampler), training
@@ -254,6 +305,10 @@ def fast_train(cfg, *, keep_pretrained_stats: bool = False) -> list[float]:
     ``keep_pretrained_stats``: fine-tuning from ``policy.pretrained_path`` keeps the checkpoint's normalization
     statistics (as lerobot-train does on resume) instead of installing the dataset's under weights trained on the
     old ones (DAgger's ``warm_start_stats=fixed``).
+
+    ``action_plan``: train on a stored per-frame plan instead of LeRobot's action window (DAgger's
+    ``labels=expert_plan``; see :class:`InMemoryWindows`). The normalization statistics stay the dataset's
+    ``action`` statistics (the executed-state labels), so the policy's processors are the same either way.
 
     Returns the training loss of every step, in order.
     """
@@ -336,7 +391,7 @@ def fast_train(cfg, *, keep_pretrained_stats: bool = False) -> list[float]:
     )
     if cfg.resume and step > 0:
         sampler.load_state_dict(compute_sampler_state(step, len(sampler), cfg.batch_size, 1))
-    windows = InMemoryWindows(dataset)
+    windows = InMemoryWindows(dataset, action_plan=action_plan)
     policy, optimizer, lr_scheduler = accelerator.prepare(policy, optimizer, lr_scheduler)
 
     def batches():
