@@ -11,6 +11,10 @@ clean expert label as ``action``, ``executed_action``, ``next.reward``, ``next.s
 | ``labeler``     | string  | who produced ``action`` (``scripted_expert``)                             |
 | ``intervention``| bool    | the EXECUTED action was the expert's (beta coin, or an HG-DAgger takeover) |
 
+With ``labels=expert_plan`` every frame also carries ``expert_plan`` (float32, shape (H, A)): the expert's own
+H-step rollout from that frame's state on a restored copy of the simulator (row 0 is ``action``), which the in-memory
+data path trains on instead of LeRobot's action window (:mod:`lerobot_embodied.fast_data`).
+
 (None of them starts with ``action`` or ``observation``, so LeRobot does not treat them as policy features.)
 
 Crash safety: no write ever touches ``root`` in place. Each write session (one episode, or the takeover segments
@@ -50,12 +54,15 @@ PROVENANCE_FEATURES: dict[str, dict] = {
 }
 
 EXPERT_LABELER = "scripted_expert"
+#: The per-frame column of the expert's H-step plan (``labels=expert_plan``).
+EXPERT_PLAN = "expert_plan"
 
 
-def dagger_features(env_cfg, *, student: str = "full") -> dict[str, dict]:
+def dagger_features(env_cfg, *, student: str = "full", plan_horizon: int = 0) -> dict[str, dict]:
     """LeRobotDataset features of a DAgger dataset for ``env_cfg``: recording columns + :data:`PROVENANCE_FEATURES`.
 
     ``student="proprio"`` leaves out ``observation.environment_state``: the student never sees it (teacher-student).
+    ``plan_horizon=H > 0`` adds :data:`EXPERT_PLAN` of shape (H, A) (``labels=expert_plan``).
     """
     from lerobot.utils.constants import OBS_ENV_STATE
 
@@ -64,6 +71,11 @@ def dagger_features(env_cfg, *, student: str = "full") -> dict[str, dict]:
     feats = {**dataset_features(env_cfg), **PROVENANCE_FEATURES}
     if student == "proprio":
         feats.pop(OBS_ENV_STATE, None)
+    if plan_horizon:
+        from lerobot.utils.constants import ACTION
+
+        action_dim = int(feats[ACTION]["shape"][0])
+        feats[EXPERT_PLAN] = {"dtype": "float32", "shape": (int(plan_horizon), action_dim), "names": None}
     return feats
 
 
@@ -100,6 +112,16 @@ class AggregateWriter:
                 f"dataset at {str(self.root)!r} lacks the columns {missing}; it was not written by this DAgger "
                 f"configuration. Choose another root= (or out=) or delete it."
             )
+        if EXPERT_PLAN in self.features:
+            want, have = (
+                tuple(self.features[EXPERT_PLAN]["shape"]),
+                tuple(meta.features[EXPERT_PLAN]["shape"]),
+            )
+            if want != have:
+                raise ValueError(
+                    f"dataset at {str(self.root)!r} stores expert plans of shape {have}, this run plans {want} "
+                    "(horizon, action dim): choose another root= (or out=), or the learner horizon it was built with."
+                )
 
     @property
     def num_episodes(self) -> int:

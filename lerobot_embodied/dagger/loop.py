@@ -7,7 +7,9 @@ Round 0: ``demo_episodes`` expert demonstrations (beta = 1), then behaviour clon
 mixture (expert action with probability beta_i, else the round i-1 learner's) and label EVERY visited state with
 the expert; append to the same LeRobotDataset with provenance; retrain through LeRobot's own training loop
 (``lerobot.scripts.lerobot_train.train``, warm-started from round i-1 or from scratch); evaluate the learner
-alone on fixed seeds. Outputs under ``out``:
+alone on fixed seeds. With ``labels=expert_plan`` each labelled state also stores the expert's own H-step plan
+from a restored copy of the simulator (``env.expert_plan(H)``), the learner trains on it instead of LeRobot's action
+window (the in-memory data path), and the state costs H expert queries in the budget. Outputs under ``out``:
 
     out/dataset/                          the aggregated LeRobotDataset (unless root= is given)
     out/checkpoints/round_<i>/pretrained_model/   one checkpoint per round (loadable like any policy)
@@ -75,6 +77,14 @@ class DaggerRunConfig:
     # coin per executed chunk of the learner's n_action_steps: a chunk runs whole or the expert acts for its length,
     # so a chunked learner's plan is never interleaved with expert steps). Equal for per-step learners (Ta = 1).
     mixing: str = "per_step"
+    # What a chunked learner's chunk is trained toward. `window` (LeRobot's action window: the expert's labels at
+    # the states the rollout visited next, t..t+H-1) or `expert_plan` (the expert's own H-step rollout from s_t on a
+    # copy of the simulator, restored exactly: what the expert would do from there). expert_plan stores an
+    # `expert_plan` (H, A) column, trains through the in-memory data path (fast_data=auto/true), needs a chunked
+    # learner (H = its action window, > 1) and an env with expert_plan(); each labelled state then costs H expert
+    # queries, and rounds.json's expert_labels_spent counts queries (H per labelled state), so compare the two
+    # per expert query.
+    labels: str = "window"
     # HG-DAgger: the expert takes over while ||a_expert - a_learner||_2 exceeds this (action units).
     hg_threshold: float = 0.5
     # Risk-gated (variant=risk_gated): the learner asks for the expert where the std across risk_samples sampled
@@ -158,10 +168,11 @@ class RoundRecord:
     frames: int  # frames aggregated (stored) this round
     expert_labels: int  # expert labels stored this round (every stored frame carries one: == frames)
     expert_labels_total: int  # expert labels in the dataset after this round (what the learner trains on)
-    # Expert labels queried this round, stored or not: a discarded one-frame takeover still cost a label (episodes
-    # collected before a resume count their stored frames: their queries were not recorded).
+    # Expert queries this round, stored or not: a discarded one-frame takeover still cost a label (episodes
+    # collected before a resume count their stored frames: their queries were not recorded). One query per label
+    # with labels=window; H per label with labels=expert_plan (the label and H - 1 more plan steps).
     expert_labels_spent: int
-    expert_labels_spent_total: int  # expert labels queried up to and including this round (the budget spent)
+    expert_labels_spent_total: int  # expert queries up to and including this round (the budget spent)
     expert_executed: int  # frames this round where the expert's action was executed
     takeovers: int  # HG-DAgger takeovers / risk-gated expert requests this round (0 for dagger)
     rollout_success_rate: float | None  # success of the collection rollouts (mixture) this round; None when a
@@ -180,6 +191,8 @@ class RoundRecord:
     # that never moves solves, and the learner's successes on the others.
     floor: int | None = None
     beyond_floor: int | None = None
+    # Expert queries per labelled state: 1 (labels=window) or H (labels=expert_plan, the plan's length).
+    queries_per_label: int = 1
 
 
 def episode_seed(cfg: DaggerRunConfig, round_index: int, j: int) -> int:
@@ -189,6 +202,29 @@ def episode_seed(cfg: DaggerRunConfig, round_index: int, j: int) -> int:
 
 VARIANTS = ("dagger", "hg_dagger", "risk_gated", "human_gated")
 MIXINGS = ("per_step", "per_chunk")
+LABELS = ("window", "expert_plan")
+
+
+def plan_horizon(cfg: DaggerRunConfig) -> int:
+    """H of ``labels=expert_plan``: the steps of the learner's action window at or after the frame
+    (``max(action_delta_indices) + 1``); 0 for ``labels=window``.
+
+    Raises:
+        DaggerRunError: ``labels=expert_plan`` with a learner that predicts one action (no window, or H = 1):
+            its plan would be its label, exactly ``labels=window``.
+    """
+    if cfg.labels != "expert_plan":
+        return 0
+    learner = getattr(cfg.policy, "learner", None) or cfg.policy
+    deltas = learner.action_delta_indices
+    horizon = max(deltas) + 1 if deltas else 1
+    if horizon < 2:
+        raise DaggerRunError(
+            f"labels=expert_plan trains a chunk toward the expert's plan, but learner {learner.type!r} predicts one "
+            f"action per state (action_delta_indices={deltas}), where a plan is its label: use labels=window, or "
+            "a chunked learner (e.g. policy.learner.horizon=16)."
+        )
+    return int(horizon)
 
 
 def _validate(cfg: DaggerRunConfig) -> None:
@@ -224,6 +260,30 @@ def _validate(cfg: DaggerRunConfig) -> None:
         )
     if cfg.variant not in VARIANTS:
         raise DaggerRunError(f"variant must be one of {', '.join(VARIANTS)}, got {cfg.variant!r}.")
+    if cfg.labels not in LABELS:
+        raise DaggerRunError(f"labels must be one of {', '.join(LABELS)}, got {cfg.labels!r}.")
+    if cfg.labels == "expert_plan":
+        if cfg.variant == "human_gated":
+            raise DaggerRunError(
+                "labels=expert_plan rolls the expert out on a copy of the simulator; a person at a teleoperator "
+                "cannot plan that way: use labels=window with variant=human_gated."
+            )
+        if cfg.fast_data == "false":
+            raise DaggerRunError(
+                "labels=expert_plan trains on the stored plans through the suite's in-memory data path; "
+                "lerobot-train (fast_data=false) reads LeRobot's action window: use fast_data=auto, or labels=window."
+            )
+        if cfg.video:
+            raise DaggerRunError(
+                "labels=expert_plan needs the in-memory data path, which does not hold video: use video=false, "
+                "or labels=window."
+            )
+        if cfg.variant == "risk_gated" and cfg.query_budget is not None:
+            raise DaggerRunError(
+                f"query_budget={cfg.query_budget} counts labelled states, and with labels=expert_plan each costs "
+                "H expert queries: leave query_budget unset, or use labels=window."
+            )
+        plan_horizon(cfg)  # raises for a one-step learner
     if cfg.variant == "human_gated" and cfg.n_envs != 1:
         raise DaggerRunError(
             f"variant=human_gated: a person drives one env at a time; set n_envs=1 (got {cfg.n_envs})."
@@ -298,20 +358,25 @@ def read_rounds(out: str | Path) -> list[dict]:
     return json.loads(path.read_text())["rounds"] if path.exists() else []
 
 
-def _make_envs(env_cfg, n: int, need_expert: bool = True) -> list:
+def _make_envs(env_cfg, n: int, need_expert: bool = True, need_plan: bool = False) -> list:
     import gymnasium as gym
 
     envs = [gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs) for _ in range(n)]
     if not need_expert:
         return envs
-    try:
-        envs[0].get_wrapper_attr("expert_action")
-    except AttributeError:
-        for e in envs:
-            e.close()
-        raise DaggerRunError(
-            f"env {env_cfg.type!r} task {env_cfg.task!r} has no expert_action(); DAgger needs a queryable expert."
-        ) from None
+    for attr, why in (
+        ("expert_action", "DAgger needs a queryable expert"),
+        ("expert_plan", "labels=expert_plan needs an expert that plans on a copy of the simulator (env=fetch, "
+         "env=obstacle), or use labels=window"),
+    )[: 2 if need_plan else 1]:  # fmt: skip
+        try:
+            envs[0].get_wrapper_attr(attr)
+        except AttributeError:
+            for e in envs:
+                e.close()
+            raise DaggerRunError(
+                f"env {env_cfg.type!r} task {env_cfg.task!r} has no {attr}(); {why}."
+            ) from None
     return envs
 
 
@@ -392,10 +457,19 @@ def train_round(
 
         from lerobot_embodied.fast_data import fast_path_blockers, fast_train, in_memory_blockers
 
+        from .aggregate import EXPERT_PLAN
+
         meta = LeRobotDatasetMetadata(tcfg.dataset.repo_id, root=tcfg.dataset.root)
-        if not fast_path_blockers(tcfg) and not in_memory_blockers(meta.features, meta.total_frames):
+        blockers = fast_path_blockers(tcfg) + in_memory_blockers(meta.features, meta.total_frames)
+        if not blockers:
             keep = cfg.warm_start and cfg.warm_start_stats == "fixed"
-            trainer = functools.partial(fast_train, keep_pretrained_stats=keep)
+            plan = EXPERT_PLAN if cfg.labels == "expert_plan" else None
+            trainer = functools.partial(fast_train, keep_pretrained_stats=keep, action_plan=plan)
+        elif cfg.labels == "expert_plan":
+            raise DaggerRunError(
+                f"labels=expert_plan trains on the stored plans through the in-memory data path, which this run "
+                f"cannot use ({'; '.join(blockers)}): remove that, or use labels=window."
+            )
         elif cfg.warm_start and cfg.warm_start_stats == "fixed":
             raise DaggerRunError(
                 "warm_start_stats=fixed needs the in-memory data path, which this dataset cannot use (video, "
@@ -508,6 +582,7 @@ def collect_round(
         "frames": 0,
         "expert_labels": 0,
         "expert_executed": 0,
+        "expert_queries": 0,
         "takeovers": 0,
         "successes": [],
     }
@@ -530,6 +605,7 @@ def collect_round(
             },
             features=writer.features,
             view=student_view(cfg, [np.random.default_rng([cfg.seed, round_index, s, 1]) for s in seeds]),
+            plan_horizon=plan_horizon(cfg),
         )
         timing["expert_query"] += t["expert_s"]
         timing["learner_inference"] += t["learner_s"]
@@ -545,6 +621,7 @@ def collect_round(
                 acc["frames"] += sum(len(seg) for seg in segments)
             acc["episodes"] += 1
             acc["expert_labels"] += res.expert_labels
+            acc["expert_queries"] += res.expert_queries
             acc["expert_executed"] += res.expert_executed
             acc["takeovers"] += res.takeovers
             acc["successes"].append(res.success)
@@ -608,7 +685,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
         root=p["root"],
         repo_id=cfg.repo_id,
         fps=cfg.env.fps,
-        features=dagger_features(cfg.env, student=cfg.student),
+        features=dagger_features(cfg.env, student=cfg.student, plan_horizon=plan_horizon(cfg)),
         video=cfg.video,
     )
     human = None
@@ -625,7 +702,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
         human = TeleopExpert(
             teleop, keys=cfg.teleop_keys, scale=cfg.teleop_scale or 1.0, offset=cfg.teleop_offset
         )
-    envs = _make_envs(cfg.env, cfg.n_envs, need_expert=human is None)
+    envs = _make_envs(cfg.env, cfg.n_envs, need_expert=human is None, need_plan=cfg.labels == "expert_plan")
     try:
         floor: list[bool] | None = (
             None  # the evaluation seeds' do-nothing floor, computed once when first needed
@@ -662,7 +739,9 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
 
             total_labels = int(read_provenance(p["root"])["round"].size)
             round_labels = stored["frames"]  # every stored frame carries an expert label
-            spent = (before["frames"] if before else 0) + acc["expert_labels"]  # queried, stored or not
+            per_label = plan_horizon(cfg) or 1  # expert queries one label costs (H with labels=expert_plan)
+            # queried, stored or not (episodes stored before a resume: their frames, times per_label)
+            spent = (before["frames"] * per_label if before else 0) + acc["expert_queries"]
             spent_before = (
                 records[-1].get("expert_labels_spent_total", records[-1]["expert_labels_total"])
                 if records
@@ -678,6 +757,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
                 expert_labels_total=total_labels,
                 expert_labels_spent=spent,
                 expert_labels_spent_total=int(spent_before) + spent,
+                queries_per_label=per_label,
                 expert_executed=stored["expert_executed"],
                 takeovers=acc["takeovers"],
                 rollout_success_rate=float(np.mean(acc["successes"])) if acc["successes"] else None,
@@ -794,6 +874,7 @@ def _config_summary(cfg: DaggerRunConfig) -> dict:
         "beta": cfg.beta,
         "variant": cfg.variant,
         "mixing": cfg.mixing,
+        "labels": cfg.labels,
         "risk": (
             {
                 "threshold": cfg.risk_threshold,

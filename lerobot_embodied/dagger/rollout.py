@@ -11,8 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from .aggregate import EXPERT_LABELER
-from .mixing import mix_actions, query_experts
+from .aggregate import EXPERT_LABELER, EXPERT_PLAN
+from .mixing import ExpertError, check_expert_action, mix_actions, query_experts
 
 
 @dataclass
@@ -24,6 +24,9 @@ class EpisodeResult:
     length: int
     expert_labels: int  # frames whose `action` label came from the expert (and were kept)
     expert_executed: int  # frames where the executed action was the expert's
+    # Expert answers the kept labels cost: one per label, or H per label with an expert plan (plan_horizon=H; row 0
+    # of the plan is the label itself, rows 1..H-1 are the expert's rollout on the restored simulator copy).
+    expert_queries: int = 0
     takeovers: int = 0  # HG-DAgger: learner -> expert switches; risk-gated: expert requests granted
     # Recorded frames as contiguous segments: one per episode for DAgger; one per takeover for HG-DAgger
     # (only takeover frames are labelled, and each segment is written as its own dataset episode).
@@ -181,6 +184,7 @@ def run_batch(
     record: dict | None = None,
     features: dict[str, dict] | None = None,
     view: StudentView | None = None,
+    plan_horizon: int = 0,
 ) -> tuple[list[EpisodeResult], dict[str, float]]:
     """Roll out ``len(seeds)`` episodes at once (env n reset with ``seeds[n]``).
 
@@ -198,6 +202,10 @@ def run_batch(
         features: dataset features (needed with ``record``).
         view: what the learner sees and the dataset stores (:class:`StudentView`; default the raw observation).
             The expert's labels come from the true simulator state either way (teacher-student).
+        plan_horizon: H > 0: every kept frame also stores the expert's own H-step plan from that state as
+            ``expert_plan`` (H, A) (``env.expert_plan(H)``: rolled out on a copy of the simulator state, restored
+            exactly before the env steps on), and costs H expert queries (:attr:`EpisodeResult.expert_queries`);
+            0 (default): no plan, one query per label.
 
     Returns:
         (episode results in seed order, timing ``{"expert_s", "learner_s", "env_s"}``).
@@ -219,9 +227,14 @@ def run_batch(
     if gate.kind == "human":
         if n != 1:
             raise ValueError(f"a person drives one env at a time: use n_envs=1 (got {n} envs in a batch).")
+        if plan_horizon:
+            raise ValueError(
+                "a person cannot plan from a copy of the simulator: use plan_horizon=0 with a teleoperator."
+            )
         experts = [gate.teleop.action]
     else:
         experts = [e.get_wrapper_attr("expert_action") for e in envs]
+    planners = [e.get_wrapper_attr("expert_plan") for e in envs] if plan_horizon else []
     labeler = (record or {}).get("labeler", EXPERT_LABELER)
     task = task_string(envs[0])
     obs = [e.reset(seed=int(s))[0] for e, s in zip(envs, seeds)]
@@ -290,6 +303,13 @@ def run_batch(
             frame = None
             if record is not None and keep[i]:
                 frame = frame_from_obs(seen[i], env_cfg, features)
+            plan = None
+            if plan_horizon and keep[i]:  # the expert's own H steps from s_t, before the env leaves s_t
+                tp = time.perf_counter()
+                plan = _query_plan(
+                    planners[i], plan_horizon, action_dim, f"episode seed {seeds[i]}, step {step}"
+                )
+                timing["expert_s"] += time.perf_counter() - tp
             gated = gate.kind in ("hg", "risk", "human")
             if gate.kind in ("hg", "human") and from_expert[i] and not in_takeover[i]:
                 res.takeovers += 1
@@ -304,6 +324,7 @@ def run_batch(
             res.expert_executed += int(from_expert[i])
             if keep[i]:
                 res.expert_labels += 1
+                res.expert_queries += plan_horizon or 1
             if frame is not None:
                 frame.update(
                     {
@@ -320,6 +341,8 @@ def run_batch(
                         "intervention": np.array([bool(from_expert[i])]),
                     }
                 )
+                if plan is not None:
+                    frame[EXPERT_PLAN] = plan
                 res.segments[-1].append(frame)
             obs[i] = obs_i
             if done:
@@ -332,3 +355,26 @@ def run_batch(
                 timing["human_s"] += time.perf_counter() - t0
         step += 1
     return results, timing
+
+
+def _query_plan(planner, horizon: int, action_dim: int, where: str) -> np.ndarray:
+    """One env's checked ``expert_plan(horizon)``: a finite (H, A) float32 array.
+
+    Raises:
+        ExpertError: the planner raised, or answered a wrong shape or non-finite values (naming ``where``).
+    """
+    try:
+        plan = np.asarray(planner(horizon), dtype=np.float32)
+    except Exception as e:
+        raise ExpertError(
+            f"expert_plan({horizon}) raised {type(e).__name__}: {e} at {where}. The round stopped; every completed "
+            f"episode is in the dataset. Fix the env's expert_plan() and rerun with resume=true."
+        ) from e
+    if plan.shape != (horizon, action_dim):
+        raise ExpertError(
+            f"expert_plan({horizon}) returned shape {plan.shape} at {where}; expected ({horizon}, {action_dim}) "
+            "(horizon, action dim). Fix the env's expert_plan() and rerun with resume=true."
+        )
+    for row in plan:
+        check_expert_action(row, action_dim=action_dim, where=f"{where} (expert_plan)")
+    return plan
