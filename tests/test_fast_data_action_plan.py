@@ -71,7 +71,9 @@ def test_with_a_plan_the_future_window_is_the_stored_plan_and_never_padded(plan_
     plans = want["expert_plan"]  # (B, H, A), LeRobot's own item access
     torch.testing.assert_close(got["action"][:, future], plans[:, d[future]], rtol=0, atol=0)  # (B, T_f, A)
     assert not got["action_is_pad"][:, future].any()
-    assert want["action_is_pad"][:, future].any()  # LeRobot pads the window at episode ends: the plan does not
+    assert want["action_is_pad"][
+        :, future
+    ].any()  # LeRobot pads the window at episode ends: the plan does not
     torch.testing.assert_close(got["action"][:, ~future], want["action"][:, ~future], rtol=0, atol=0)  # past
     assert torch.equal(got["action_is_pad"][:, ~future], want["action_is_pad"][:, ~future])
     assert "expert_plan" not in got
