@@ -88,6 +88,7 @@ def _config(args, out: Path, *, rounds: int = 0, demo_episodes: int | None = Non
         seed=args.seed,
         warm_start=args.warm_start,
         mixing=getattr(args, "mixing", "per_step"),
+        labels=getattr(args, "labels", "window"),
         warm_start_stats=getattr(args, "warm_start_stats", "refit"),
         resume=True,
     )
@@ -168,6 +169,12 @@ def main(argv: list[str] | None = None) -> int:
         help="multi-seed: BC's demo budgets in episodes (default: DAgger's budget after every round)",
     )
     ap.add_argument("--mixing", default="per_step", choices=["per_step", "per_chunk"])
+    ap.add_argument(
+        "--labels",
+        default="window",
+        choices=["window", "expert_plan"],
+        help="chunk targets: LeRobot's action window, or the expert's H-step plan (H queries per label)",
+    )
     ap.add_argument("--warm-start-stats", default="refit", choices=["refit", "fixed"])
     ap.add_argument(
         "--skip-bc", action="store_true", help="multi-seed: DAgger runs only (ablations of DAgger)"
@@ -680,7 +687,8 @@ def seeds_section(args, curves, rows, cmd, loads, when, total_s, png) -> str:
         )
         + f" (BC: {args.steps} steps on demonstrations only), batch {args.batch_size}. DAgger: "
         f"{args.demo_episodes} demos, then {args.rounds} rounds x {args.episodes_per_round} episodes, "
-        f"beta={args.beta}, mixing {args.mixing}. Evaluation: {args.eval_episodes} episodes per point on seeds "
+        f"beta={args.beta}, mixing {args.mixing}, labels {getattr(args, 'labels', 'window')}. Evaluation: "
+        f"{args.eval_episodes} episodes per point on seeds "
         f"1000000 + seed + j (paired across arms), learner alone; perturbed: action noise std "
         f"{args.action_noise:g} and the block shoved {args.shove * 100:g} cm sideways at step {args.shove_step}. "
         f"Do-nothing floor: {floor}/{args.eval_episodes} nominal, {pfloor}/{args.eval_episodes} perturbed "
