@@ -19,7 +19,8 @@ def plot_learning_curve(
 
     Data contract: ``records`` (and ``baseline``) are ``rounds.json`` records (K,) with keys ``round``,
     ``expert_labels_spent_total`` (else ``expert_labels_total``: records without it, or a BC baseline, where
-    every label is stored), ``success_rate``, ``ci_low``, ``ci_high``. ``floor``: the do-nothing success rate
+    every label is stored), ``success_rate``, ``ci_low``, ``ci_high``, optionally ``queries_per_label`` (the axis
+    then says it counts expert queries). ``floor``: the do-nothing success rate
     of the evaluation seeds (the share that start solved), drawn as a dashed line. Returns the path written.
     """
     import matplotlib
@@ -44,7 +45,12 @@ def plot_learning_curve(
                 ax.annotate(f"r{r['round']}", (xi, yi), textcoords="offset points", xytext=(4, 4), fontsize=8)
     if floor is not None:
         ax.axhline(floor, color="gray", linestyle="--", linewidth=1, label=f"do-nothing floor ({floor:.2f})")
-    ax.set_xlabel("expert labels spent (queried, stored or not)")
+    per_label = max(int(r.get("queries_per_label", 1)) for r in records)  # H with labels=expert_plan
+    ax.set_xlabel(
+        "expert labels spent (queried, stored or not)"
+        if per_label == 1
+        else f"expert queries spent ({per_label} per label: labels=expert_plan)"
+    )
     ax.set_ylabel("success rate (95% Wilson interval)")
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(title)
