@@ -56,6 +56,43 @@ def test_plans_are_the_experts_executed_steps_and_planning_changes_nothing_else(
                     assert np.array_equal(f[key], g[key]), key
 
 
+def test_hg_dagger_plans_only_its_takeover_frames():
+    """HG-DAgger keeps only takeover frames: exactly those are planned, H queries each."""
+    import torch
+    from lerobot_env_embodied import FetchEnv
+
+    from lerobot_embodied.dagger.rollout import Gate
+
+    class _Zero:
+        def reset(self):
+            pass
+
+        def select_action(self, obs):
+            return torch.zeros(obs["observation.state"].shape[0], 4)
+
+    ident = lambda x: x  # noqa: E731
+    bundle = {"policy": _Zero(), "pre": ident, "post": ident, "env_pre": ident, "env_post": ident}
+    cfg = FetchEnv(task="FetchReach-v4", episode_length=12)
+    import gymnasium as gym
+
+    from lerobot_embodied.dagger.aggregate import dagger_features
+
+    envs = [gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs) for _ in range(2)]
+    try:
+        results, _ = run_batch(envs, [0, 1], env_cfg=cfg, learner=bundle, beta=0.0,
+                               rngs=[np.random.default_rng(s) for s in (0, 1)], gate=Gate("hg", 0.5),
+                               record={"round": 1, "beta": 0.0},
+                               features=dagger_features(cfg, plan_horizon=4), plan_horizon=4)  # fmt: skip
+    finally:
+        for e in envs:
+            e.close()
+    for res in results:
+        assert 0 < res.expert_labels < res.length  # the expert took over some frames, not all
+        assert len(res.frames) == res.expert_labels and res.expert_queries == 4 * res.expert_labels
+        for f in res.frames:
+            assert f["expert_plan"].shape == (4, 4) and np.array_equal(f["expert_plan"][0], f["action"])
+
+
 def test_a_run_stores_plans_trains_on_them_and_counts_h_queries_per_label(tmp_path):
     """One tiny round on FetchReach: the aggregate's plan column, the training batch, the budget in rounds.json."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
