@@ -151,6 +151,12 @@ class DaggerRunConfig:
     # Train through the suite's in-memory data path (lerobot_embodied.fast_data: LeRobot's own step, sampler and
     # checkpoints, batches gathered from tensors) when the dataset fits in memory: auto, true or false.
     fast_data: str = "auto"
+    # How each round's training runs: `none` (in this process) or `accelerate` (num_processes DDP ranks of
+    # lerobot-train, the command `lerobot train launcher=accelerate` builds: accelerate on GPUs, PyTorch's launcher
+    # over gloo on a CPU). Multi-process rounds use lerobot-train's own data path, whose sampler shards per rank.
+    launcher: str = "none"
+    # DDP ranks of each round's training with launcher=accelerate.
+    num_processes: int = 1
     # Store camera frames as MP4 (pixels observations only).
     video: bool = False
     # Extra lerobot-train flags appended verbatim, e.g. ["--log_freq=50"].
@@ -251,6 +257,27 @@ def _validate(cfg: DaggerRunConfig) -> None:
             "warm_start_stats=fixed keeps round 0's statistics through the suite's data path; lerobot-train "
             "(fast_data=false) installs the dataset's: use fast_data=auto, or warm_start_stats=refit."
         )
+    if cfg.launcher not in ("none", "accelerate"):
+        raise DaggerRunError(
+            f"launcher must be none or accelerate, got {cfg.launcher!r}. E.g. launcher=accelerate."
+        )
+    if cfg.num_processes < 1:
+        raise DaggerRunError(f"num_processes must be >= 1, got {cfg.num_processes}. E.g. num_processes=2.")
+    if cfg.num_processes > 1 and cfg.launcher == "none":
+        raise DaggerRunError(
+            f"num_processes={cfg.num_processes} needs launcher=accelerate (one process trains without a launcher)."
+        )
+    if cfg.launcher == "accelerate":
+        for bad, why in (
+            (cfg.fast_data == "true", "fast_data=true (the in-memory path trains in one process): drop it"),
+            (cfg.labels == "expert_plan", "labels=expert_plan (it trains through the in-memory path): use labels=window"),
+            (cfg.warm_start and cfg.warm_start_stats == "fixed",
+             "warm_start_stats=fixed (kept through the in-memory path): use warm_start_stats=refit"),
+        ):  # fmt: skip
+            if bad:
+                raise DaggerRunError(
+                    f"launcher=accelerate runs lerobot-train's own data path; it cannot do {why}."
+                )
     if cfg.mixing not in MIXINGS:
         raise DaggerRunError(f"mixing must be one of {', '.join(MIXINGS)}, got {cfg.mixing!r}.")
     if cfg.mixing == "per_chunk" and cfg.variant != "dagger":
@@ -448,6 +475,8 @@ def train_round(
         save_freq=cfg.steps_per_round,
         wandb=WandBConfig(enable=False),
     )
+    if cfg.launcher == "accelerate":
+        return _train_round_launched(cfg, tcfg, train_dir, round_index)
     lerobot_logger = logging.getLogger()
     level = lerobot_logger.level
     # validate() re-reads sys.argv for --policy.path; show it a bare lerobot-train command line.
@@ -488,6 +517,37 @@ def train_round(
     last = train_dir / "checkpoints" / "last" / "pretrained_model"
     if not last.exists():
         raise DaggerRunError(f"training of round {round_index} wrote no checkpoint at {last}.")
+    return last
+
+
+def _train_round_launched(cfg: DaggerRunConfig, tcfg, train_dir: Path, round_index: int) -> Path:
+    """A round's training as ``num_processes`` DDP ranks of lerobot-train (``launcher=accelerate``).
+
+    The round's ``TrainPipelineConfig`` is written as JSON next to ``train_dir`` (draccus, the format of
+    lerobot-train's own ``train_config.json``) and handed to ``lerobot.scripts.lerobot_train --config_path=...``
+    under the launcher ``lerobot train launcher=accelerate`` uses (:func:`lerobot_embodied.cli.launch_command`);
+    LeRobot's Accelerator wraps the policy in DDP and rank 0 writes the checkpoint.
+    """
+    import subprocess
+    import sys
+
+    import draccus
+    import torch
+
+    from lerobot_embodied.cli import launch_command
+
+    config_path = train_dir.parent / f"round_{round_index}_train_config.json"
+    with open(config_path, "w") as f, draccus.config_type("json"):  # as TrainPipelineConfig saves itself
+        draccus.dump(tcfg, f, indent=2)
+    cmd = launch_command([f"--config_path={config_path}"], cfg.num_processes, gpus=torch.cuda.device_count())
+    env = {**os.environ, "OMP_NUM_THREADS": os.environ.get("OMP_NUM_THREADS", "1")}
+    proc = subprocess.run(cmd, env=env, stdout=sys.stdout, stderr=sys.stderr)
+    last = train_dir / "checkpoints" / "last" / "pretrained_model"
+    if proc.returncode != 0 or not last.exists():
+        raise DaggerRunError(
+            f"round {round_index}: {cfg.num_processes}-process training exited with status {proc.returncode} "
+            f"and wrote {'no' if not last.exists() else 'a'} checkpoint at {last} (command: {' '.join(cmd)})."
+        )
     return last
 
 
