@@ -54,4 +54,4 @@ def test_two_rank_rounds_write_checkpoints_and_evaluate(tmp_path):
         ckpt = out / "checkpoints" / f"round_{i}" / "pretrained_model"
         assert (ckpt / "model.safetensors").is_file() and (ckpt / "policy_preprocessor.json").is_file()
         assert json.loads((out / "train" / f"round_{i}_train_config.json").read_text())["steps"] == 3
-    assert json.loads((out / "rounds.json").read_text())[-1]["eval_episodes"] == 2
+    assert [r["eval_episodes"] for r in json.loads((out / "rounds.json").read_text())["rounds"]] == [2, 2]
