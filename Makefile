@@ -9,7 +9,7 @@ RUN_ENV := HF_HUB_OFFLINE=1 MUJOCO_GL=egl OMP_NUM_THREADS=1 WANDB_MODE=disabled 
 
 setup:
 	@$(PYTHON) -m uv --version >/dev/null 2>&1 || $(PYTHON) -m pip install -q uv
-	$(UV) sync --frozen --all-packages
+	$(UV) sync --frozen --all-packages --extra ray
 
 test: setup
 	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -m "not slow" -q -n 2 --dist loadscope
