@@ -27,7 +27,7 @@ USAGE = """usage: lerobot <command> [key=value ...] [--native-flag=value ...]
 
 commands (--debug, or LEROBOT_EMBODIED_DEBUG=1: a traceback instead of a one-line error):
   train          LeRobot's training loop (lerobot-train); policy=X env=X a.b=c
-  eval           LeRobot's evaluation (lerobot-eval) on a registered env
+  eval           LeRobot's evaluation (lerobot-eval) on a registered env; backend=ray workers=N: on Ray
   record-demos   roll out a task's scripted expert into a LeRobotDataset
   info           list the plugin policy and env types with distribution and version
   stats          statistics for success rates: ci, compare, plan, report
@@ -314,6 +314,11 @@ def cmd_eval(tokens: list[str]) -> int:
     from lerobot_embodied.plugins import register_plugins
 
     tokens, rerun = _split_rerun(tokens)
+    # Rollout backends (lerobot_embodied.rollouts): backend=serial|ray workers=N ray_address=...; without
+    # backend= this is lerobot-eval, unchanged.
+    from lerobot_embodied.rollouts.backends import split_backend_args
+
+    tokens, backend = split_backend_args(tokens)
     flags = eval_flags(tokens)
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
@@ -329,8 +334,16 @@ def cmd_eval(tokens: list[str]) -> int:
     from lerobot_embodied import floors
 
     started = floors.now()
-    code = _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
-    if code == 0 and flag_value(flags, "env.type") in floors.SUITE_ENV_TYPES:  # ours: print the floor too
+    if backend.kind is not None:  # seeded episodes on this process or Ray workers; prints its own floor line
+        from lerobot_embodied.rollouts.evaluate import eval_main
+
+        if flag_value(flags, "env.type") is None:
+            raise CliError(f"backend={backend.kind} needs env=<type>, e.g. env=fetch env.task=FetchPush-v4.")
+        code = eval_main(flags, backend, _env_config_from_flags(flags))
+    else:
+        code = _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
+    lerobot_eval_ok = backend.kind is None and code == 0
+    if lerobot_eval_ok and flag_value(flags, "env.type") in floors.SUITE_ENV_TYPES:  # ours: the floor too
         info = floors.find_eval_info(flag_value(flags, "output_dir"), started)
         if info is not None:
             seed = int(flag_value(flags, "seed") or 1000)  # lerobot-eval's default seed
@@ -360,9 +373,11 @@ def _check_compare_layouts(tokens: list[str]) -> None:
     from lerobot_embodied.compare import parse_args
     from lerobot_embodied.obs_layout import check_policy_on_env
     from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.rollouts.backends import split_backend_args
 
     try:
-        args = parse_args(tokens)
+        # backend= / workers= / ray_address= are the rollouts' keys (compare_main takes them out itself)
+        args = parse_args(split_backend_args(tokens)[0])
         register_plugins()
         env_cfg = EnvConfig.get_choice_class(args.env)(**args.env_kwargs)
     except (Exception, SystemExit):  # malformed arguments: compare itself reports them, with its own message
@@ -394,10 +409,11 @@ def cmd_compare(tokens: list[str]) -> int:
 
     from lerobot_embodied.compare import parse_args
     from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.rollouts.backends import split_backend_args
     from lerobot_embodied.viz import record_rollout
 
     register_plugins()
-    args = parse_args(rest)
+    args = parse_args(split_backend_args(rest)[0])
     env_cfg = EnvConfig.get_choice_class(args.env)(**args.env_kwargs)
     for arm in ("policy_a", "policy_b"):
         path = Path(rerun_dir) / f"{arm}.rrd"

@@ -3,7 +3,7 @@
     lerobot compare policy_a=PATH_OR_ID policy_b=PATH_OR_ID env=fetch env.task=FetchPush-v4 trials=100
                     [sequential=true] [out=DIR] [seed=1000] [device=cpu] [level=0.95] [alpha=0.05] [power=0.8]
                     [max_discordant=N] [fail_if_worse=true | --fail-if-worse] [name_a=NAME] [name_b=NAME]
-                    [env.<field>=VALUE ...]
+                    [backend=serial|ray workers=N ray_address=HOST:PORT] [env.<field>=VALUE ...]
 
 Protocol:
 
@@ -13,10 +13,14 @@ Protocol:
   ``lerobot.utils.random_utils.set_seed(seed + i)`` runs before each episode, so a stochastic policy's own
   sampling is reproducible too.
 * Each finished episode is appended to ``out/episodes.jsonl`` at once (``{"block", "seed", "arm", "policy",
-  "task", "success", "return", "length", "order"}``) and flushed; a rerun with the same ``out`` skips the episodes already
+  "task", "success", "return", "length", "actions_sha1", "order"}``) and flushed; a rerun with the same ``out`` skips the episodes already
   there (resume) after checking ``out/compare_config.json`` describes the same comparison.
+* ``backend=ray workers=N`` runs the episodes on Ray workers (:mod:`lerobot_embodied.rollouts.ray_backend`); each
+  episode's record is the one the serial run writes (the same seed and ``set_seed``), they arrive in completion
+  order, and this process stays the only writer of ``episodes.jsonl``.
 * ``sequential=true`` feeds each completed pair to :class:`~lerobot_embodied_eval.sequential.SequentialTest`
-  (at most ``max_discordant`` discordant pairs, default ``trials``) and stops as soon as it decides.
+  (at most ``max_discordant`` discordant pairs, default ``trials``) in block order, on the completed prefix of
+  the blocks (with Ray a block that finished early waits for those before it), and stops as soon as it decides.
 * Reports and plots name the arms ``name_a``/``name_b`` when given, else by the checkpoint's policy type and
   path (:func:`arm_label`).
 * The report (``report.md``, ``report.json``, ``forest.png``, ``difference.png``, ``sequential.png``) analyses the
@@ -250,10 +254,14 @@ def make_design(args: CompareArgs, *, log=print) -> SequentialDesign:
 
 
 def replay_sequential(design: SequentialDesign, records: list[dict], trials: int) -> SequentialTest:
-    """Feed the complete pairs, in block order, to a fresh test (used on resume and for the report)."""
+    """Feed the complete pairs, in block order, to a fresh test (used on resume and for the report).
+
+    Only the completed prefix of the blocks counts: a run whose episodes finished out of order (``backend=ray``)
+    can leave a gap, and the test decides on blocks 0, 1, 2, ... as the serial run sees them.
+    """
     test = SequentialTest(design, max_pairs=trials)
-    for _, arms in _complete_pairs(records).items():
-        if test.stopped:
+    for block, arms in _complete_pairs(records).items():
+        if test.stopped or block != test.n_pairs:
             break
         test.update(int(bool(arms["a"]["success"])), int(bool(arms["b"]["success"])))
     return test
@@ -347,9 +355,9 @@ def _load_policy(spec: str, env_cfg, device: str | None):
         ) from e
 
 
-def _make_env(args: CompareArgs):
+def _env_config(args: CompareArgs):
+    """The ``EnvConfig`` of ``env=`` / ``env.*`` (installed plugins imported first); CompareError names a bad one."""
     from lerobot.envs.configs import EnvConfig
-    from lerobot.envs.factory import make_env
     from lerobot.utils.import_utils import register_third_party_plugins
 
     register_third_party_plugins()
@@ -364,39 +372,22 @@ def _make_env(args: CompareArgs):
         env_cfg = cls(**args.env_kwargs)
     except TypeError as e:
         raise CompareError(f"Bad env.* option for env={args.env}: {e}") from e
-    envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
-    groups = [(g, tid, e) for g, d in envs.items() for tid, e in d.items()]
-    for _, _, extra in groups[1:]:
-        extra.close()
-    return env_cfg, groups[0][2]
+    return env_cfg
+
+
+def _make_env(args: CompareArgs):
+    from lerobot_embodied.rollouts.episodes import make_rollout_env
+
+    env_cfg = _env_config(args)
+    return env_cfg, make_rollout_env(env_cfg)
 
 
 def run_episode(env, bundle: dict, seed: int) -> dict:
-    """One episode with LeRobot's ``rollout``; returns ``success``, ``return``, ``length``."""
-    import torch
-    from lerobot.scripts.lerobot_eval import rollout
-    from lerobot.utils.random_utils import set_seed
+    """One episode: :func:`lerobot_embodied.rollouts.episodes.run_episode`, the function every backend runs
+    (``success``, ``return``, ``length``, ``actions_sha1``)."""
+    from lerobot_embodied.rollouts.episodes import run_episode as episode
 
-    set_seed(seed)
-    with torch.no_grad():
-        data = rollout(
-            env=env,
-            policy=bundle["policy"],
-            env_preprocessor=bundle["env_pre"],
-            env_postprocessor=bundle["env_post"],
-            preprocessor=bundle["pre"],
-            postprocessor=bundle["post"],
-            seeds=[seed],
-        )
-    done = data["done"][0].to(torch.int64)
-    n = done.numel()
-    end = int(torch.argmax(done).item()) if bool(done.any()) else n - 1
-    mask = torch.arange(n) <= end
-    return {
-        "success": bool((data["success"][0] & mask).any().item()),
-        "return": float((data["reward"][0] * mask).sum().item()),
-        "length": end + 1,
-    }
+    return episode(env, bundle, seed)
 
 
 def _atomic_write_json(path: Path, obj) -> None:
@@ -406,8 +397,51 @@ def _atomic_write_json(path: Path, obj) -> None:
     os.replace(tmp, path)
 
 
-def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, SequentialTest | None, Path]:
-    """Run (or resume) the comparison and write the report; returns the analysis, the test and ``out``."""
+def _ray_stream(args: CompareArgs, backend, done_keys: set):
+    """``backend=ray``: a generator of ``(order, block, seed, arm, result)`` for the schedule's episodes not in
+    ``done_keys``, in completion order, and the function that stops the workers."""
+    from lerobot_embodied.rollouts.backends import open_backend
+    from lerobot_embodied.rollouts.episodes import EpisodeTask
+
+    env_cfg = _env_config(args)
+    pool = open_backend(backend, env_cfg, device=args.device)
+    try:
+        for spec in (args.policy_a, args.policy_b):
+            try:
+                pool.prepare([spec])
+            except Exception as e:
+                raise CompareError(
+                    f"Cannot load policy {spec!r} on the Ray workers: {e}. Pass a `pretrained_model` directory "
+                    "written by lerobot-train or a Hub id in the workers' cache."
+                ) from e
+    except BaseException:
+        pool.close()
+        raise
+    spec_of = {"a": args.policy_a, "b": args.policy_b}
+    tasks = [EpisodeTask(key=f"block={block}/arm={arm}", seed=seed, policy=spec_of[arm],
+                         options={"order": order, "block": block, "arm": arm})
+             for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed))
+             if (block, arm) not in done_keys]  # fmt: skip
+    results = pool.map(tasks)
+
+    def stream():
+        try:
+            for t, res in results:
+                yield t.options["order"], t.options["block"], t.seed, t.options["arm"], res
+        finally:
+            results.close()
+
+    return stream(), pool.close
+
+
+def run_compare(
+    args: CompareArgs, *, log=print, backend=None
+) -> tuple[report_mod.Analysis, SequentialTest | None, Path]:
+    """Run (or resume) the comparison and write the report; returns the analysis, the test and ``out``.
+
+    ``backend``: a :class:`lerobot_embodied.rollouts.backends.BackendOptions`; ``backend=ray`` runs the episodes on
+    Ray workers (None or serial: in this process, in schedule order).
+    """
     out = Path(args.out or f"outputs/compare/{time.strftime('%Y%m%d_%H%M%S')}")
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "compare_config.json"
@@ -437,17 +471,28 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
     task = str(args.env_kwargs.get("task", args.env))
     todo = [s for s in schedule(args.trials, args.seed) if (s[0], s[2]) not in done_keys]
     if todo and not (test is not None and test.stopped):
-        env_cfg, env = _make_env(args)
+        if backend is not None and backend.is_ray:  # episodes on Ray workers, results in completion order
+            stream, close = _ray_stream(args, backend, done_keys)
+        else:
+            env_cfg, env = _make_env(args)
+            close = env.close
+            try:
+                bundles = {arm: _load_policy(spec, env_cfg, args.device)
+                           for arm, spec in (("a", args.policy_a), ("b", args.policy_b))}  # fmt: skip
+            except BaseException:
+                env.close()
+                raise
+            stream = ((order, block, seed, arm, run_episode(env, bundles[arm], seed))
+                      for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed))
+                      if (block, arm) not in done_keys)  # fmt: skip
         try:
-            bundles = {arm: _load_policy(spec, env_cfg, args.device)
-                       for arm, spec in (("a", args.policy_a), ("b", args.policy_b))}  # fmt: skip
             if not cfg_path.exists():  # only now: a typo in env or a policy must not claim the folder
                 _atomic_write_json(cfg_path, identity)
+            blocks: dict[int, dict[str, dict]] = {}  # block -> arm -> record, the pairs so far
+            for r in records:
+                blocks.setdefault(int(r["block"]), {})[r["arm"]] = r
             with open(ep_path, "a") as f:
-                for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed)):
-                    if (block, arm) in done_keys:
-                        continue
-                    res = run_episode(env, bundles[arm], seed)
+                for order, block, seed, arm, res in stream:
                     rec = {"block": block, "seed": seed, "arm": arm,
                            "policy": args.policy_a if arm == "a" else args.policy_b, "task": task,
                            "order": order, **res}  # fmt: skip
@@ -456,14 +501,20 @@ def run_compare(args: CompareArgs, *, log=print) -> tuple[report_mod.Analysis, S
                     os.fsync(f.fileno())
                     records.append(rec)
                     done_keys.add((block, arm))
-                    if test is not None and {(block, "a"), (block, "b")} <= done_keys:
-                        pair = _complete_pairs(records)[block]
+                    blocks.setdefault(block, {})[arm] = rec
+                    if test is None:
+                        continue
+                    # The test decides on the completed prefix of the randomized order (blocks 0, 1, ...), as the
+                    # serial run does; a block finished early (out of order) waits for those before it.
+                    while not test.stopped and len(blocks.get(test.n_pairs, {})) == len(ARMS):
+                        pair = blocks[test.n_pairs]
                         test.update(int(pair["a"]["success"]), int(pair["b"]["success"]))
-                        if test.stopped:
-                            log(f"sequential test stopped after {test.n_pairs} pairs: {test.decision}")
-                            break
+                    if test.stopped:
+                        log(f"sequential test stopped after {test.n_pairs} pairs: {test.decision}")
+                        break
         finally:
-            env.close()
+            stream.close()
+            close()
     if not cfg_path.exists():
         _atomic_write_json(cfg_path, identity)
     if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
@@ -508,10 +559,13 @@ def compare_main(argv: list[str]) -> int:
 
     Returns 0 on success, 1 with ``fail_if_worse`` when policy_a is significantly worse, 2 on bad input.
     """
+    from lerobot_embodied.rollouts.backends import BackendError, split_backend_args
+
     try:
-        args = parse_args(list(argv))
-        an, test, out = run_compare(args)
-    except CompareError as e:
+        argv, backend = split_backend_args(list(argv))  # backend=ray workers=N ray_address=... (rollouts)
+        args = parse_args(argv)
+        an, test, out = run_compare(args, backend=backend)
+    except (CompareError, BackendError) as e:
         print(f"lerobot compare: error: {e}", file=sys.stderr)
         return 2
     if test is not None:

@@ -1,0 +1,234 @@
+"""One seeded episode as a unit of work, the worker that runs such units, and the serial backend.
+
+An :class:`EpisodeTask` names everything an episode depends on: its key (unique in a run: ``episodes.jsonl`` is
+keyed by it), its reset seed and the policy that acts. A :class:`RolloutWorker` keeps an env and the policies it
+loaded (each once) and turns a task into a record by the task's runner, :func:`eval_task` unless the task names
+another (DAgger's beta-mixed episodes). Both backends call :meth:`RolloutWorker.run`, so an episode's record does
+not depend on which backend, worker or order ran it: the env is reset with the task's seed, and LeRobot's
+``set_seed(seed)`` runs before the episode so a stochastic policy's sampling restarts from the seed too
+(rh_diffusion and mlp draw their per-episode generator seed from torch's RNG at ``reset()``).
+
+Only torch / lerobot inside functions: importing this module is cheap.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import tempfile
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+#: The runner of plain evaluation episodes (``module:function``, called as ``function(worker, task)``).
+EVAL_RUNNER = "lerobot_embodied.rollouts.episodes:eval_task"
+
+
+@dataclass(frozen=True)
+class EpisodeTask:
+    """One episode to run.
+
+    Attributes:
+        key: unique within a run (``"1003"``, ``"block=3/arm=a"``); the driver keeps one record per key.
+        seed: the env's reset seed (and LeRobot's ``set_seed`` before the episode).
+        policy: the acting policy: a ``pretrained_model`` folder or a Hub-style cache id (``None``: no policy,
+            e.g. DAgger's pure-expert demonstrations).
+        runner: ``module:function`` turning ``(worker, task)`` into a JSON-able record (default :func:`eval_task`).
+        options: what else the runner needs (plain values; DAgger's beta, round, provenance).
+    """
+
+    key: str
+    seed: int
+    policy: str | None
+    runner: str = EVAL_RUNNER
+    options: dict = field(default_factory=dict)
+
+
+def run_episode(env, bundle, seed: int) -> dict:
+    """One episode with LeRobot's own ``rollout`` (``lerobot-eval``'s loop) from reset seed ``seed``.
+
+    Args:
+        env: a one-env gymnasium vector env (``make_env(..., n_envs=1)``).
+        bundle: a :class:`lerobot_embodied.loading.LoadedPolicy` (policy and its four processors).
+        seed: the reset seed; ``set_seed(seed)`` runs first, so the policy's own sampling is seeded by it too.
+
+    Returns:
+        ``{"success", "return", "length", "actions_sha1"}``: success at any step, summed reward, steps until the
+        episode ended, and the SHA-1 of the executed (T, A) float32 actions (equal digests: the same actions;
+        Fetch's sparse rewards alone cannot tell two rollouts apart).
+    """
+    import torch
+    from lerobot.scripts.lerobot_eval import rollout
+    from lerobot.utils.constants import ACTION
+    from lerobot.utils.random_utils import set_seed
+
+    set_seed(seed)
+    with torch.no_grad():
+        data = rollout(
+            env=env,
+            policy=bundle["policy"],
+            env_preprocessor=bundle["env_pre"],
+            env_postprocessor=bundle["env_post"],
+            preprocessor=bundle["pre"],
+            postprocessor=bundle["post"],
+            seeds=[seed],
+        )
+    done = data["done"][0].to(torch.int64)  # (T,)
+    n = done.numel()
+    end = int(torch.argmax(done).item()) if bool(done.any()) else n - 1
+    mask = torch.arange(n) <= end
+    actions = data[ACTION][0, : end + 1].to(torch.float32).contiguous().numpy()  # (T, A)
+    return {
+        "success": bool((data["success"][0] & mask).any().item()),
+        "return": float((data["reward"][0] * mask).sum().item()),
+        "length": end + 1,
+        "actions_sha1": hashlib.sha1(actions.tobytes()).hexdigest(),
+    }
+
+
+def make_rollout_env(env_cfg):
+    """A one-env synchronous vector env of ``env_cfg`` (the first task group's), as ``lerobot compare`` builds it."""
+    from lerobot.envs.factory import make_env
+
+    envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
+    groups = [e for d in envs.values() for e in d.values()]
+    for extra in groups[1:]:
+        extra.close()
+    return groups[0]
+
+
+def materialize(files: dict[str, bytes]) -> str:
+    """Write a shipped checkpoint (``{file name: bytes}``) into a fresh temporary folder; return its path."""
+    out = Path(tempfile.mkdtemp(prefix="lerobot_embodied_policy_")) / "pretrained_model"
+    out.mkdir()
+    for name, blob in files.items():
+        if Path(name).name != name:
+            raise ValueError(f"a shipped checkpoint file must be a plain name, got {name!r}.")
+        (out / name).write_bytes(blob)
+    return str(out)
+
+
+class RolloutWorker:
+    """An env and the policies loaded on it: what one worker (this process, or a Ray actor) keeps between episodes.
+
+    Args:
+        env_cfg: the LeRobot ``EnvConfig`` every episode runs on (the env is built on first use and kept).
+        device: torch device of the policies (``None``: each checkpoint's own).
+        threads: torch intra-op threads of this worker (None: leave torch's setting).
+    """
+
+    def __init__(self, env_cfg, *, device: str | None = None, threads: int | None = 1) -> None:
+        from lerobot_embodied.plugins import register_plugins
+
+        register_plugins()  # the suite's policy / env types, for from_pretrained and make_env
+        if threads is not None:
+            import torch
+
+            torch.set_num_threads(threads)
+        self.env_cfg = env_cfg
+        self.device = device
+        self._env = None
+        self._policies: dict[str, Any] = {}
+        self._gym_envs: list | None = None
+
+    @property
+    def env(self):
+        """The worker's one-env vector env (built once)."""
+        if self._env is None:
+            self._env = make_rollout_env(self.env_cfg)
+        return self._env
+
+    def gym_envs(self, n: int = 1) -> list:
+        """``n`` plain gym envs of the worker's config (built once; DAgger's mixture rollouts step these)."""
+        import gymnasium as gym
+
+        if self._gym_envs is None:
+            self._gym_envs = []
+        while len(self._gym_envs) < n:
+            cfg = self.env_cfg
+            self._gym_envs.append(gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs))
+        return self._gym_envs[:n]
+
+    def policy(self, spec: str, files: dict[str, bytes] | None = None):
+        """The loaded policy ``spec`` (loaded on first use, then kept); ``files``: its checkpoint shipped as bytes
+        (a worker that cannot see the driver's folder loads that copy)."""
+        if spec not in self._policies:
+            from lerobot_embodied.loading import load_policy
+
+            path = materialize(files) if files is not None else spec
+            self._policies[spec] = load_policy(path, self.env_cfg, device=self.device)
+        return self._policies[spec]
+
+    def has_policy(self, spec: str) -> bool:
+        """Whether policy ``spec`` is loaded on this worker already."""
+        return spec in self._policies
+
+    def run(self, task: EpisodeTask, files: dict[str, bytes] | None = None) -> dict:
+        """The record of ``task`` (its runner's output); ``files``: the acting policy's shipped checkpoint."""
+        module, func = task.runner.split(":")
+        fn = getattr(importlib.import_module(module), func)
+        if task.policy is not None:
+            self.policy(task.policy, files)
+        return fn(self, task)
+
+    def close(self) -> None:
+        """Close the envs."""
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+        for e in self._gym_envs or []:
+            e.close()
+        self._gym_envs = None
+
+
+def eval_task(worker: RolloutWorker, task: EpisodeTask) -> dict:
+    """The evaluation episode of ``task``: :func:`run_episode` of its policy from its seed."""
+    return run_episode(worker.env, worker.policy(task.policy), task.seed)
+
+
+def check_unique(tasks: list[EpisodeTask]) -> None:
+    """Refuse tasks whose keys repeat (a key is a record's identity in ``episodes.jsonl``)."""
+    seen: set[str] = set()
+    for t in tasks:
+        if t.key in seen:
+            raise ValueError(
+                f"episode key {t.key!r} appears twice: every episode of a run needs its own key."
+            )
+        seen.add(t.key)
+
+
+class SerialRollouts:
+    """``backend=serial``: one :class:`RolloutWorker` in this process, episodes in the order given.
+
+    Args:
+        env_cfg: the ``EnvConfig`` of every episode.
+        device: torch device of the policies (``None``: each checkpoint's own).
+    """
+
+    workers = 1
+
+    def __init__(self, env_cfg, *, device: str | None = None) -> None:
+        self.worker = RolloutWorker(env_cfg, device=device, threads=None)
+
+    def prepare(self, specs: Iterable[str]) -> None:
+        """Load the policies ``specs`` now, so a bad checkpoint fails before any episode runs."""
+        for spec in specs:
+            self.worker.policy(spec)
+
+    def map(self, tasks: Iterable[EpisodeTask]) -> Iterator[tuple[EpisodeTask, dict]]:
+        """``(task, record)`` for each task, in order (a generator: closing it stops before the next episode)."""
+        tasks = list(tasks)
+        check_unique(tasks)
+        for task in tasks:
+            yield task, self.worker.run(task)
+
+    def close(self) -> None:
+        """Close the worker's envs."""
+        self.worker.close()
+
+    def __enter__(self) -> SerialRollouts:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
