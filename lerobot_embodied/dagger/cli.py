@@ -4,13 +4,16 @@ Usage::
 
     lerobot dagger env=fetch env.task=FetchPush-v4 policy.learner.type=rh_diffusion rounds=3 \
         episodes_per_round=20 beta=exp:0.7 steps_per_round=2000 eval_episodes=50 \
-        repo_id=local/fetch_push_dagger out=DIR [root=DIR] [resume=true] [variant=hg_dagger hg_threshold=0.5]
+        repo_id=local/fetch_push_dagger out=DIR [root=DIR] [resume=true] [variant=hg_dagger hg_threshold=0.5] \
+        [backend=serial|ray workers=N ray_address=HOST:PORT]
 
 ``env=X`` means ``--env.type=X``; ``policy.learner.type=X`` trains the ``dagger`` wrapper around learner X
 (``--policy.type=dagger`` is implied; ``policy.learner.<field>=...`` sets learner fields); ``policy=X`` trains a
 bare X instead. Every other ``key=value`` is a field of :class:`~lerobot_embodied.dagger.loop.DaggerRunConfig`
 (``lerobot dagger --help`` lists them). Prints one line per round and writes ``out/rounds.json``,
-``out/learning_curve.png`` and ``out/checkpoints/round_<i>/pretrained_model``.
+``out/learning_curve.png`` and ``out/checkpoints/round_<i>/pretrained_model``. ``backend=ray workers=N`` collects
+each round's episodes on Ray workers (:mod:`lerobot_embodied.dagger.parallel`); this process still writes the
+dataset, trains and evaluates.
 """
 
 from __future__ import annotations
@@ -90,22 +93,26 @@ def _print_round(rec: dict) -> None:
 def main(argv: list[str]) -> int:
     """Entry point of ``lerobot dagger``; returns the exit status (0 done, 1 a run error, 2 a usage error)."""
     from lerobot_embodied.args import CliError
+    from lerobot_embodied.rollouts.backends import split_backend_args
 
     from .loop import DaggerRunError, run_dagger
     from .mixing import ExpertError
+    from .parallel import BackendRefusedError
     from .schedules import ScheduleError
 
     logging.getLogger("lerobot").setLevel(logging.WARNING)
     try:
-        cfg = parse_config(list(argv))
+        # backend=serial|ray workers=N ray_address=...: the rollouts' keys (lerobot_embodied.rollouts)
+        argv, backend = split_backend_args(list(argv))
+        cfg = parse_config(argv)
     except SystemExit as e:  # draccus: --help or a parse error
         return e.code if isinstance(e.code, int) else 0
     except (CliError, ScheduleError, ValueError) as e:
         print(f"lerobot dagger: {e}", file=sys.stderr)
         return 2
     try:
-        records = run_dagger(cfg, on_round=_print_round)
-    except (DaggerRunError, ScheduleError) as e:
+        records = run_dagger(cfg, on_round=_print_round, backend=backend)
+    except (DaggerRunError, ScheduleError, BackendRefusedError) as e:
         print(f"lerobot dagger: {e}", file=sys.stderr)
         return 2
     except ExpertError as e:

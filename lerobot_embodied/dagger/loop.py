@@ -566,7 +566,7 @@ def _round_counts_from_dataset(root: Path, round_index: int) -> dict:
     }
 
 
-def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict]:
+def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None, backend=None) -> list[dict]:
     """Run (or, with ``cfg.resume``, continue) DAgger; returns the ``rounds.json`` records.
 
     Args:
@@ -574,6 +574,9 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
         on_round: optional callback ``on_round(record_dict)`` after each completed round.
         teleop: ``variant=human_gated``: a LeRobot ``Teleoperator`` instance to use instead of building one from
             ``cfg.teleop``.
+        backend: a :class:`lerobot_embodied.rollouts.backends.BackendOptions` naming ``serial`` or ``ray``: the
+            collection episodes run one by one on that backend (:mod:`lerobot_embodied.dagger.parallel`); None:
+            in this process, ``n_envs`` at a time.
 
     Raises:
         DaggerRunError: bad options; ``out`` already holds a run and ``resume`` is false.
@@ -585,6 +588,10 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
     from .plots import plot_learning_curve
 
     _validate(cfg)
+    if backend is not None and backend.kind is not None:  # rollout backends (lerobot_embodied.rollouts)
+        from .parallel import check_backend
+
+        check_backend(cfg)
     p = _paths(cfg)
     records = read_rounds(p["out"])
     recorded = check_resume(cfg, p["rounds"]) if cfg.resume else None
@@ -626,7 +633,12 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
             teleop, keys=cfg.teleop_keys, scale=cfg.teleop_scale or 1.0, offset=cfg.teleop_offset
         )
     envs = _make_envs(cfg.env, cfg.n_envs, need_expert=human is None)
+    pool = None  # a rollout backend for the collection episodes (backend=serial|ray)
     try:
+        if backend is not None and backend.kind is not None:
+            from lerobot_embodied.rollouts.backends import open_backend
+
+            pool = open_backend(backend, cfg.env, device=cfg.device)
         floor: list[bool] | None = (
             None  # the evaluation seeds' do-nothing floor, computed once when first needed
         )
@@ -635,13 +647,19 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
             t_round = time.perf_counter()
             done = episodes_per_round(p["root"]).get(r, [])
             prev_ckpt = p["ckpt"] / f"round_{r - 1}" / "pretrained_model" if r > 0 else None
-            learner = None if r == 0 else load_learner(str(prev_ckpt), cfg.env, device=cfg.device)
             if done:
                 log.info("round %d: %d episodes already in the dataset, collecting the rest", r, len(done))
             before = _round_counts_from_dataset(p["root"], r) if done else None
-            acc = collect_round(
-                cfg, r, beta, envs=envs, writer=writer, done_seeds=set(done), learner=learner, human=human
-            )
+            if pool is not None:  # the workers load the learner (shipped from prev_ckpt) themselves
+                from .parallel import collect_round_on
+
+                acc = collect_round_on(pool, cfg, r, beta, writer=writer, done_seeds=set(done),
+                                       learner_path=str(prev_ckpt) if r > 0 else None, gate=_gate(cfg, r))  # fmt: skip
+            else:
+                learner = None if r == 0 else load_learner(str(prev_ckpt), cfg.env, device=cfg.device)
+                acc = collect_round(
+                    cfg, r, beta, envs=envs, writer=writer, done_seeds=set(done), learner=learner, human=human
+                )
             t_collect = time.perf_counter() - t_round
             ckpt = p["ckpt"] / f"round_{r}" / "pretrained_model"
             t0 = time.perf_counter()
@@ -712,6 +730,8 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None) -> list[dict
             if on_round is not None:
                 on_round(records[-1])
     finally:
+        if pool is not None:
+            pool.close()
         for e in envs:
             e.close()
         if owns_teleop:

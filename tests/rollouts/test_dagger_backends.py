@@ -1,0 +1,63 @@
+"""``lerobot dagger backend=serial|ray``: collection episodes as independent units; the driver aggregates them."""
+
+import json
+
+import numpy as np
+import pytest
+from lerobot_env_embodied import FetchEnv
+from lerobot_policy_dagger import DaggerConfig
+from lerobot_policy_rh_diffusion import RhDiffusionConfig
+
+from lerobot_embodied.cli import main
+from lerobot_embodied.dagger.loop import DaggerRunConfig
+from lerobot_embodied.dagger.parallel import BackendRefusedError, check_backend
+
+TINY = ["policy.learner.type=rh_diffusion", "policy.learner.horizon=8", "policy.learner.n_action_steps=4",
+        "policy.learner.down_dims=[32,64]", "policy.learner.state_encoder_dim=32",
+        "policy.learner.diffusion_step_embed_dim=32", "policy.learner.num_inference_steps=3"]  # fmt: skip
+RUN = ["env=fetch", "env.task=FetchReach-v4", *TINY, "rounds=1", "demo_episodes=3", "episodes_per_round=3",
+       "beta=0.5", "steps_per_round=3", "batch_size=8", "eval_episodes=2", "n_envs=2",
+       "repo_id=local/dagger_backend"]  # fmt: skip
+COLUMNS = ("episode_seed", "round", "beta", "labeler", "intervention", "action", "executed_action",
+           "observation.state", "episode_index", "frame_index")  # fmt: skip
+
+
+def _config(**kw):
+    learner = RhDiffusionConfig(device="cpu", push_to_hub=False)
+    return DaggerRunConfig(env=FetchEnv(task="FetchReach-v4"), policy=DaggerConfig(learner=learner), **kw)
+
+
+def test_settings_whose_episodes_are_not_independent_are_refused():
+    with pytest.raises(BackendRefusedError, match="query_budget=10 is spent by a round's episodes in order"):
+        check_backend(_config(variant="risk_gated", query_budget=10))
+    with pytest.raises(BackendRefusedError, match="variant=human_gated runs where the person is"):
+        check_backend(_config(variant="human_gated", n_envs=1))
+    check_backend(_config(variant="risk_gated"))  # no shared budget: independent episodes
+
+
+def _dataset(out):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    hf = LeRobotDataset("local/dagger_backend", root=out / "dataset").hf_dataset.with_format(None)
+    return {c: hf[c] for c in COLUMNS}
+
+
+@pytest.mark.slow
+def test_serial_and_ray_collection_write_the_same_aggregate(tmp_path, capsys):
+    assert main(["dagger", *RUN, "backend=serial", f"out={tmp_path / 'serial'}"]) == 0
+    assert main(["dagger", *RUN, "backend=ray", "workers=2", f"out={tmp_path / 'ray'}"]) == 0
+    assert main(["dagger", *RUN, f"out={tmp_path / 'default'}"]) == 0  # n_envs at a time, in this process
+    serial, ray, default = (_dataset(tmp_path / b) for b in ("serial", "ray", "default"))
+    assert len(serial["round"]) == 300  # 3 demos + 3 mixture episodes of 50 steps
+    for c in COLUMNS:  # frame by frame, provenance included, in the same episode order
+        assert ray[c] == serial[c], c
+    rounds = [json.loads((tmp_path / b / "rounds.json").read_text())["rounds"] for b in ("serial", "ray")]
+    for key in ("expert_labels_total", "expert_executed", "rollout_success_rate", "eval_successes"):
+        assert [r[key] for r in rounds[0]] == [r[key] for r in rounds[1]], key
+    # Round 0 is the expert alone: the default path's demonstrations are the same frames.
+    first = np.array(default["round"]).ravel() == 0
+    for c in ("action", "observation.state", "episode_seed"):
+        assert np.array_equal(np.array(default[c])[first], np.array(serial[c])[first]), c
+    # Round 1 mixes in the learner: its actions were executed (the learner ran on the workers).
+    mixed = (np.array(ray["round"]).ravel() == 1) & ~np.array(ray["intervention"]).ravel().astype(bool)
+    assert mixed.any()
