@@ -212,9 +212,11 @@ class SerialRollouts:
         self.worker = RolloutWorker(env_cfg, device=device, threads=None)
 
     def prepare(self, specs: Iterable[str]) -> None:
-        """Load the policies ``specs`` now, so a bad checkpoint fails before any episode runs."""
+        """Load the policies ``specs`` and build the env now, so a bad checkpoint fails before any episode runs
+        (and the episodes' time is theirs alone)."""
         for spec in specs:
             self.worker.policy(spec)
+        self.worker.env  # noqa: B018 - built on first use
 
     def map(self, tasks: Iterable[EpisodeTask]) -> Iterator[tuple[EpisodeTask, dict]]:
         """``(task, record)`` for each task, in order (a generator: closing it stops before the next episode)."""

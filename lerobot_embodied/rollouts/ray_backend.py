@@ -52,8 +52,10 @@ class _Actor:
         return os.getpid()
 
     def load(self, spec: str, shipped: list) -> int:
-        """Load policy ``spec`` now (``shipped``: ``[ObjectRef of {file: bytes}]`` or ``[]``); returns the pid."""
+        """Load policy ``spec`` and build the env now (``shipped``: ``[ObjectRef of {file: bytes}]`` or ``[]``);
+        returns the pid."""
         self.worker.policy(spec, ray.get(shipped[0]) if shipped else None)
+        self.worker.env  # noqa: B018 - built on first use
         return os.getpid()
 
     def run(self, task: EpisodeTask, shipped: list) -> tuple[dict, int]:
@@ -135,8 +137,8 @@ class RayRollouts:
         return list(self._pids)
 
     def prepare(self, specs: Iterable[str]) -> None:
-        """Ship the policies ``specs`` (local folders as bytes, ids as they are) and load them on every worker, so a
-        bad checkpoint fails before any episode runs."""
+        """Ship the policies ``specs`` (local folders as bytes, ids as they are) and load them (and the env) on every
+        worker, so a bad checkpoint fails before any episode runs."""
         for spec in specs:
             if spec in self._shipped:
                 continue
