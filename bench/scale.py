@@ -155,8 +155,8 @@ def render(doc: dict, command: str, date: str, load: tuple[float, float]) -> str
     lines += [
         "",
         f"workers=2 over workers=1: **{doc['speedup_2_over_1']:.2f}x** (per round: "
-        f"{', '.join(f'{x:.2f}' for x in doc['speedups'])}); {verdict} the {TARGET}x target. workers=1 over serial "
-        f"(Ray's per-episode overhead): {doc['ray1_over_serial']:.2f}x. Ray start-up with 2 workers: "
+        f"{', '.join(f'{x:.2f}' for x in doc['speedups'])}); {verdict} the {TARGET}x target. workers=1 over serial: "
+        f"{doc['ray1_over_serial']:.2f}x (below 1: Ray's cost per episode; the episode loop is the same). Ray start-up with 2 workers: "
         f"{st['workers=2']:.1f} s against {st['serial']:.1f} s to load the policy serially.",
         "",
         end_marker(SECTION),

@@ -3,6 +3,7 @@ worker process, which imports torch and LeRobot again)."""
 
 import os
 import signal
+from pathlib import Path
 
 import pytest
 from lerobot_env_embodied import FetchEnv
@@ -41,10 +42,16 @@ def test_a_worker_killed_mid_episode_has_its_episode_retried_and_counted_once(tm
 
 
 def test_compare_on_ray_writes_the_serial_records(reach_checkpoint, tmp_path):
+    """Arm a a checkpoint folder (shipped to the workers), arm b a Hub-style cache id (resolved by each worker)."""
+    from lerobot_embodied import hub
+
     env_cfg = FetchEnv(task="FetchReach-v4")
     other = save_tiny_rh_diffusion(tmp_path / "b" / "pretrained_model", env_cfg, num_inference_steps=2)
-    base = [f"policy_a={reach_checkpoint}", f"policy_b={other}", "env=fetch", "env.task=FetchReach-v4",
-            "trials=3", "seed=40"]  # fmt: skip
+    files = {f.name: f for f in Path(other).iterdir() if f.is_file()}
+    # into $HF_HOME (the test's own cache), which the local workers inherit
+    hub.push_folder(files, "rollouts-test/tiny_b")
+    base = [f"policy_a={reach_checkpoint}", "policy_b=rollouts-test/tiny_b", "env=fetch",
+            "env.task=FetchReach-v4", "trials=3", "seed=40"]  # fmt: skip
     assert compare_main([*base, f"out={tmp_path / 'serial'}"]) == 0
     assert compare_main([*base, "backend=ray", "workers=2", f"out={tmp_path / 'ray'}"]) == 0
     serial = {(r["block"], r["arm"]): r for r in read_episodes(tmp_path / "serial" / "episodes.jsonl")}
