@@ -22,6 +22,7 @@ import argparse
 import datetime as dt
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -62,6 +63,8 @@ def make_checkpoint(task: str, work: Path) -> str:
 
 def measure(name: str, backend: list[str], policy: str, task: str, episodes: int, out: Path) -> dict:
     """One ``lerobot eval`` run on ``backend`` tokens; its summary plus process wall-clock and the load."""
+    if out.exists():  # a previous run's folder: lerobot eval would resume it and run nothing
+        shutil.rmtree(out)
     load = os.getloadavg()[0]
     wall = _run([LERO, "eval", *backend, f"policy.path={policy}", "env=fetch", f"env.task={task}",
                  f"eval.n_episodes={episodes}", "seed=1000", f"output_dir={out}"], out.with_suffix(".log"))  # fmt: skip
