@@ -418,6 +418,16 @@ def _generic_rows(name: str) -> Callable[[Path], list[Row]]:
     return rows
 
 
+def _scale_args(a, w):
+    """bench/scale.py trains its own checkpoint (demos + 2000 steps) in ``w/scale``, then 3 evals per round."""
+    common = ["--work", str(w / "scale")]
+    return (
+        [*common, "--episodes", "4", "--rounds", "1"]
+        if a.quick
+        else [*common, "--episodes", "40", "--rounds", "2"]
+    )
+
+
 BENCHES = [
     Bench("env_throughput", "env_throughput.py", _env_args, _env_rows, 600),
     Bench("rh_diffusion", "rh_diffusion.py", _rh_args, _rh_rows, 900),
@@ -427,6 +437,7 @@ BENCHES = [
     Bench("action_tokenizers", "action_tokenizers.py", _tok_args, _tok_rows, 900),
     Bench("dagger", "dagger.py", _dagger_args, _dagger_rows, 1500),
     Bench("tok_vla", "tok_vla.py", _tok_vla_args, _generic_rows("tok_vla"), 900),
+    Bench("scale", "scale.py", _scale_args, _generic_rows("scale"), 1800),
 ]
 #: Scripts with no entry above (e.g. a new bench/tok_vla.py) run with their own defaults; when a script accepts
 #: ``--json PATH`` its ``{"rows": [{measure, ours, reference, ratio, note}]}`` goes into the table, otherwise only its

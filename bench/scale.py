@@ -2,6 +2,7 @@
 
     python bench/scale.py [--policy DIR] [--task FetchPush-v4] [--episodes 40] [--rounds 2] [--work DIR]
                           [--json PATH] [--write-results]
+    python bench/scale.py --render A.json B.json --write-results    # the section from several runs' JSON
 
 Each measurement is one ``lerobot eval backend=... policy.path=DIR env=fetch env.task=TASK eval.n_episodes=N``
 process (what a user runs), reading its ``summary.json``: ``run_s`` (the episodes, from the first task handed out
@@ -129,42 +130,52 @@ def run(args: argparse.Namespace) -> dict:
     return doc
 
 
-def render(doc: dict, command: str, date: str, load: tuple[float, float]) -> str:
-    """The RESULTS.md section."""
+def _run_text(doc: dict) -> list[str]:
+    """One run's paragraph, table and ratios (``doc``: a ``--json`` document)."""
     eps, st, ps = doc["episodes_per_s"], doc["startup_s"], doc["process_s"]
     verdict = "meets" if doc["speedup_2_over_1"] >= TARGET else "misses"
+    per = "; ".join(f"{k} {', '.join(f'{x:.2f}' for x in v)}" for k, v in doc["loads"].items())
     lines = [
-        begin_marker(SECTION, "python bench/scale.py --write-results"),
-        "",
-        "## Scaling out: evaluation episodes/s on Ray workers",
-        "",
-        f"Command: `{command}`; {date}; {os.cpu_count()} visible cores (shared with other work), one torch thread "
-        f"per process; 1-min load {load[0]:.2f} at the start and {load[1]:.2f} at the end (per measurement: "
-        + "; ".join(f"{k} {', '.join(f'{x:.2f}' for x in v)}" for k, v in doc["loads"].items())
-        + ").",
-        "",
-        f"Each cell is the median over {doc['rounds']} round(s) of one `lerobot eval backend=...` process on "
-        f"{doc['episodes']} {doc['task']} episodes (seeds 1000..{999 + doc['episodes']}) of a 2000-step rh_diffusion "
-        f"(success {doc['success']}); rounds run serial, workers=1, workers=2 in turn. Episodes/s: the episodes "
-        "alone; start-up: ray.init, the actors and every worker loading the policy (serial: loading it in the "
-        "process); process: the whole command, imports included. Every run's per-episode records are "
-        f"{'identical seed by seed' if doc['same_records'] else 'NOT identical (a bug)'}.",
+        f"Command: `{doc['command']}`; {doc['date']}; {doc.get('cpus', os.cpu_count())} visible cores (shared with "
+        f"other work), one torch thread per process; 1-min load {doc['load'][0]:.2f} at the start and "
+        f"{doc['load'][1]:.2f} at the end (per measurement: {per}). {doc['episodes']} {doc['task']} episodes "
+        f"(seeds 1000..{999 + doc['episodes']}) per measurement, {doc['rounds']} round(s); success "
+        f"{doc['success']}; per-episode records "
+        f"{'identical seed by seed in every run' if doc['same_records'] else 'NOT identical (a bug)'}.",
         "",
         "| backend | episodes/s | start-up s | process s |",
         "|---|---|---|---|",
     ]
-    for k in eps:
-        lines.append(f"| {k} | {eps[k]:.3f} | {st[k]:.1f} | {ps[k]:.1f} |")
+    lines += [f"| {k} | {eps[k]:.3f} | {st[k]:.1f} | {ps[k]:.1f} |" for k in eps]
     lines += [
         "",
         f"workers=2 over workers=1: **{doc['speedup_2_over_1']:.2f}x** (per round: "
         f"{', '.join(f'{x:.2f}' for x in doc['speedups'])}); {verdict} the {TARGET}x target. workers=1 over serial: "
-        f"{doc['ray1_over_serial']:.2f}x (below 1: Ray's cost per episode; the episode loop is the same). Ray start-up with 2 workers: "
-        f"{st['workers=2']:.1f} s against {st['serial']:.1f} s to load the policy serially.",
-        "",
-        end_marker(SECTION),
+        f"{doc['ray1_over_serial']:.2f}x (below 1: Ray's cost per episode; the episode loop is the same). Ray "
+        f"start-up with 2 workers: {st['workers=2']:.1f} s against {st['serial']:.1f} s to load the policy serially.",
         "",
     ]
+    return lines
+
+
+def render(docs: list[dict]) -> str:
+    """The RESULTS.md section: every run in ``docs`` (``--json`` documents), oldest first."""
+    lines = [
+        begin_marker(
+            SECTION, "python bench/scale.py --write-results (or --render A.json B.json --write-results)"
+        ),
+        "",
+        "## Scaling out: evaluation episodes/s on Ray workers",
+        "",
+        "Each cell is the median over rounds of one `lerobot eval backend=...` process (rounds run serial, "
+        "workers=1, workers=2 in turn) on a 2000-step rh_diffusion. Episodes/s: the episodes alone; start-up: "
+        "ray.init, the actors and every worker loading the policy (serial: loading it in the process); process: the "
+        "whole command, imports included.",
+        "",
+    ]
+    for doc in docs:
+        lines += _run_text(doc)
+    lines += [end_marker(SECTION), ""]
     return "\n".join(lines)
 
 
@@ -178,27 +189,33 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--work", help="working folder (default: a new temporary one)")
     p.add_argument("--json", help="also write the measurements to this JSON file (for bench/run_all.py)")
     p.add_argument("--write-results", action="store_true", help=f"write the {SECTION} section of {RESULTS}")
+    p.add_argument("--render", nargs="+", metavar="JSON",
+                   help="run nothing: rebuild the section from these --json files (with --write-results)")  # fmt: skip
     args = p.parse_args(argv)
-    load0 = os.getloadavg()[0]
-    doc = run(args)
-    load1 = os.getloadavg()[0]
-    print(f"episodes/s: serial {doc['episodes_per_s']['serial']:.3f}, workers=1 {doc['episodes_per_s']['workers=1']:.3f}, "
-          f"workers=2 {doc['episodes_per_s']['workers=2']:.3f}; workers=2 / workers=1 = {doc['speedup_2_over_1']:.2f}x "
-          f"(target {TARGET}); start-up s: serial {doc['startup_s']['serial']:.1f}, workers=1 "
-          f"{doc['startup_s']['workers=1']:.1f}, workers=2 {doc['startup_s']['workers=2']:.1f}; "
-          f"records identical: {doc['same_records']}; 1-min load {load0:.2f} -> {load1:.2f}")  # fmt: skip
-    command = "python bench/scale.py " + " ".join(argv if argv is not None else sys.argv[1:])
-    date = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    if args.json:
-        Path(args.json).write_text(json.dumps({**doc, "command": command.strip(), "date": date,
-                                               "load": [load0, load1]}, indent=1))  # fmt: skip
+    if args.render:
+        docs = [json.loads(Path(f).read_text()) for f in args.render]
+        same = all(d["same_records"] for d in docs)
+    else:
+        load0 = os.getloadavg()[0]
+        doc = run(args)
+        load1 = os.getloadavg()[0]
+        eps, st = doc["episodes_per_s"], doc["startup_s"]
+        print(f"episodes/s: serial {eps['serial']:.3f}, workers=1 {eps['workers=1']:.3f}, workers=2 "
+              f"{eps['workers=2']:.3f}; workers=2 / workers=1 = {doc['speedup_2_over_1']:.2f}x (target {TARGET}); "
+              f"start-up s: serial {st['serial']:.1f}, workers=1 {st['workers=1']:.1f}, workers=2 "
+              f"{st['workers=2']:.1f}; records identical: {doc['same_records']}; 1-min load {load0:.2f} -> "
+              f"{load1:.2f}")  # fmt: skip
+        command = "python bench/scale.py " + " ".join(argv if argv is not None else sys.argv[1:])
+        doc.update(command=command.strip(), date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+                   load=[load0, load1], cpus=os.cpu_count())  # fmt: skip
+        if args.json:
+            Path(args.json).write_text(json.dumps(doc, indent=1))
+        docs, same = [doc], doc["same_records"]
     if args.write_results:
         text = RESULTS.read_text() if RESULTS.exists() else ""
-        RESULTS.write_text(
-            write_marked_section(text, SECTION, render(doc, command.strip(), date, (load0, load1)))
-        )
+        RESULTS.write_text(write_marked_section(text, SECTION, render(docs)))
         print(f"wrote the {SECTION} section of {RESULTS}")
-    return 0 if doc["same_records"] else 1
+    return 0 if same else 1
 
 
 if __name__ == "__main__":

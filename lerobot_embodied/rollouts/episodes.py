@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import shutil
 import tempfile
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
@@ -34,7 +35,8 @@ class EpisodeTask:
         seed: the env's reset seed (and LeRobot's ``set_seed`` before the episode).
         policy: the acting policy: a ``pretrained_model`` folder or a Hub-style cache id (``None``: no policy,
             e.g. DAgger's pure-expert demonstrations).
-        runner: ``module:function`` turning ``(worker, task)`` into a JSON-able record (default :func:`eval_task`).
+        runner: ``module:function`` turning ``(worker, task)`` into a record of plain values (default
+            :func:`eval_task`, whose records are JSON; DAgger's carry the episode's frames).
         options: what else the runner needs (plain values; DAgger's beta, round, provenance).
     """
 
@@ -156,8 +158,14 @@ class RolloutWorker:
         if spec not in self._policies:
             from lerobot_embodied.loading import load_policy
 
-            path = materialize(files) if files is not None else spec
-            self._policies[spec] = load_policy(path, self.env_cfg, device=self.device)
+            if files is None:
+                self._policies[spec] = load_policy(spec, self.env_cfg, device=self.device)
+            else:
+                path = materialize(files)
+                try:  # the policy and its processors hold everything once built: the copy can go
+                    self._policies[spec] = load_policy(path, self.env_cfg, device=self.device)
+                finally:
+                    shutil.rmtree(Path(path).parent, ignore_errors=True)
         return self._policies[spec]
 
     def has_policy(self, spec: str) -> bool:

@@ -33,6 +33,8 @@ from .episodes import EpisodeTask, RolloutWorker, check_unique
 
 #: Restarts of one actor (and retries of the task it was running) before its death is the caller's error.
 MAX_RESTARTS = 3
+#: Niceness of a local Ray's workers (Ray's default is 15; a cluster keeps its own: RAY_worker_niceness=0 ray start).
+WORKER_NICENESS = 0
 #: Environment variables every worker gets on a cluster (a local cluster inherits the driver's environment).
 WORKER_ENV = ("HF_HUB_OFFLINE", "MUJOCO_GL", "OMP_NUM_THREADS", "WANDB_MODE", "TOKENIZERS_PARALLELISM")
 
@@ -105,6 +107,9 @@ class RayRollouts:
                 include_dashboard=False,
                 log_to_driver=False,
                 configure_logging=False,
+                # Ray nices its workers to 15 by default; these workers do the job's work (what the serial backend
+                # does at the driver's priority), and niced they get almost no CPU on a host that is busy.
+                _system_config={"worker_niceness": WORKER_NICENESS} if address is None else None,
             )
         options: dict = {"num_cpus": 1, "max_restarts": max_restarts, "max_task_retries": max_restarts}
         if address is not None:  # a cluster's nodes have their own environment: give them the suite's

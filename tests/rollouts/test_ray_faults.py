@@ -26,6 +26,8 @@ def test_a_worker_killed_mid_episode_has_its_episode_retried_and_counted_once(tm
         expected = {t.key: r for t, r in serial.map(tasks)}
     pool = RayRollouts(env_cfg, workers=2)
     try:
+        # at the driver's priority, not Ray's default niceness 15 (starved on a busy host)
+        assert [os.getpriority(os.PRIO_PROCESS, p) for p in pool.worker_pids()] == [0, 0]
         got, killed = {}, None
         for i, (task, rec) in enumerate(pool.map(tasks)):
             assert task.key not in got  # each key once
