@@ -51,6 +51,34 @@ def _run(cmd: list[str], log: Path) -> float:
     return time.perf_counter() - t0
 
 
+def _spin(n: int) -> int:
+    """CPU-bound plain Python: ``n`` multiply-adds."""
+    x = 0
+    for i in range(n):
+        x += i * i
+    return x
+
+
+def host_parallelism(n: int = 20_000_000) -> float:
+    """The host's parallel capacity now: throughput of 2 concurrent CPU-bound processes over 1 (2.0: two free
+    cores; 1.0: one core's worth of CPU left by other work). A control beside the Ray ratio, not part of it."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")  # no imports to repeat: the processes start at once
+
+    def timed(k: int) -> float:
+        procs = [ctx.Process(target=_spin, args=(n,)) for _ in range(k)]
+        t0 = time.perf_counter()
+        for proc in procs:
+            proc.start()
+        for proc in procs:
+            proc.join()
+        return time.perf_counter() - t0
+
+    one = timed(1)
+    return 2 * one / timed(2)
+
+
 def make_checkpoint(task: str, work: Path) -> str:
     """100 expert demos of ``task`` and 2000 steps of rh_diffusion on them; the checkpoint folder."""
     data, out = work / "demos", work / "train"
@@ -85,6 +113,7 @@ def run(args: argparse.Namespace) -> dict:
     sides = {"serial": ["backend=serial"], "workers=1": ["backend=ray", "workers=1"],
              "workers=2": ["backend=ray", "workers=2"]}  # fmt: skip
     runs: dict[str, list[dict]] = {k: [] for k in sides}
+    control: list[float] = []  # host_parallelism() after each round
     for r in range(args.rounds):
         for name, tokens in sides.items():
             m = measure(
@@ -95,6 +124,9 @@ def run(args: argparse.Namespace) -> dict:
                   f"{args.episodes}), start-up {s['startup_s']:.1f} s, process {m['wall_s']:.1f} s, "
                   f"1-min load {m['load']:.2f}", flush=True)  # fmt: skip
             runs[name].append(m)
+        control.append(host_parallelism())
+        print(f"round {r} control  : 2 CPU-bound processes ran {control[-1]:.2f}x one process's throughput "
+              "(2.0 = two free cores)", flush=True)  # fmt: skip
     reference = runs["serial"][0]["records"]
     same = all(m["records"] == reference for ms in runs.values() for m in ms)
 
@@ -103,7 +135,10 @@ def run(args: argparse.Namespace) -> dict:
 
     speedups = [b["summary"]["episodes_per_s"] / a["summary"]["episodes_per_s"]
                 for a, b in zip(runs["workers=1"], runs["workers=2"])]  # fmt: skip
+    from lerobot_embodied.rollouts.ray_backend import WORKER_NICENESS
+
     doc = {
+        "worker_niceness": WORKER_NICENESS,  # of the local Ray's workers (Ray's own default: 15)
         "policy": policy,
         "task": args.task,
         "episodes": args.episodes,
@@ -117,6 +152,7 @@ def run(args: argparse.Namespace) -> dict:
         "speedup_2_over_1": statistics.median(speedups),
         "speedups": speedups,
         "ray1_over_serial": med("workers=1", "episodes_per_s") / med("serial", "episodes_per_s"),
+        "host_parallelism": control,
     }
     eps = doc["episodes_per_s"]
     doc["rows"] = [  # run_all's generic table: ratio = ours / reference, > 1 better
@@ -140,7 +176,7 @@ def _run_text(doc: dict) -> list[str]:
         f"other work), one torch thread per process; 1-min load {doc['load'][0]:.2f} at the start and "
         f"{doc['load'][1]:.2f} at the end (per measurement: {per}). {doc['episodes']} {doc['task']} episodes "
         f"(seeds 1000..{999 + doc['episodes']}) per measurement, {doc['rounds']} round(s); success "
-        f"{doc['success']}; per-episode records "
+        f"{doc['success']}; Ray workers at niceness {doc.get('worker_niceness', 'unrecorded')}; per-episode records "
         f"{'identical seed by seed in every run' if doc['same_records'] else 'NOT identical (a bug)'}.",
         "",
         "| backend | episodes/s | start-up s | process s |",
@@ -152,9 +188,12 @@ def _run_text(doc: dict) -> list[str]:
         f"workers=2 over workers=1: **{doc['speedup_2_over_1']:.2f}x** (per round: "
         f"{', '.join(f'{x:.2f}' for x in doc['speedups'])}); {verdict} the {TARGET}x target. workers=1 over serial: "
         f"{doc['ray1_over_serial']:.2f}x (below 1: Ray's cost per episode; the episode loop is the same). Ray "
-        f"start-up with 2 workers: {st['workers=2']:.1f} s against {st['serial']:.1f} s to load the policy serially.",
+        f"start-up with 2 workers: {st['workers=2']:.1f} s against {st['serial']:.1f} s to load the policy serially."
+        + (f" Control, after each round: 2 CPU-bound plain-Python processes ran "
+           f"{', '.join(f'{x:.2f}' for x in doc['host_parallelism'])}x one process's throughput (2.0 = two free "
+           "cores)." if doc.get("host_parallelism") else " (No control of the host's parallel capacity in this run.)"),
         "",
-    ]
+    ]  # fmt: skip
     return lines
 
 
