@@ -187,7 +187,7 @@ def _run_text(doc: dict) -> list[str]:
         "",
         f"workers=2 over workers=1: **{doc['speedup_2_over_1']:.2f}x** (per round: "
         f"{', '.join(f'{x:.2f}' for x in doc['speedups'])}); {verdict} the {TARGET}x target. workers=1 over serial: "
-        f"{doc['ray1_over_serial']:.2f}x (below 1: Ray's cost per episode; the episode loop is the same). Ray "
+        f"{doc['ray1_over_serial']:.2f}x (the episode loop is the same: below 1 is Ray's cost per episode, or load that hit one measurement more than the other). Ray "
         f"start-up with 2 workers: {st['workers=2']:.1f} s against {st['serial']:.1f} s to load the policy serially."
         + (f" Control, after each round: 2 CPU-bound plain-Python processes ran "
            f"{', '.join(f'{x:.2f}' for x in doc['host_parallelism'])}x one process's throughput (2.0 = two free "
@@ -209,7 +209,8 @@ def render(docs: list[dict]) -> str:
         "Each cell is the median over rounds of one `lerobot eval backend=...` process (rounds run serial, "
         "workers=1, workers=2 in turn) on a 2000-step rh_diffusion. Episodes/s: the episodes alone; start-up: "
         "ray.init, the actors and every worker loading the policy (serial: loading it in the process); process: the "
-        "whole command, imports included.",
+        "whole command, imports included. A run's ratio is the median of its rounds' ratios; the per-round ratios "
+        "and the 1-min load at each measurement say how much other work on the shared cores moved it.",
         "",
     ]
     for doc in docs:
