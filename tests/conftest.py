@@ -119,3 +119,13 @@ def tiny_checkpoint(tmp_path_factory):
         return cache[key]
 
     return train
+
+
+@pytest.fixture(scope="session")
+def reach_checkpoint(tmp_path_factory):
+    """A tiny untrained rh_diffusion for FetchReach-v4 (a few ms per plan), saved as lerobot-train saves one."""
+    from lerobot_env_embodied import FetchEnv
+    from rollout_helpers import save_tiny_rh_diffusion
+
+    out = tmp_path_factory.mktemp("rollouts_rh") / "pretrained_model"
+    return save_tiny_rh_diffusion(out, FetchEnv(task="FetchReach-v4"))

@@ -51,3 +51,24 @@ class Trained:
     def pretrained(self) -> Path:
         """The ``pretrained_model`` folder of the last step's checkpoint."""
         return self.out / "checkpoints" / f"{self.steps:06d}" / "pretrained_model"
+
+
+def save_untrained(cfg, env_cfg, out) -> Path:
+    """Write ``out`` as lerobot-train's ``pretrained_model`` for ``env_cfg``: config, weights (``torch.manual_seed(0)``
+    init), processors with identity normalization statistics."""
+    import torch
+    from lerobot.configs.types import FeatureType
+    from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+    torch.manual_seed(0)  # weight init
+    policy = make_policy(cfg, env_cfg=env_cfg)
+    policy.save_pretrained(out)
+    stats = {}
+    for key, ft in {**cfg.input_features, **cfg.output_features}.items():
+        if ft.type is not FeatureType.VISUAL:
+            one = torch.ones(ft.shape)
+            stats[key] = {"mean": 0 * one, "std": one, "min": -one, "max": one}
+    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+    return Path(out)

@@ -10,8 +10,7 @@ import math
 import pytest
 import torch
 from dagger_helpers import TINY_LEARNER_FIELDS
-from lerobot.configs.types import FeatureType
-from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot.policies.factory import make_policy
 from lerobot.utils.random_utils import set_seed
 from lerobot_env_embodied import FetchEnv
 from lerobot_policy_dagger import DaggerConfig
@@ -19,6 +18,7 @@ from lerobot_policy_mlp import MlpConfig
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
 from lerobot_policy_tok_vla import TokVLAConfig
 from rerun_readback import rrd_rows
+from tiny import save_untrained
 
 from lerobot_embodied.viz import planned_chunk, planned_tokens, record_rollout
 
@@ -52,23 +52,6 @@ def _case(policy_type: str):
         push_to_hub=False,
     )
     return cfg, env, 4, 2
-
-
-def save_untrained(cfg, env_cfg, out):
-    """Write ``out`` as lerobot-train's ``pretrained_model``: config, weights, processors (identity statistics)."""
-    torch.manual_seed(0)  # weight init
-    policy = make_policy(cfg, env_cfg=env_cfg)
-    policy.save_pretrained(out)
-    features = {**cfg.input_features, **cfg.output_features}
-    stats = {}
-    for key, ft in features.items():
-        if ft.type is not FeatureType.VISUAL:
-            one = torch.ones(ft.shape)
-            stats[key] = {"mean": 0 * one, "std": one, "min": -one, "max": one}
-    pre, post = make_pre_post_processors(cfg, dataset_stats=stats)
-    pre.save_pretrained(out)
-    post.save_pretrained(out)
-    return out
 
 
 @pytest.mark.parametrize("policy_type", ["rh_diffusion", "tok_vla", "dagger", "mlp"])
