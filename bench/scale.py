@@ -32,12 +32,14 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import BIN, begin_marker, end_marker, subprocess_env, write_marked_section  # the bench folder
+from _common import BIN, subprocess_env, write_results_block  # the bench folder
 
 BENCH = Path(__file__).resolve().parent
 RESULTS = BENCH / "RESULTS.md"
 SECTION = "scale"
 TARGET = 1.6
+#: The command the generated block names.
+COMMAND = "python bench/scale.py --write-results (or --render A.json B.json --write-results)"
 LERO = str(BIN / "lerobot")
 
 
@@ -200,10 +202,6 @@ def _run_text(doc: dict) -> list[str]:
 def render(docs: list[dict]) -> str:
     """The RESULTS.md section: every run in ``docs`` (``--json`` documents), oldest first."""
     lines = [
-        begin_marker(
-            SECTION, "python bench/scale.py --write-results (or --render A.json B.json --write-results)"
-        ),
-        "",
         "## Scaling out: evaluation episodes/s on Ray workers",
         "",
         "Each cell is the median over rounds of one `lerobot eval backend=...` process (rounds run serial, "
@@ -215,7 +213,6 @@ def render(docs: list[dict]) -> str:
     ]
     for doc in docs:
         lines += _run_text(doc)
-    lines += [end_marker(SECTION), ""]
     return "\n".join(lines)
 
 
@@ -252,8 +249,7 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.json).write_text(json.dumps(doc, indent=1))
         docs, same = [doc], doc["same_records"]
     if args.write_results:
-        text = RESULTS.read_text() if RESULTS.exists() else ""
-        RESULTS.write_text(write_marked_section(text, SECTION, render(docs)))
+        write_results_block(SECTION, COMMAND, render(docs), path=RESULTS)
         print(f"wrote the {SECTION} section of {RESULTS}")
     return 0 if same else 1
 
