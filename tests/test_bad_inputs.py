@@ -291,7 +291,7 @@ ROWS = [
         lambda t: ["eval", f"policy.path={t / 'nope'}", "env=fetch", "env.task=FetchReach-v4"],
         2, "policy.path does not exist"),
     Row("record episodes=abc names the key", lambda t: _rec("episodes=abc", f"root={t / 'r'}"),
-        2, "invalid value for `episodes`"),
+        2, "episodes='abc': Couldn't parse 'abc' into an int"),
     Row("compare with a negative seed", lambda t: _compare(t, "seed=-3"), 2, "`seed` must be >= 0"),
     Row("compare over a torn compare_config.json names the file", _torn_compare_config,
         2, "malformed JSON in"),
