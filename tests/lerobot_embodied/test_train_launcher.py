@@ -106,3 +106,27 @@ def test_two_ranks_of_batch_b_train_like_one_process_of_batch_2b(tmp_path, recor
     gap = max(float((two[k] - one[k]).abs().max()) for k in one)
     moved = max(float((one[k] - first[k]).abs().max()) for k in one)
     assert gap < 1e-6 and moved > 1e-3, (gap, moved)  # the same steps, and the steps did something
+
+
+@pytest.mark.slow  # two tok_vla ranks (each builds the tiny VLM), ~2-3 min on 2 cores
+@pytest.mark.timeout(900)
+def test_tok_vla_trains_as_two_ddp_ranks(tmp_path):
+    """DDP raises on the second step when a parameter got no gradient in the first (unused parameters): two steps
+    of two tok_vla ranks finishing says every parameter is used, and rank 0's checkpoint loads."""
+    from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
+    from tok_vla_helpers import make_pixel_dataset
+
+    root = make_pixel_dataset(tmp_path / "ds")
+    out = tmp_path / "out"
+    proc = subprocess.run(
+        [str(BIN / "lerobot"), "train", "launcher=accelerate", "num_processes=2", "policy=tok_vla",
+         "policy.device=cpu", "policy.chunk_size=8", "policy.n_action_steps=4", "dataset.repo_id=local/tok_px",
+         f"dataset.root={root}", "steps=2", "batch_size=4", "save_freq=2", "log_freq=1", "num_workers=0",
+         f"output_dir={out}"],
+        env={**os.environ, "OMP_NUM_THREADS": "1"}, capture_output=True, text=True, timeout=800,
+    )  # fmt: skip
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-3000:]
+    assert "Effective batch size: 4 x 2 = 8" in log  # two ranks
+    policy = TokVLAPolicy.from_pretrained(out / "checkpoints" / "000002" / "pretrained_model")
+    assert policy.config.chunk_size == 8
