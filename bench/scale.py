@@ -95,6 +95,10 @@ def make_checkpoint(task: str, work: Path) -> str:
 def measure(name: str, backend: list[str], policy: str, task: str, episodes: int, out: Path) -> dict:
     """One ``lerobot eval`` run on ``backend`` tokens; its summary plus process wall-clock and the load."""
     if out.exists():  # a previous run's folder: lerobot eval would resume it and run nothing
+        if not (out / "eval_config.json").is_file():
+            raise SystemExit(
+                f"{out} exists but is not an earlier measurement (no eval_config.json): pass a new --work."
+            )
         shutil.rmtree(out)
     load = os.getloadavg()[0]
     wall = _run([LERO, "eval", *backend, f"policy.path={policy}", "env=fetch", f"env.task={task}",
