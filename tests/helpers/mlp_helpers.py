@@ -1,37 +1,22 @@
 """Helpers of the mlp tests: tiny configs and random normalized observations / training batches."""
 
 import torch
-from lerobot.configs.types import FeatureType, PolicyFeature
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import ACTION
 from lerobot_policy_mlp import MlpConfig
-
-STATE_DIM, ENV_DIM, ACTION_DIM = 4, 3, 2
+from tiny import ACTION_DIM, ENV_DIM, STATE_DIM, observation, state_features  # noqa: F401  (re-exported)
 
 
 def tiny_config(**overrides) -> MlpConfig:
     """A small state + env-state config (2 x 32 hidden units), per-step unless overridden."""
     kwargs = {
-        "input_features": {
-            OBS_STATE: PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
-            OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
-        },
-        "output_features": {ACTION: PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
+        "input_features": state_features()[0],
+        "output_features": state_features()[1],
         "hidden_dims": (32, 32),
         "device": "cpu",
         "push_to_hub": False,
     }
     kwargs.update(overrides)
     return MlpConfig(**kwargs)
-
-
-def observation(batch_size: int = 2, seed: int = 0, history: int | None = None) -> dict[str, torch.Tensor]:
-    """Random normalized observation: (B, D) or, with `history`, (B, history, D)."""
-    g = torch.Generator().manual_seed(seed)
-    lead = (batch_size,) if history is None else (batch_size, history)
-    return {
-        OBS_STATE: torch.rand((*lead, STATE_DIM), generator=g) * 2 - 1,
-        OBS_ENV_STATE: torch.rand((*lead, ENV_DIM), generator=g) * 2 - 1,
-    }
 
 
 def training_batch(config: MlpConfig, batch_size: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:

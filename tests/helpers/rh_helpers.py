@@ -4,38 +4,22 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
-from tiny import TINY_RH_DIFFUSION
-
-STATE_DIM, ENV_DIM, ACTION_DIM = 4, 3, 2
+from tiny import ACTION_DIM, ENV_DIM, STATE_DIM, TINY_RH_DIFFUSION, observation, state_features
 
 
 def tiny_config(**overrides) -> RhDiffusionConfig:
     """A small state + env-state config (H=8, Ta=4, To=2) that samples in a few ms."""
     kwargs = {
-        "input_features": {
-            OBS_STATE: PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
-            OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (ENV_DIM,)),
-        },
-        "output_features": {ACTION: PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
+        "input_features": state_features()[0],
+        "output_features": state_features()[1],
         **TINY_RH_DIFFUSION,
         "device": "cpu",
         "push_to_hub": False,
     }
     kwargs.update(overrides)
     return RhDiffusionConfig(**kwargs)
-
-
-def observation(batch_size: int = 2, seed: int = 0, history: int | None = None) -> dict[str, torch.Tensor]:
-    """Random normalized observation: (B, D) or, with `history`, (B, history, D)."""
-    g = torch.Generator().manual_seed(seed)
-    lead = (batch_size,) if history is None else (batch_size, history)
-    return {
-        OBS_STATE: torch.rand((*lead, STATE_DIM), generator=g) * 2 - 1,
-        OBS_ENV_STATE: torch.rand((*lead, ENV_DIM), generator=g) * 2 - 1,
-    }
 
 
 def training_batch(config: RhDiffusionConfig, batch_size: int = 4, seed: int = 0) -> dict[str, torch.Tensor]:

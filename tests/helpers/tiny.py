@@ -18,6 +18,33 @@ TINY_RH_DIFFUSION: dict[str, object] = {
 }
 
 
+#: The synthetic state-based policies' dimensions: state, environment state, action.
+STATE_DIM, ENV_DIM, ACTION_DIM = 4, 3, 2
+
+
+def state_features() -> tuple[dict, dict]:
+    """``(input_features, output_features)`` of a state + env-state policy of the dimensions above."""
+    from lerobot.configs.types import FeatureType, PolicyFeature
+    from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+    inputs = {OBS_STATE: PolicyFeature(FeatureType.STATE, (STATE_DIM,)),
+              OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (ENV_DIM,))}  # fmt: skip
+    return inputs, {ACTION: PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))}
+
+
+def observation(batch_size: int = 2, seed: int = 0, history: int | None = None) -> dict:
+    """Random normalized observation: (B, D) or, with `history`, (B, history, D)."""
+    import torch
+    from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+    g = torch.Generator().manual_seed(seed)
+    lead = (batch_size,) if history is None else (batch_size, history)
+    return {
+        OBS_STATE: torch.rand((*lead, STATE_DIM), generator=g) * 2 - 1,
+        OBS_ENV_STATE: torch.rand((*lead, ENV_DIM), generator=g) * 2 - 1,
+    }
+
+
 def spell(value: object) -> str:
     """A config value as a front-door token spells it (``(32, 64)`` -> ``[32,64]``)."""
     if isinstance(value, (list, tuple)):
