@@ -7,7 +7,8 @@ Entity layout (one timeline ``frame`` in steps, one ``time`` in seconds)::
     observation/environment_state/...  environment state
     action/<name>                      the recorded label (datasets) or the executed action (rollouts)
     executed_action/<name>             the executed action when it differs from the label (noisy demos, DAgger)
-    policy/plan/chunk_<t>/<name>       a rollout's planned chunk whose first action is for step t, drawn ahead of
+    camera                             a rollout's rendered frame (Hi, Wi, 3) when the policy sees no camera
+    policy/plan/<name>/chunk_<t>       a rollout's planned chunk whose first action is for step t, drawn ahead of
                                        the executed action (any policy with ``planned_actions()``, act, diffusion)
     policy/plan/tokens                 the action tokens decoded for each plan (TextLog at its step t; tok_vla)
     expert/action/<name>               a rollout's expert label at each step (envs with ``expert_action()``: what
@@ -16,17 +17,19 @@ Entity layout (one timeline ``frame`` in steps, one ``time`` in seconds)::
     task                               the task text (TextDocument at frame 0, TextLog when it changes)
 
 Without a viewer, ``save=PATH`` writes an ``.rrd`` file (``rerun rrd verify PATH`` checks it); ``spawn=true`` opens
-the viewer instead (needs the ``rerun`` binary).
+the viewer instead (needs the ``rerun`` binary); ``lerobot view rrd=PATH web=true`` serves a saved recording in
+Rerun's web viewer (Rerun's own ``rerun --serve-web PATH``). A rollout's recording carries a blueprint: the camera
+beside one plot per action dimension that holds the executed action, the expert's label and the planned chunks.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from lerobot_embodied.args import CliError, translate_args
+from lerobot_embodied.args import CliError
 
 _TIMELINE = "frame"
 
@@ -173,6 +176,42 @@ def planned_tokens(policy) -> np.ndarray | None:
     return None if tokens is None else torch.as_tensor(tokens)[0].detach().cpu().numpy()
 
 
+#: Line colours of a rollout's action plots: the executed action, the expert's label, the planned chunks.
+EXECUTED_RGB, EXPERT_RGB, PLAN_RGB = (230, 120, 20), (40, 170, 80), (150, 150, 170)
+
+
+def rollout_blueprint(cameras: list[str], action_dim: int):
+    """The recording's default layout: cameras and the outcome on the left, one plot per action dimension.
+
+    Each action plot ``a[i]`` overlays the executed action (``action/i``), the expert's label (``expert/action/i``)
+    and every planned chunk of that dimension (``policy/plan/i/**``), so a plan is seen ahead of what was executed.
+
+    Args:
+        cameras: image entities (``["camera"]``, ``["observation.image"]``, ...); none gives a plots-only layout.
+        action_dim: A, the number of action dimensions.
+    """
+    import rerun.blueprint as rrb
+
+    left = [rrb.Spatial2DView(origin=f"/{c}", name=c) for c in cameras]
+    left.append(
+        rrb.TimeSeriesView(origin="/", contents=["/success/**", "/reward/**"], name="success, reward")
+    )
+    plots = [
+        rrb.TimeSeriesView(
+            origin="/",
+            contents=[f"/action/{i}", f"/expert/action/{i}", f"/policy/plan/{i}/**"],
+            name=f"a[{i}]: executed (orange), expert (green), plans (grey)",
+            plot_legend=rrb.PlotLegend(visible=False),  # one entry per planned chunk would bury the plot
+        )
+        for i in range(action_dim)
+    ]
+    state = rrb.TimeSeriesView(origin="/observation", name="observation")
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Vertical(*left), rrb.Grid(*plots, state), column_shares=[1, 2]),
+        collapse_panels=True,
+    )
+
+
 @dataclass
 class RolloutRecord:
     """What one logged rollout produced (for the caller's summary)."""
@@ -213,6 +252,10 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
         expert = vec_env.envs[0].get_wrapper_attr("expert_action")
     except AttributeError:
         expert = None
+    # A state-only policy's rollout still shows the scene: the env's rendered frame at every step (a viewing aid;
+    # the policy never sees it).
+    render = None if policy.config.image_features else getattr(vec_env.envs[0], "render", None)
+    frames: list[np.ndarray] = []  # (Hi, Wi, 3) uint8 at step t
     labels: list[np.ndarray] = []  # (A,) the expert's label at step t
     plans: list[tuple[int, np.ndarray]] = []
     tokens: list[tuple[int, np.ndarray]] = []  # (first step of the plan, its K action tokens)
@@ -225,6 +268,8 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
         state["t"] += 1
         if expert is not None:
             labels.append(np.asarray(expert(), dtype=np.float32))
+        if render is not None:
+            frames.append(np.asarray(render()))
         chunk = planned_chunk(pol)
         n = 0 if chunk is None else len(chunk)
         if n > 0 and n >= state["prev"]:
@@ -243,8 +288,21 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     rec = _stream(f"rollout/{policy.config.type}/{env_cfg.type}/{env_cfg.task}/seed_{seed}", save, spawn)
     obs = data["observation"]
     fps = env_cfg.fps
+    action_dim = int(data["action"].shape[-1])
+    cameras = [k for k, v in obs.items() if isinstance(v, torch.Tensor) and v.ndim == 5]
+    rec.send_blueprint(rollout_blueprint(cameras or (["camera"] if frames else []), action_dim))
+    for i in _names(action_dim, None):  # line styles the blueprint's plot names refer to
+        rec.log(
+            f"action/{i}",
+            rr.SeriesLines(colors=[EXECUTED_RGB], widths=[2.5], names=["executed"]),
+            static=True,
+        )
+        rec.log(f"expert/action/{i}", rr.SeriesLines(colors=[EXPERT_RGB], widths=[1.5], names=["expert"]),
+                static=True)  # fmt: skip
     for t in range(steps):
         set_frame(rec, t, fps)
+        if t < len(frames):
+            log_image(rec, "camera", frames[t])
         for key, value in obs.items():
             if not isinstance(value, torch.Tensor):
                 continue
@@ -258,12 +316,17 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
         log_vector(rec, "reward", [float(data["reward"][0, t])], ["value"])
         log_vector(rec, "success", [float(data["success"][0, t])], ["value"])
     for t0, actions in plans:
-        entity = f"policy/plan/chunk_{t0:04d}"
         for k, a in enumerate(actions):  # actions: (H', A)
             if t0 + k >= steps:
                 break
             set_frame(rec, t0 + k, fps)
-            log_vector(rec, entity, a)
+            for name, v in zip(_names(len(a), None), np.asarray(a, dtype=np.float64)):
+                entity = f"policy/plan/{name}/chunk_{t0:04d}"
+                if k == 0:
+                    rec.log(
+                        entity, rr.SeriesLines(colors=[PLAN_RGB], widths=[1.0], names=["plan"]), static=True
+                    )
+                rec.log(entity, rr.Scalars(float(v)))
     for t0, codes in tokens:
         if t0 < steps:
             set_frame(rec, t0, fps)
@@ -278,24 +341,165 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
     return RolloutRecord(Path(save) if save else None, steps, success, len(plans))
 
 
-def view_main(tokens: list[str]) -> int:
-    """``lerobot view dataset.repo_id=R dataset.root=DIR episode=N [save=out.rrd] [spawn=true]``."""
-    flags = dict(f[2:].split("=", 1) for f in translate_args(tokens) if f.startswith("--") and "=" in f)
-    allowed = {"dataset.repo_id", "dataset.root", "episode", "save", "spawn"}
-    unknown = sorted(set(flags) - allowed)
-    if unknown:
-        raise CliError(f"Unknown option(s) {unknown} for `lerobot view`; use {sorted(allowed)}.")
-    if "dataset.repo_id" not in flags:
+@dataclass
+class ViewDataset:
+    """The dataset of ``lerobot view`` (``dataset.repo_id=...``, ``dataset.root=...``)."""
+
+    # Hub-style id of the LeRobotDataset, e.g. local/fetch_push.
+    repo_id: str | None = None
+    # Local dataset folder (absent: the HF cache).
+    root: str | None = None
+
+
+@dataclass
+class ViewArgs:
+    """Options of ``lerobot view`` (``key=value``): a dataset episode, or a saved ``.rrd``, in Rerun."""
+
+    dataset: ViewDataset = field(default_factory=ViewDataset)
+    # Episode index of the dataset to show.
+    episode: int = 0
+    # Write the episode to this .rrd (no viewer needed).
+    save: str | None = None
+    # Open the native Rerun viewer.
+    spawn: bool = False
+    # A saved recording to show instead of a dataset episode (e.g. demo_out/rollout.rrd).
+    rrd: str | None = None
+    # Serve the recording in Rerun's web viewer (open the printed URL in a browser; Ctrl-C stops it).
+    web: bool = False
+    # HTTP port of the web viewer (0: a free one).
+    web_port: int = 9090
+    # gRPC port the web viewer reads the recording from (0: a free one).
+    grpc_port: int = 9876
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+@dataclass
+class WebViewer:
+    """A running ``rerun --serve-web`` process and the URL that opens its recording."""
+
+    process: object  # subprocess.Popen
+    url: str
+
+    def stop(self) -> None:
+        """Terminate the server and the ``rerun`` binary it runs (its own process group; idempotent)."""
+        import contextlib
+        import os
+        import signal
+        import subprocess
+
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            try:
+                os.killpg(self.process.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:  # a server that ignores SIGTERM is killed
+                continue
+            # The wrapper is gone; the binary may linger a moment.
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.process.pid, signal.SIGKILL)
+            break
+
+
+def serve_web(
+    rrd: str | Path, *, web_port: int = 9090, grpc_port: int = 9876, timeout: float = 60.0
+) -> WebViewer:
+    """Serve a saved recording in Rerun's web viewer: Rerun's own ``rerun --serve-web PATH`` (rerun-sdk's CLI).
+
+    Returns once the HTTP server answers. A port of 0 picks a free one.
+
+    Raises:
+        CliError: the file is missing, or the server did not come up within ``timeout`` seconds (its log is named).
+    """
+    import subprocess
+    import sys
+    import tempfile
+    import time
+    import urllib.parse
+    import urllib.request
+
+    rrd = Path(rrd)
+    if not rrd.is_file():
         raise CliError(
-            "`lerobot view` needs dataset.repo_id=org/name (and dataset.root=DIR for a local dataset)."
+            f"rrd={rrd} is not a file; give a recording saved by `lerobot eval ... rerun=PATH.rrd`."
         )
-    try:
-        episode = int(flags.get("episode", "0"))
-    except ValueError as e:
-        raise CliError(f"episode must be an integer, got {flags['episode']!r}.") from e
-    spawn = flags.get("spawn", "false").lower() in ("1", "true", "yes")
-    path = view_dataset(flags["dataset.repo_id"], flags.get("dataset.root"), episode, save=flags.get("save"),
-                        spawn=spawn)  # fmt: skip
-    if path is not None:
-        print(f"Saved {path} (open with `rerun {path}`)")
+    web_port, grpc_port = web_port or _free_port(), grpc_port or _free_port()
+    log = Path(tempfile.mkstemp(prefix="rerun_web_", suffix=".log")[1])
+    cmd = [sys.executable, "-m", "rerun", "--serve-web", str(rrd), "--web-viewer-port", str(web_port),
+           "--port", str(grpc_port)]  # fmt: skip
+    # Its own session: `python -m rerun` runs the `rerun` binary as a child, and stop() ends the whole group.
+    proc = subprocess.Popen(cmd, stdout=log.open("w"), stderr=subprocess.STDOUT, start_new_session=True)
+    grpc = urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe="")
+    viewer = WebViewer(proc, f"http://127.0.0.1:{web_port}/?url={grpc}")
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise CliError(f"`{' '.join(cmd)}` exited with status {proc.returncode}; see {log}.")
+        try:
+            urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=2).close()
+            return viewer
+        except OSError:
+            time.sleep(0.25)
+    viewer.stop()
+    raise CliError(f"Rerun's web viewer did not answer on port {web_port} within {timeout:.0f} s; see {log}.")
+
+
+def view_main(tokens: list[str]) -> int:
+    """``lerobot view dataset.repo_id=R dataset.root=DIR episode=N [save=out.rrd] [spawn=true]``, or
+    ``lerobot view rrd=demo_out/rollout.rrd web=true`` (Rerun's web viewer; ``web=true`` also serves an episode)."""
+    import tempfile
+    import time
+
+    from lerobot_embodied.args import parse_config
+
+    args = parse_config(ViewArgs, tokens, command="view")
+    if args.rrd is None and args.dataset.repo_id is None:
+        raise CliError(
+            "`lerobot view` needs dataset.repo_id=org/name (and dataset.root=DIR for a local dataset), "
+            "or rrd=PATH.rrd for a saved recording."
+        )
+    if args.rrd is not None and args.dataset.repo_id is not None:
+        raise CliError("Give either rrd=PATH.rrd or dataset.repo_id=..., not both.")
+    path: Path | None = Path(args.rrd) if args.rrd else None
+    if path is None:
+        save = args.save
+        if args.web and save is None:
+            save = Path(tempfile.mkdtemp(prefix="lerobot_view_")) / f"episode_{args.episode}.rrd"
+        if save is None and not args.spawn:
+            raise CliError(
+                "Give save=PATH.rrd (no viewer needed), spawn=true (the Rerun viewer) or web=true."
+            )
+        path = view_dataset(args.dataset.repo_id, args.dataset.root, args.episode, save=save,
+                            spawn=args.spawn and save is None)  # fmt: skip
+        if path is not None and not args.web:
+            print(f"Saved {path} (open with `rerun {path}`, or `lerobot view rrd={path} web=true`)")
+    if args.web:
+        viewer = serve_web(path, web_port=args.web_port, grpc_port=args.grpc_port)
+        print(f"Rerun web viewer for {path}: {viewer.url}  (Ctrl-C stops it)", flush=True)
+        try:
+            while viewer.process.poll() is None:
+                time.sleep(0.5)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            viewer.stop()
+    elif args.rrd is not None:
+        import subprocess
+        import sys
+
+        if not path.is_file():
+            raise CliError(f"rrd={path} is not a file.")
+        if not args.spawn:
+            raise CliError(
+                f"rrd={path}: add web=true (Rerun's web viewer) or spawn=true (the native viewer)."
+            )
+        subprocess.run([sys.executable, "-m", "rerun", str(path)], check=False)
     return 0

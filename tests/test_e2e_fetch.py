@@ -287,9 +287,10 @@ def test_eval_rollout_in_rerun_shows_the_planned_chunk(act_checkpoint, tmp_path)
     assert "Rerun: logged 1 rollout" in proc.stdout
     rows = rrd_rows(rrd)
     assert rows["/action/0"] == 50 and rows["/observation/state/0"] == 50
-    plans = [e for e in rows if e.startswith("/policy/plan/chunk_")]
+    plans = [e for e in rows if e.startswith("/policy/plan/0/chunk_")]
     # ACT with chunk_size = n_action_steps = 4 re-plans every 4 steps: 13 chunks over 50 steps.
-    assert len({e.rsplit("/", 1)[0] for e in plans}) == 13
+    assert len(plans) == 13
+    assert rows["/camera"] == 50  # a state-only policy's rollout shows the rendered scene
 
 
 def test_pushed_dataset_loads_offline_by_id(push_demos, tmp_path):

@@ -63,13 +63,18 @@ def test_rollout_recording_holds_the_planned_chunks(policy_type, tmp_path):
     rows = rrd_rows(rrd)
     assert rows["/action/0"] == record.steps
     assert rows["/expert/action/0"] == record.steps  # the expert's label in every visited state
-    chunks = sorted({e.rsplit("/", 1)[0] for e in rows if e.startswith("/policy/plan/chunk_")})
+    chunks = sorted({e for e in rows if e.startswith("/policy/plan/0/chunk_")})
     starts = list(
         range(1, record.steps, ta)
     )  # a plan made at steps 0, Ta, 2 Ta, ...; its remainder from t + 1
-    assert chunks == [f"/policy/plan/chunk_{t:04d}" for t in starts]
+    assert chunks == [f"/policy/plan/0/chunk_{t:04d}" for t in starts]
+    assert {e for e in rows if e.startswith("/policy/plan/3/")} == {c.replace("/0/", "/3/") for c in chunks}
     assert record.plans == math.ceil(record.steps / ta)
-    assert rows["/policy/plan/chunk_0001/0"] == horizon - 1  # the whole remainder of the first chunk
+    assert rows["/policy/plan/0/chunk_0001"] == horizon - 1  # the whole remainder of the first chunk
+    if policy_type == "tok_vla":  # the policy's own camera, no extra render
+        assert "/camera" not in rows and rows["/observation.image"] == record.steps
+    else:  # a state-only policy: the env's rendered frame at every step
+        assert rows["/camera"] == record.steps
     if policy_type == "tok_vla":
         assert rows["/policy/plan/tokens"] == len(starts)
     else:
