@@ -39,7 +39,8 @@ commands (--debug, or LEROBOT_EMBODIED_DEBUG=1: a traceback instead of a one-lin
   tokenizer      action tokenizers: fit | report (uniform, quantile, rvq, fast)
   dagger         DAgger rounds around any LeRobot policy with a scripted expert
   experiment     compounding | multimodality | ensembling | randomization: a report with a plot each
-  view           a dataset episode in Rerun: dataset.repo_id=R dataset.root=DIR episode=N save=out.rrd
+  view           a dataset episode in Rerun: dataset.repo_id=R dataset.root=DIR episode=N save=out.rrd;
+                 a saved recording in Rerun's web viewer: rrd=rollout.rrd web=true
   demo           the main job end to end: demos, BC vs DAgger, compare, push, reload, Rerun, report.md
 
 `lerobot <command> --help` shows the options of one command."""

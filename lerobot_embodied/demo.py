@@ -636,7 +636,9 @@ def write_report(
             else ""
         )
         + ". Rerun recording of one episode: "
-        f"`{rel(out / 'rollout.rrd')}` (`rerun {out / 'rollout.rrd'}`).",
+        f"`{rel(out / 'rollout.rrd')}` (`rerun {out / 'rollout.rrd'}`, or in a browser: "
+        f"`lerobot view rrd={out / 'rollout.rrd'} web=true`): the camera, and per action dimension the executed "
+        "action, the expert's label and the planned chunks ahead of it.",
         "",
     ]
     lines += ["## Commands (each run as its own process)", "", "| step | wall s | command |", "|---|---|---|"]
@@ -870,7 +872,7 @@ def main(tokens: list[str]) -> int:
         f"Hub cache     {res['hub_id']} (lerobot hub ls {res['hub_id']}; lerobot hub rm {res['hub_id']} removes it)"
     )
     print(f"fresh eval    {p['hub_eval']}/eval_info.json (videos/ holds MP4s of its first episodes)")
-    print(f"Rerun         {p['rerun']} (rerun {p['rerun']})")
+    print(f"Rerun         {p['rerun']} (rerun {p['rerun']}; in a browser: lerobot view rrd={p['rerun']} web=true)")
     print(f"plots         {p['learning_curve']}, {p['forest']}")
     print("\n".join(["", "verdict:", *res["verdict"]]))
     return 0
