@@ -872,7 +872,9 @@ def main(tokens: list[str]) -> int:
         f"Hub cache     {res['hub_id']} (lerobot hub ls {res['hub_id']}; lerobot hub rm {res['hub_id']} removes it)"
     )
     print(f"fresh eval    {p['hub_eval']}/eval_info.json (videos/ holds MP4s of its first episodes)")
-    print(f"Rerun         {p['rerun']} (rerun {p['rerun']}; in a browser: lerobot view rrd={p['rerun']} web=true)")
+    print(
+        f"Rerun         {p['rerun']} (rerun {p['rerun']}; in a browser: lerobot view rrd={p['rerun']} web=true)"
+    )
     print(f"plots         {p['learning_curve']}, {p['forest']}")
     print("\n".join(["", "verdict:", *res["verdict"]]))
     return 0
