@@ -407,6 +407,15 @@ def main() -> None:
         "--venv", default="/tmp/imit-venv", help="the separate venv for imitation (created if missing)"
     )
     ap.add_argument("--python", default=None, help="interpreter for a new venv (default: python3.11 on PATH)")
+    ap.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        help="training seeds: one run per seed (OUT/dagger_seed<S>, and with --bc OUT/bc_seed<S>), then the mean "
+        "success per label budget with a bootstrap band over seeds (OUT/seeds_summary.json)",
+    )
+    ap.add_argument("--bc", action="store_true", help="with --seeds: also BC (--beta-decay 1) for every seed")
+    ap.add_argument("--jobs", type=int, default=2, help="with --seeds: runs at a time (one process each)")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.inner:
@@ -419,7 +428,108 @@ def main() -> None:
         "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
     }
     cmd = [str(exe), str(Path(__file__).resolve()), "--inner", *sys.argv[1:]]
-    sys.exit(subprocess.run(cmd, env=env).returncode)
+    if not args.seeds:
+        sys.exit(subprocess.run(cmd, env=env).returncode)
+    sys.exit(run_seeds(args, cmd, env))
+
+
+def seed_runs(args) -> list[tuple[str, int, Path, list[str]]]:
+    """``(arm, seed, out, extra flags)`` of every run of ``--seeds`` (later flags override the command's own)."""
+    out = Path(args.out)
+    runs = [("dagger", s, out / f"dagger_seed{s}", ["--seed", str(s), "--out", str(out / f"dagger_seed{s}")])
+            for s in args.seeds]  # fmt: skip
+    if args.bc:
+        runs += [("bc", s, out / f"bc_seed{s}", ["--seed", str(s), "--out", str(out / f"bc_seed{s}"),
+                                                 "--beta-decay", "1"]) for s in args.seeds]  # fmt: skip
+    return runs
+
+
+def run_seeds(args, cmd: list[str], env: dict) -> int:
+    """Every run of :func:`seed_runs`, ``--jobs`` at a time, then :func:`summarize_seeds` (printed and saved)."""
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    pending, running, status = list(seed_runs(args)), [], 0
+    while pending or running:
+        while pending and len(running) < args.jobs:
+            arm, seed, run_out, extra = pending.pop(0)
+            run_out.mkdir(parents=True, exist_ok=True)
+            log = (run_out / "log.txt").open("w")
+            running.append(subprocess.Popen([*cmd, *extra], env=env, stdout=log, stderr=subprocess.STDOUT))
+            print(f"started {arm} seed {seed} -> {run_out}/log.txt", flush=True)
+        time.sleep(2.0)
+        for p in [p for p in running if p.poll() is not None]:
+            running.remove(p)
+            status = status or p.returncode
+    if status:
+        return status
+    results = {}
+    for arm, seed, run_out, _ in seed_runs(args):
+        for task in args.tasks:
+            path = run_out / f"{TASKS[task][0]}.json"
+            results.setdefault(task, {}).setdefault(arm, {})[seed] = json.loads(path.read_text())
+    summary = {task: summarize_seeds(by_arm) for task, by_arm in results.items()}
+    summary["settings"] = {k: v for k, v in vars(args).items() if k != "inner"}
+    (out / "seeds_summary.json").write_text(json.dumps(summary, indent=2))
+    for task in args.tasks:
+        print(seeds_markdown(task, summary[task]), flush=True)
+    return 0
+
+
+def summarize_seeds(by_arm: dict[str, dict[int, dict]], n_resamples: int = 2000) -> dict:
+    """Mean success per round over training seeds with a 95% bootstrap band (the statistics ``bench/dagger.py``
+    uses: ``lerobot_embodied_eval.bootstrap.stratified_bootstrap_ci`` of the mean, percentile, seed 0).
+
+    Args:
+        by_arm: ``{arm: {seed: one run's task JSON}}``.
+
+    Returns:
+        ``{arm: [{"round", "labels", "mean", "low", "high", "per_seed"}]}`` plus ``"floor"`` (zero-action
+        successes of the first run; the evaluation seeds are ``1000000 + seed + j``, so this is seed-dependent) and
+        ``"eval_episodes"``.
+    """
+    import numpy as np
+    from lerobot_embodied_eval.bootstrap import stratified_bootstrap_ci
+
+    out: dict = {}
+    first = next(iter(next(iter(by_arm.values())).values()))
+    for arm, runs in by_arm.items():
+        seeds = sorted(runs)
+        points = []
+        for i in range(min(len(runs[s]["records"]) for s in seeds)):
+            recs = [runs[s]["records"][i] for s in seeds]
+            rates = [r["successes"] / r["eval_episodes"] for r in recs]
+            band = (stratified_bootstrap_ci(rates, statistic="mean", n_resamples=n_resamples, seed=0)
+                    if len(rates) >= 2 else None)  # fmt: skip
+            points.append({"round": i, "labels": int(np.mean([r["expert_labels_total"] for r in recs])),
+                           "mean": float(np.mean(rates)), "low": band.low if band else None,
+                           "high": band.high if band else None, "per_seed": rates})  # fmt: skip
+        out[arm] = points
+    out["floor"] = first["zero_action_successes"]
+    out["eval_episodes"] = first["settings"]["eval_episodes"]
+    return out
+
+
+def seeds_markdown(task: str, summary: dict) -> str:
+    """The multi-seed table: mean success [95% bootstrap band] per label budget, DAgger beside BC."""
+    arms = [a for a in ("dagger", "bc") if a in summary]
+    lines = [f"#### {TASKS[task][0]}, {len(summary[arms[0]][0]['per_seed'])} training seeds (zero-action floor of "
+             f"the first seed's evaluation seeds: {summary['floor']}/{summary['eval_episodes']})", "",
+             "| expert labels | " + " | ".join(f"{a} mean [band]" for a in arms) + " |",
+             "|---|" + "---|" * len(arms)]  # fmt: skip
+    by_labels: dict[int, dict[str, dict]] = {}
+    for arm in arms:
+        for p in summary[arm]:
+            by_labels.setdefault(p["labels"], {})[arm] = p
+
+    def cell(p):
+        if p is None:
+            return "-"
+        band = f" [{p['low']:.2f}, {p['high']:.2f}]" if p["low"] is not None else ""
+        return f"{p['mean']:.2f}{band}"
+
+    for labels in sorted(by_labels):
+        lines.append(f"| {labels} | " + " | ".join(cell(by_labels[labels].get(a)) for a in arms) + " |")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

@@ -40,3 +40,44 @@ def test_wilson_matches_eval_harness(k, n, load_bench):
     from lerobot_embodied_eval.intervals import wilson_bounds
 
     np.testing.assert_allclose(load_bench("dagger_imitation").wilson(k, n), wilson_bounds(k, n), atol=1e-9)
+
+
+def _run_json(successes: list[int], floor: int = 4) -> dict:
+    return {
+        "zero_action_successes": floor,
+        "settings": {"eval_episodes": 50},
+        "records": [
+            {"round": i, "expert_labels_total": 200 * (i + 1), "successes": k, "eval_episodes": 50}
+            for i, k in enumerate(successes)
+        ],
+    }
+
+
+def test_seed_summary_means_and_bands(load_bench):
+    bench = load_bench("dagger_imitation")
+    by_arm = {
+        "dagger": {0: _run_json([10, 20]), 1: _run_json([20, 30]), 2: _run_json([30, 40])},
+        "bc": {0: _run_json([10, 15]), 1: _run_json([20, 25]), 2: _run_json([30, 35])},
+    }
+    summary = bench.summarize_seeds(by_arm, n_resamples=500)
+    dagger = summary["dagger"]
+    assert [p["labels"] for p in dagger] == [200, 400]
+    np.testing.assert_allclose([p["mean"] for p in dagger], [0.4, 0.6])
+    assert dagger[1]["per_seed"] == [0.4, 0.6, 0.8]
+    low, high = dagger[1]["low"], dagger[1]["high"]
+    assert low < 0.6 < high and low >= 0.4 and high <= 0.8 + 1e-9  # within the per-seed range
+    assert summary["floor"] == 4 and summary["eval_episodes"] == 50
+    table = bench.seeds_markdown("FetchPush", summary)
+    assert "| 400 | 0.60 [" in table and "3 training seeds" in table
+
+
+def test_seed_runs_override_seed_out_and_beta(load_bench, tmp_path):
+    bench = load_bench("dagger_imitation")
+    import argparse
+
+    args = argparse.Namespace(seeds=[0, 3], bc=True, out=str(tmp_path))
+    runs = bench.seed_runs(args)
+    assert [(arm, s) for arm, s, _, _ in runs] == [("dagger", 0), ("dagger", 3), ("bc", 0), ("bc", 3)]
+    _, _, out, extra = runs[3]
+    assert out == tmp_path / "bc_seed3"
+    assert extra == ["--seed", "3", "--out", str(tmp_path / "bc_seed3"), "--beta-decay", "1"]
