@@ -475,7 +475,7 @@ def run_seeds(args, argv) -> int:
     Jobs: per seed, one DAgger run (``--rounds`` rounds after ``--demo-episodes`` demos) and one BC run per budget
     in ``--bc-episodes`` (default: DAgger's episode count after every round), ``--jobs`` at a time, each a process
     with ``--threads`` torch threads. Evaluation seeds are ``1_000_000 + seed + j`` for both arms, so DAgger and BC of
-    one training seed are paired episode by episode. Writes ``summary.json``, ``dagger_vs_bc_seeds.png`` and, with
+    one training seed are paired episode by episode. Writes ``summary.json``, ``dagger_vs_bc_seeds_<learner>.png`` and, with
     ``--write-results``, the ``### <task>, <learner>, <k> training seeds`` subsection of ``## dagger``.
     """
     import multiprocessing as mp
@@ -526,9 +526,10 @@ def render_seeds(summary: dict, out: Path, *, write: bool = False) -> int:
         "plain": next((r["floor"] / len(r["successes"]) for r in rows if r["floor"] is not None), None),
         "perturbed": next((r["perturbed_floor"] / len(r["perturbed"]) for r in rows), None),
     }
-    png = _plot_seeds(curves, (REPO / "bench" if write else out) / "dagger_vs_bc_seeds.png", args, floors)
+    name = f"dagger_vs_bc_seeds_{args.learner}.png"
+    png = _plot_seeds(curves, (REPO / "bench" if write else out) / name, args, floors)
     if write:
-        png = "bench/dagger_vs_bc_seeds.png"
+        png = f"bench/{name}"
     section = seeds_section(args, curves, rows, summary["command"], summary["load"], summary["when"],
                             summary["seconds"], png)  # fmt: skip
     print(section)

@@ -100,4 +100,4 @@ def test_the_committed_five_seed_run_renders_the_figures_the_docs_cite(tmp_path,
     assert (
         "| perturbed | 16 (800) | 0.35 [0.32, 0.38] | 0.25 [0.18, 0.31] | +0.10 | 0.0466 | 0.00667 |" in text
     )
-    assert (tmp_path / "dagger_vs_bc_seeds.png").read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "dagger_vs_bc_seeds_mlp.png").read_bytes()[:4] == b"\x89PNG"
