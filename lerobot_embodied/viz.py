@@ -268,8 +268,9 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
         state["t"] += 1
         if expert is not None:
             labels.append(np.asarray(expert(), dtype=np.float32))
-        if render is not None:
-            frames.append(np.asarray(render()))
+        frame = None if render is None else render()
+        if isinstance(frame, np.ndarray) and frame.ndim == 3:  # an env without rgb_array rendering gives None
+            frames.append(frame)
         chunk = planned_chunk(pol)
         n = 0 if chunk is None else len(chunk)
         if n > 0 and n >= state["prev"]:
