@@ -446,20 +446,20 @@ def seed_runs(args) -> list[tuple[str, int, Path, list[str]]]:
 
 def run_seeds(args, cmd: list[str], env: dict) -> int:
     """Every run of :func:`seed_runs`, ``--jobs`` at a time, then :func:`summarize_seeds` (printed and saved)."""
+    from concurrent.futures import ThreadPoolExecutor
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    pending, running, status = list(seed_runs(args)), [], 0
-    while pending or running:
-        while pending and len(running) < args.jobs:
-            arm, seed, run_out, extra = pending.pop(0)
-            run_out.mkdir(parents=True, exist_ok=True)
-            log = (run_out / "log.txt").open("w")
-            running.append(subprocess.Popen([*cmd, *extra], env=env, stdout=log, stderr=subprocess.STDOUT))
-            print(f"started {arm} seed {seed} -> {run_out}/log.txt", flush=True)
-        time.sleep(2.0)
-        for p in [p for p in running if p.poll() is not None]:
-            running.remove(p)
-            status = status or p.returncode
+
+    def one(run) -> int:
+        arm, seed, run_out, extra = run
+        run_out.mkdir(parents=True, exist_ok=True)
+        print(f"started {arm} seed {seed} -> {run_out}/log.txt", flush=True)
+        with (run_out / "log.txt").open("w") as log:
+            return subprocess.run([*cmd, *extra], env=env, stdout=log, stderr=subprocess.STDOUT).returncode
+
+    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
+        status = next((code for code in pool.map(one, seed_runs(args)) if code), 0)
     if status:
         return status
     results = {}

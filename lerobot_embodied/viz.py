@@ -395,19 +395,13 @@ class WebViewer:
         import signal
         import subprocess
 
-        for sig in (signal.SIGTERM, signal.SIGKILL):
-            try:
-                os.killpg(self.process.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.process.wait(timeout=10)
-            except subprocess.TimeoutExpired:  # a server that ignores SIGTERM is killed
-                continue
-            # The wrapper is gone; the binary may linger a moment.
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.process.pid, signal.SIGKILL)
-            break
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.process.pid, signal.SIGTERM)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self.process.wait(timeout=10)
+        with contextlib.suppress(ProcessLookupError):  # whatever of the group is left (the binary may linger)
+            os.killpg(self.process.pid, signal.SIGKILL)
+        self.process.wait()
 
 
 def serve_web(
@@ -457,7 +451,6 @@ def view_main(tokens: list[str]) -> int:
     """``lerobot view dataset.repo_id=R dataset.root=DIR episode=N [save=out.rrd] [spawn=true]``, or
     ``lerobot view rrd=demo_out/rollout.rrd web=true`` (Rerun's web viewer; ``web=true`` also serves an episode)."""
     import tempfile
-    import time
 
     from lerobot_embodied.args import parse_config
 
@@ -486,8 +479,7 @@ def view_main(tokens: list[str]) -> int:
         viewer = serve_web(path, web_port=args.web_port, grpc_port=args.grpc_port)
         print(f"Rerun web viewer for {path}: {viewer.url}  (Ctrl-C stops it)", flush=True)
         try:
-            while viewer.process.poll() is None:
-                time.sleep(0.5)
+            viewer.process.wait()
         except KeyboardInterrupt:
             pass
         finally:

@@ -33,65 +33,78 @@ def screenshot(
     exe = chromium()
     if exe is None:
         raise FileNotFoundError("chromium is not installed (apt-get install chromium)")
-    r_in, w_in = os.pipe()  # we write commands, Chromium reads fd 3
-    r_out, w_out = os.pipe()  # Chromium writes fd 4, we read
+    out = Path(out)
+    with (
+        tempfile.TemporaryDirectory(prefix="chromium_profile_") as profile,
+        _DevTools(exe, profile, size) as call,
+    ):
+        target = call("Target.createTarget", {"url": url})["targetId"]
+        session = call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
+        time.sleep(wait)  # the page's own start-up (Rerun's viewer: fetching and compiling its WebAssembly)
+        previous, deadline = None, time.monotonic() + settle
+        while True:
+            shot = base64.b64decode(call("Page.captureScreenshot", {"format": "png"}, session)["data"])
+            if shot == previous or time.monotonic() > deadline:
+                break
+            previous = shot
+            time.sleep(5.0)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(shot)
+    return out
 
-    # In the child: the pipe ends onto fds 3 and 4 (via copies, should they already be 3 or 4).
-    def _child_fds() -> None:
-        a, b = os.dup(r_in), os.dup(w_out)
-        os.dup2(a, 3)
-        os.dup2(b, 4)
 
-    profile = tempfile.mkdtemp(prefix="chromium_profile_")
-    args = [exe, "--headless=new", "--no-sandbox", "--remote-debugging-pipe", "--use-angle=swiftshader",
-            "--enable-unsafe-swiftshader", f"--window-size={size[0]},{size[1]}", f"--user-data-dir={profile}",
-            "about:blank"]  # fmt: skip
-    proc = subprocess.Popen(args, preexec_fn=_child_fds, pass_fds=(3, 4, r_in, w_out), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)  # fmt: skip
-    os.close(r_in)
-    os.close(w_out)
-    state = {"id": 0, "buf": b""}
+class _DevTools:
+    """Headless Chromium with its DevTools protocol on a pipe; the context value sends one command and returns its
+    result."""
 
-    def call(method: str, params: dict | None = None, session: str | None = None) -> dict:
-        state["id"] += 1
-        msg = {"id": state["id"], "method": method, "params": params or {}}
+    def __init__(self, exe: str, profile: str, size: tuple[int, int]):
+        self.args = [exe, "--headless=new", "--no-sandbox", "--remote-debugging-pipe", "--use-angle=swiftshader",
+                     "--enable-unsafe-swiftshader", f"--window-size={size[0]},{size[1]}",
+                     f"--user-data-dir={profile}", "about:blank"]  # fmt: skip
+        self.id, self.buf = 0, b""
+
+    def __enter__(self):
+        r_in, self.w_in = os.pipe()  # we write commands, Chromium reads fd 3
+        self.r_out, w_out = os.pipe()  # Chromium writes fd 4, we read
+
+        def child_fds() -> None:  # the pipe ends onto fds 3 and 4 (via copies, should they already be 3 or 4)
+            a, b = os.dup(r_in), os.dup(w_out)
+            os.dup2(a, 3)
+            os.dup2(b, 4)
+
+        self.proc = subprocess.Popen(self.args, preexec_fn=child_fds, pass_fds=(3, 4, r_in, w_out),
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+        os.close(r_in)
+        os.close(w_out)
+        return self.call
+
+    def call(self, method: str, params: dict | None = None, session: str | None = None) -> dict:
+        self.id += 1
+        msg = {"id": self.id, "method": method, "params": params or {}}
         if session:
             msg["sessionId"] = session
-        os.write(w_in, json.dumps(msg).encode() + b"\0")
+        os.write(self.w_in, json.dumps(msg).encode() + b"\0")
         while True:
-            while b"\0" not in state["buf"]:
-                chunk = os.read(r_out, 1 << 20)
+            while b"\0" not in self.buf:
+                chunk = os.read(self.r_out, 1 << 20)
                 if not chunk:
                     raise RuntimeError(f"chromium closed the DevTools pipe during {method}")
-                state["buf"] += chunk
-            raw, state["buf"] = state["buf"].split(b"\0", 1)
+                self.buf += chunk
+            raw, self.buf = self.buf.split(b"\0", 1)
             reply = json.loads(raw)
-            if reply.get("id") == state["id"]:
+            if reply.get("id") == self.id:
                 if "error" in reply:
                     raise RuntimeError(f"{method}: {reply['error']}")
                 return reply["result"]
 
-    try:
-        target = call("Target.createTarget", {"url": url})["targetId"]
-        session = call("Target.attachToTarget", {"targetId": target, "flatten": True})["sessionId"]
-        time.sleep(wait)
-        png, deadline = b"", time.monotonic() + settle
-        while True:
-            shot = base64.b64decode(call("Page.captureScreenshot", {"format": "png"}, session)["data"])
-            if shot == png or time.monotonic() > deadline:
-                break
-            png = shot
-            time.sleep(5.0)
-        png = shot
-        out = Path(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_bytes(png)
-        call("Browser.close")
-        proc.wait(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        os.close(w_in)
-        os.close(r_out)
-        shutil.rmtree(profile, ignore_errors=True)
-    return out
+    def __exit__(self, *exc) -> None:
+        try:
+            if exc[0] is None:
+                self.call("Browser.close")
+                self.proc.wait(timeout=20)
+        finally:
+            if self.proc.poll() is None:
+                self.proc.kill()
+                self.proc.wait()
+            os.close(self.w_in)
+            os.close(self.r_out)
