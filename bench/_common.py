@@ -142,6 +142,10 @@ def marked_block(name: str, command: str, body: str) -> str:
     return f"{begin_marker(name, command)}\n{body.strip(chr(10))}\n{end_marker(name)}\n"
 
 
+#: A git merge-conflict line (``<<<<<<< ours``, ``=======``, ``>>>>>>> theirs``) at the start of a line.
+CONFLICT_MARKER = re.compile(r"^(<{7}( .*)?|={7}|>{7}( .*)?)$", re.MULTILINE)
+
+
 def write_marked_section(text: str, name: str, section: str, *, at_top: bool = False) -> str:
     """``text`` (RESULTS.md) with the block between ``name``'s markers replaced by ``section``.
 
@@ -150,8 +154,15 @@ def write_marked_section(text: str, name: str, section: str, *, at_top: bool = F
 
     Raises:
         ValueError: ``text`` holds ``name``'s markers other than exactly one BEGIN followed by one END (a block
-            cut by hand, or two copies): nothing is guessed, the markers are to be fixed by hand.
+            cut by hand, or two copies), or a merge-conflict marker: nothing is guessed, it is to be fixed by hand.
     """
+    conflict = CONFLICT_MARKER.search(text)
+    if conflict:
+        line = text.count("\n", 0, conflict.start()) + 1
+        raise ValueError(
+            f"the results file has a merge-conflict marker {conflict.group(0).strip()!r} at line {line}; "
+            "resolve the conflict by hand, then rerun."
+        )
     begin, end = f"<!-- BEGIN {name}:", end_marker(name)
     n_begin, n_end = text.count(begin), text.count(end)
     if (n_begin, n_end) == (1, 1) and text.index(begin) < text.index(end):

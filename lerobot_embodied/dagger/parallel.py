@@ -53,7 +53,8 @@ def dagger_task(worker, task) -> dict:
     :class:`Gate` fields), ``view`` (the :class:`StudentView` fields or None) and ``features`` (the dataset's).
 
     Returns:
-        ``{"seed", "success", "length", "expert_labels", "expert_executed", "takeovers", "segments", "timing"}``;
+        ``{"seed", "success", "length", "expert_labels", "expert_queries", "expert_executed", "takeovers",
+        "segments", "timing"}``;
         ``segments``: the recorded frames as lists of dataset rows (as :class:`~.rollout.EpisodeResult` holds them).
     """
     from lerobot.utils.random_utils import set_seed
@@ -82,6 +83,7 @@ def dagger_task(worker, task) -> dict:
         "success": res.success,
         "length": res.length,
         "expert_labels": res.expert_labels,
+        "expert_queries": res.expert_queries,
         "expert_executed": res.expert_executed,
         "takeovers": res.takeovers,
         "segments": res.segments,
@@ -116,7 +118,8 @@ def collect_round_on(pool, cfg, round_index: int, beta: float, *, writer, done_s
         gate: the round's :class:`Gate` (``loop._gate``).
 
     Returns:
-        ``{"episodes", "frames", "expert_labels", "expert_executed", "takeovers", "successes", "timing"}``.
+        ``{"episodes", "frames", "expert_labels", "expert_executed", "expert_queries", "takeovers", "successes",
+        "timing"}``.
     """
     from .loop import episode_seed
 
@@ -128,6 +131,7 @@ def collect_round_on(pool, cfg, round_index: int, beta: float, *, writer, done_s
         "frames": 0,
         "expert_labels": 0,
         "expert_executed": 0,
+        "expert_queries": 0,
         "takeovers": 0,
         "successes": [],
     }
@@ -147,7 +151,7 @@ def collect_round_on(pool, cfg, round_index: int, beta: float, *, writer, done_s
                 writer.write_episodes(segments)
                 acc["frames"] += sum(len(seg) for seg in segments)
             acc["episodes"] += 1
-            for key in ("expert_labels", "expert_executed", "takeovers"):
+            for key in ("expert_labels", "expert_queries", "expert_executed", "takeovers"):
                 acc[key] += res[key]
             acc["successes"].append(res["success"])
             timing["expert_query"] += res["timing"]["expert_s"]

@@ -62,3 +62,23 @@ def test_serial_and_ray_collection_write_the_same_aggregate(tmp_path, capsys):
     # Round 1 mixes in the learner: its actions were executed (the learner ran on the workers).
     mixed = (np.array(ray["round"]).ravel() == 1) & ~np.array(ray["intervention"]).ravel().astype(bool)
     assert mixed.any()
+
+
+#: A tiny mlp run for the default tier: 2 demos + 2 mixture episodes of 50 steps, 3 training steps a round.
+MLP_RUN = ["env=fetch", "env.task=FetchReach-v4", "policy.learner.type=mlp", "policy.learner.hidden_dims=[32,32]",
+           "rounds=1", "demo_episodes=2", "episodes_per_round=2", "beta=constant:0.5", "steps_per_round=3",
+           "batch_size=8", "eval_episodes=1", "n_envs=1", "repo_id=local/dagger_backend"]  # fmt: skip
+
+
+def test_serial_backend_run_counts_the_labels_it_spent(tmp_path):
+    """``backend=serial`` end to end (round 0 on the expert, round 1 with the learner loaded on the worker): every
+    round's record counts its spent expert queries (labels=window: one query per label) like the in-process path."""
+    out = tmp_path / "run"
+    assert main(["dagger", *MLP_RUN, "backend=serial", f"out={out}"]) == 0
+    rounds = json.loads((out / "rounds.json").read_text())["rounds"]
+    assert [r["round"] for r in rounds] == [0, 1]
+    assert [r["frames"] for r in rounds] == [100, 100]
+    assert [r["expert_labels_spent"] for r in rounds] == [100, 100]
+    assert [r["expert_labels_spent_total"] for r in rounds] == [100, 200]
+    # Round 1 ran the learner on the worker: some of its steps were the learner's.
+    assert rounds[1]["episodes"] == 2 and 0 < rounds[1]["expert_executed"] < 100
