@@ -195,7 +195,6 @@ def write_results_block(
     """
     old = path.read_text() if path.exists() else ""
     new = write_marked_section(old, name, marked_block(name, command, body), at_top=at_top)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(new.rstrip("\n") + "\n")
-    tmp.replace(path)
-    return path
+    from lerobot_embodied.durable import atomic_write_text
+
+    return atomic_write_text(path, new.rstrip("\n") + "\n")

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import sys
 import time
 from dataclasses import dataclass
@@ -49,6 +48,7 @@ from lerobot_embodied_eval.identity import describe_differences, differing_keys
 from lerobot_embodied_eval.sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
 
 from lerobot_embodied.args import CliError
+from lerobot_embodied.durable import EpisodeLog
 
 ARMS = ("a", "b")
 
@@ -183,23 +183,6 @@ def schedule(trials: int, seed: int) -> list[tuple[int, int, str]]:
         second = "b" if first == "a" else "a"
         out += [(i, seed + i, first), (i, seed + i, second)]
     return out
-
-
-def read_episodes(path: Path) -> list[dict]:
-    """Records already in ``episodes.jsonl``; a truncated last line (interrupted write) is dropped."""
-    if not path.exists():
-        return []
-    records = []
-    with open(path) as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                records.append(json.loads(line))
-            except json.JSONDecodeError:
-                break
-    return records
 
 
 def _complete_pairs(records: list[dict]) -> dict[int, dict[str, dict]]:
@@ -347,13 +330,6 @@ def run_episode(env, bundle: dict, seed: int) -> dict:
     return episode(env, bundle, seed)
 
 
-def _atomic_write_json(path: Path, obj) -> None:
-    """Write ``obj`` as JSON through a hidden sibling and a rename (a crash leaves no torn file)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
-
-
 def _ray_stream(args: CompareArgs, backend, done_keys: set):
     """``backend=ray``: a generator of ``(order, block, seed, arm, result)`` for the schedule's episodes not in
     ``done_keys``, in completion order, and the function that stops the workers."""
@@ -401,24 +377,21 @@ def run_compare(
     """
     out = Path(args.out or f"outputs/compare/{time.strftime('%Y%m%d_%H%M%S')}")
     out.mkdir(parents=True, exist_ok=True)
-    cfg_path = out / "compare_config.json"
+    episode_log = EpisodeLog(out, "compare_config.json")
     identity = {"identity": args.identity(), "sequential": args.sequential}
-    if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
+
+    def refuse(old: dict) -> CliError | None:
         recorded = old.get("identity") or {}
         if differing_keys(recorded, args.identity()):
-            raise CliError(
+            return CliError(
                 f"{out} holds a different comparison ({describe_differences(recorded, args.identity())}); "
                 "pass a new out=DIR or the recorded values."
             )
-    ep_path = out / "episodes.jsonl"
-    records = read_episodes(ep_path)
-    if ep_path.exists():  # drop a torn last line (interrupted write) so appends start on a fresh line
-        clean = "".join(json.dumps(r) + "\n" for r in records)
-        if ep_path.read_text() != clean:
-            tmp = ep_path.with_suffix(".jsonl.tmp")
-            tmp.write_text(clean)
-            os.replace(tmp, ep_path)
+        return None
+
+    episode_log.check_identity(refuse)
+    ep_path = episode_log.path
+    records = episode_log.repair()
     done_keys = {(int(r["block"]), r["arm"]) for r in records}
     design = make_design(args, log=log) if args.sequential else None
     test = replay_sequential(design, records, args.trials) if design else None
@@ -443,19 +416,16 @@ def run_compare(
                       for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed))
                       if (block, arm) not in done_keys)  # fmt: skip
         try:
-            if not cfg_path.exists():  # only now: a typo in env or a policy must not claim the folder
-                _atomic_write_json(cfg_path, identity)
+            episode_log.claim(identity)  # only now: a typo in env or a policy must not claim the folder
             blocks: dict[int, dict[str, dict]] = {}  # block -> arm -> record, the pairs so far
             for r in records:
                 blocks.setdefault(int(r["block"]), {})[r["arm"]] = r
-            with open(ep_path, "a") as f:
+            with episode_log.appender() as append:
                 for order, block, seed, arm, res in stream:
                     rec = {"block": block, "seed": seed, "arm": arm,
                            "policy": args.policy_a if arm == "a" else args.policy_b, "task": task,
                            "order": order, **res}  # fmt: skip
-                    f.write(json.dumps(rec) + "\n")
-                    f.flush()
-                    os.fsync(f.fileno())
+                    append(rec)
                     records.append(rec)
                     done_keys.add((block, arm))
                     blocks.setdefault(block, {})[arm] = rec
@@ -472,8 +442,7 @@ def run_compare(
         finally:
             stream.close()
             close()
-    if not cfg_path.exists():
-        _atomic_write_json(cfg_path, identity)
+    episode_log.claim(identity)
     if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
         test.finish()
     an = analyse_records(records, args, test)

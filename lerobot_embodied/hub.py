@@ -32,7 +32,6 @@ import json
 import os
 import re
 import shutil
-import sys
 import tempfile
 import time
 import uuid
@@ -40,7 +39,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from lerobot_embodied.args import CliError
-from lerobot_embodied.leftovers import abandoned, live_writers, remove_abandoned, work_name
+from lerobot_embodied.durable import (
+    HUB_PAUSE_ENV,
+    abandoned,
+    atomic_write,
+    atomic_write_text,
+    live_writers,
+    pause_point,
+    remove_abandoned,
+    work_name,
+)
 
 REPO_TYPES = ("model", "dataset")
 MODEL_SUFFIXES = frozenset({".json", ".safetensors", ".md"})
@@ -135,24 +143,6 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-
-
-def _pause(stage: str) -> None:
-    """Test hook: with ``LEROBOT_EMBODIED_HUB_PAUSE=<stage>`` a push prints ``paused:<stage>`` at that stage and
-    waits for a line on stdin, so kill and concurrency tests act on a known state instead of sleeping."""
-    if os.environ.get("LEROBOT_EMBODIED_HUB_PAUSE") == stage:
-        print(f"paused:{stage}", flush=True)
-        sys.stdin.readline()
-
-
 def resolve_model_dir(src: str | Path) -> Path:
     """The ``pretrained_model`` folder inside a lerobot-train output dir, a checkpoint dir, or that folder itself."""
     src = Path(src)
@@ -224,10 +214,8 @@ def push_folder(
             size += src.stat().st_size
             blob = folder / "blobs" / digest
             if not blob.is_file() or _sha256(blob) != digest:  # absent, or corrupt/truncated: (re)write it
-                tmp = staging / f"blob-{digest}"
-                shutil.copyfile(src, tmp)
-                os.replace(tmp, blob)
-        _pause("blobs")
+                atomic_write(blob, lambda p, src=src: shutil.copyfile(src, p), tmp=staging / f"blob-{digest}")
+        pause_point("blobs", HUB_PAUSE_ENV)  # crash tests: LEROBOT_EMBODIED_HUB_PAUSE=blobs
         parent = _current_ref(folder)
         payload = json.dumps(
             {"parent": parent, "files": digests, "message": message, "nonce": uuid.uuid4().hex}
@@ -240,13 +228,11 @@ def push_folder(
             depth = len(Path(rel).parts) + 1  # snapshots/<commit>/<rel...>
             os.symlink(os.path.join(*([".."] * depth), "blobs", digest), link)
         os.rename(snap_tmp, folder / "snapshots" / commit)
-        _pause("snapshot")
+        pause_point("snapshot", HUB_PAUSE_ENV)
         rev = Revision(commit, parent, message, time.time(), digests, size)
-        _atomic_write_text(
-            folder / ".lerobot_embodied" / f"{commit}.json", json.dumps(rev.__dict__, indent=1)
-        )
+        atomic_write_text(folder / ".lerobot_embodied" / f"{commit}.json", json.dumps(rev.__dict__, indent=1))
         for ref in refs:
-            _atomic_write_text(
+            atomic_write_text(
                 folder / "refs" / ref, commit
             )  # no trailing newline: the client needs exactly this
         return commit
@@ -484,7 +470,7 @@ def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") 
         if ref.read_text().strip() == commit:
             others = [r for r in revisions(repo_id, repo_type) if r.commit != commit]
             if others:
-                _atomic_write_text(ref, others[-1].commit)
+                atomic_write_text(ref, others[-1].commit)
             else:
                 ref.unlink()
     (folder / ".lerobot_embodied" / f"{commit}.json").unlink(missing_ok=True)

@@ -19,7 +19,6 @@ the new one is complete).
 from __future__ import annotations
 
 import logging
-import os
 import shutil
 import sys
 import uuid
@@ -30,9 +29,8 @@ import numpy as np
 from lerobot.envs.configs import EnvConfig
 
 from lerobot_embodied.args import CliError, flag_value, translate_args
+from lerobot_embodied.durable import check_replaceable, remove_abandoned, swap_in, work_name
 from lerobot_embodied.hub import validate_repo_id
-from lerobot_embodied.leftovers import remove_abandoned, work_name
-from lerobot_embodied.outputs import check_replaceable
 
 
 @dataclass
@@ -232,12 +230,8 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         except CliError:
             shutil.rmtree(partial, ignore_errors=True)  # our own unfinished copy
             raise
-        old = root.parent / f".{root.name}.{work_name('old')}{uuid.uuid4().hex[:8]}"
-        os.replace(root, old)
-        os.replace(partial, root)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(partial, root)
+    old = root.parent / f".{root.name}.{work_name('old')}{uuid.uuid4().hex[:8]}"
+    swap_in(partial, root, old=old)  # overwrite=true: the complete new dataset replaces the old one at once
     summary = {
         "episodes": cfg.episodes,
         "frames": frames,

@@ -18,7 +18,7 @@ import pytest
 
 from lerobot_embodied import hub
 from lerobot_embodied.cli import main
-from lerobot_embodied.outputs import RUN_MARKER, mark_run, safe_remove_output
+from lerobot_embodied.durable import RUN_MARKER, mark_run, safe_remove_output
 
 TINY_DAGGER = [
     "env=fetch",
@@ -456,10 +456,10 @@ def test_dagger_resume_identity_accepts_the_same_run_and_more_rounds(tmp_path):
 
 def test_rounds_json_stays_strict_json(tmp_path):
     """A non-finite number (a round with no new rollouts) is written as null, never as NaN."""
-    from lerobot_embodied.dagger.loop import _atomic_write_json
+    from lerobot_embodied.durable import atomic_write_json
 
     path = tmp_path / "rounds.json"
-    _atomic_write_json(path, {"rounds": [{"rollout_success_rate": float("nan"), "x": [float("inf"), 1.0]}]})
+    atomic_write_json(path, {"rounds": [{"rollout_success_rate": float("nan"), "x": [float("inf"), 1.0]}]})
 
     def refuse(token):
         raise AssertionError(f"non-JSON constant {token} in rounds.json")
@@ -471,7 +471,7 @@ def test_rounds_json_stays_strict_json(tmp_path):
 def test_orphans_are_never_revisions_and_gc_spares_a_live_push(tmp_path, capsys):
     """An orphan snapshot (a push killed before its record) is not listed, not resolved by a short commit, and
     ``gc`` leaves a staging folder whose writer is alive (this process) with everything it may still reference."""
-    from lerobot_embodied.leftovers import work_name
+    from lerobot_embodied.durable import work_name
 
     _push_tiny_policy(tmp_path)
     folder = tmp_path / "hub" / "models--org--tiny"

@@ -35,16 +35,15 @@ new dataset, the old copy not yet removed).
 
 from __future__ import annotations
 
-import ctypes
 import json
 import os
 import shutil
-import sys
 import uuid
-from collections import Counter
 from pathlib import Path
 
 import numpy as np
+
+from lerobot_embodied.durable import exchange_dirs, pause_point, swap_in
 
 PROVENANCE_FEATURES: dict[str, dict] = {
     "round": {"dtype": "int64", "shape": (1,), "names": None},
@@ -184,25 +183,6 @@ class AggregateWriter:
         return list(range(first, first + len(episodes)))
 
 
-_PAUSE_ENV = "LEROBOT_DAGGER_PAUSE"
-_pause_counts: Counter = Counter()
-
-
-def pause_point(stage: str) -> None:
-    """Test hook: with ``LEROBOT_DAGGER_PAUSE=<stage>[@<n>]``, print ``paused:<stage>`` the n-th time this process
-    reaches ``stage`` and wait for a line on stdin (kill tests act on a known state instead of sleeping)."""
-    spec = os.environ.get(_PAUSE_ENV)
-    if not spec:
-        return
-    name, _, nth = spec.partition("@")
-    if name != stage:
-        return
-    _pause_counts[stage] += 1
-    if _pause_counts[stage] == int(nth or 1):
-        print(f"paused:{stage}", flush=True)
-        sys.stdin.readline()
-
-
 def _sibling(root: Path, kind: str, tag: str) -> Path:
     return root.parent / f".{root.name}.{kind}-{tag}"
 
@@ -224,36 +204,10 @@ def _stage_copy(root: Path, staging: Path) -> None:
     shutil.copytree(root, staging, copy_function=copy)
 
 
-_RENAME_EXCHANGE = 2
-_AT_FDCWD = -100
-
-
-def _exchange(a: Path, b: Path) -> bool:
-    """Atomically swap two directories (Linux ``renameat2(RENAME_EXCHANGE)``); False where unsupported."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
-        return False
-    ret = fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
-    return ret == 0
-
-
 def _promote(ready: Path, root: Path) -> None:
     """Make the finished copy ``ready`` the dataset at ``root``; the previous dataset is removed."""
-    if not root.exists():
-        os.replace(ready, root)
-    elif _exchange(ready, root):  # ready now holds the previous dataset
-        pause_point("swapped")
-        shutil.rmtree(ready)
-    else:
-        old = _sibling(root, "old", ready.name.rsplit("-", 1)[-1])
-        os.replace(root, old)
-        os.replace(ready, root)
-        pause_point("swapped")
-        shutil.rmtree(old)
+    old = _sibling(root, "old", ready.name.rsplit("-", 1)[-1])
+    swap_in(ready, root, old=old, on_swapped=lambda: pause_point("swapped"))
 
 
 def _total_episodes(path: Path) -> int:
@@ -286,7 +240,7 @@ def recover(root: str | Path) -> Path | None:
         return root if root.exists() else None
     best = max(copies, key=_total_episodes)
     if _total_episodes(best) > (_total_episodes(root) if root.exists() else -1):
-        if root.exists() and not _exchange(best, root):
+        if root.exists() and not exchange_dirs(best, root):
             shutil.rmtree(root)
             os.replace(best, root)
         elif not root.exists():

@@ -42,6 +42,8 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 from lerobot.teleoperators.config import TeleoperatorConfig
 
+from lerobot_embodied.durable import atomic_write_json, swap_in
+
 from .aggregate import EXPERT_LABELER
 from .rollout import Gate, StudentView, load_learner, run_batch
 from .schedules import parse_schedule
@@ -361,24 +363,6 @@ def _paths(cfg: DaggerRunConfig) -> dict[str, Path]:
     }
 
 
-def _finite(obj):
-    """``obj`` with every non-finite float (NaN, inf) replaced by None, so it is valid JSON."""
-    if isinstance(obj, float):
-        return obj if np.isfinite(obj) else None
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_finite(v) for v in obj]
-    return obj
-
-
-def _atomic_write_json(path: Path, obj) -> None:
-    """Write ``obj`` as strict JSON (non-finite numbers as null) through a hidden sibling and a rename."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(_finite(obj), indent=2, allow_nan=False))
-    os.replace(tmp, path)
-
-
 def read_rounds(out: str | Path) -> list[dict]:
     """The records of ``out/rounds.json`` (empty when absent)."""
     path = Path(out) / "rounds.json"
@@ -558,9 +542,7 @@ def _install_checkpoint(src: Path, dst: Path) -> None:
     if tmp.exists():
         shutil.rmtree(tmp)
     shutil.copytree(src, tmp / "pretrained_model")
-    if dst.parent.exists():
-        shutil.rmtree(dst.parent)
-    os.replace(tmp, dst.parent)
+    swap_in(tmp, dst.parent, old=dst.parent.parent / f".{dst.parent.name}.old")
 
 
 def _gate(cfg: DaggerRunConfig, round_index: int, human: TeleopExpert | None = None) -> Gate:
@@ -746,7 +728,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None, backend=None
     p["out"].mkdir(parents=True, exist_ok=True)
     run_config = recorded if recorded is not None else _config_summary(cfg)  # round 0's, kept verbatim
     if not p["rounds"].exists():
-        _atomic_write_json(p["rounds"], {"config": run_config, "rounds": []})
+        atomic_write_json(p["rounds"], {"config": run_config, "rounds": []})
     schedule = parse_schedule(cfg.beta, rounds=cfg.rounds)
     writer = AggregateWriter(
         root=p["root"],
@@ -858,7 +840,7 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None, backend=None
                 beyond_floor=beyond,
             )
             records.append(asdict(rec))
-            _atomic_write_json(p["rounds"], {"config": run_config, "rounds": records})
+            atomic_write_json(p["rounds"], {"config": run_config, "rounds": records})
             plot_learning_curve(records, p["curve"], title=f"DAgger on {cfg.env.type}/{cfg.env.task}",
                                 floor=sum(floor) / len(floor) if floor else None)  # fmt: skip
             log.info(

@@ -16,29 +16,16 @@ A rerun into the same ``output_dir`` skips the seeds already recorded (resume af
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
+
+from lerobot_embodied.durable import EpisodeLog, atomic_write_json
 
 from .backends import BackendError, BackendOptions, open_backend
 from .episodes import EpisodeTask
 
 #: lerobot-eval flags the episode backends use; any other is refused (it would be silently ignored).
 SUPPORTED = ("policy.path", "policy.device", "eval.n_episodes", "seed", "output_dir", "eval.use_async_envs")
-
-
-def _atomic_write_json(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
-
-
-def read_records(path: Path) -> list[dict]:
-    """Records of an ``episodes.jsonl``; a torn last line (an interrupted write) is dropped."""
-    from lerobot_embodied.compare import read_episodes
-
-    return read_episodes(path)
 
 
 def eval_tasks(policy: str, seed: int, n_episodes: int) -> list[EpisodeTask]:
@@ -79,22 +66,20 @@ def run_eval(
 
     out.mkdir(parents=True, exist_ok=True)
     identity = {"policy": policy, "env": env_flags or [], "seed": seed, "n_episodes": n_episodes}
-    cfg_path, ep_path = out / "eval_config.json", out / "episodes.jsonl"
-    if cfg_path.exists():
-        old = json.loads(cfg_path.read_text())
-        if old != identity:
-            diff = sorted(k for k in identity if old.get(k) != identity[k])
-            raise BackendError(
-                f"{out} holds another evaluation (differs in {', '.join(diff)}); give a new output_dir= or the "
-                "recorded values."
-            )
-    records = {r["seed"]: r for r in read_records(ep_path)}
-    if ep_path.exists():  # rewrite without a torn last line so appends start on a fresh line
-        clean = "".join(json.dumps(r) + "\n" for r in records.values())
-        if ep_path.read_text() != clean:
-            tmp = ep_path.with_name(".episodes.jsonl.tmp")
-            tmp.write_text(clean)
-            os.replace(tmp, ep_path)
+    episode_log = EpisodeLog(out, "eval_config.json")
+
+    def refuse(old: dict) -> BackendError | None:
+        if old == identity:
+            return None
+        diff = sorted(k for k in identity if old.get(k) != identity[k])
+        return BackendError(
+            f"{out} holds another evaluation (differs in {', '.join(diff)}); give a new output_dir= or the "
+            "recorded values."
+        )
+
+    episode_log.check_identity(refuse)
+    ep_path = episode_log.path
+    records = {r["seed"]: r for r in episode_log.repair()}
     todo = [t for t in eval_tasks(policy, seed, n_episodes) if t.seed not in records]
     if records:
         log(f"resuming: {len(records)} episodes already in {ep_path}")
@@ -104,15 +89,13 @@ def run_eval(
         pool = open_backend(backend, env_cfg, device=device)
         try:
             pool.prepare([policy])
-            _atomic_write_json(cfg_path, identity)  # only now: a typo in the policy must not claim the folder
+            episode_log.claim(identity)  # only now: a typo in the policy must not claim the folder
             startup = time.perf_counter() - t0
             t1 = time.perf_counter()
-            with open(ep_path, "a") as f:
+            with episode_log.appender() as append:
                 for task, res in pool.map(todo):
                     rec = {"episode": task.seed - seed, "seed": task.seed, **res}
-                    f.write(json.dumps(rec) + "\n")
-                    f.flush()
-                    os.fsync(f.fileno())
+                    append(rec)
                     records[task.seed] = rec
             run_s = time.perf_counter() - t1
         finally:
@@ -145,7 +128,7 @@ def run_eval(
         summary["floor"] = sum(floor)
         summary["beyond_floor"] = sum(1 for s, z in zip(successes, floor) if s and not z)
         line = floors.floor_summary(successes, floor)
-    _atomic_write_json(out / "summary.json", summary)
+    atomic_write_json(out / "summary.json", summary)
     log(line)
     log(
         f"{backend.kind} backend, {backend.workers} worker(s): {len(todo)} episodes in {run_s:.1f} s "

@@ -47,7 +47,7 @@ def tiny_run(out, **overrides):
 
 def spawn(args: list[str], pause: str | None = None):
     """Start ``python args...`` in its own process group, stdin/stdout piped (text), 1 torch thread; with ``pause``,
-    the writer's ``LEROBOT_DAGGER_PAUSE`` hook stops it at that stage (see ``aggregate.pause_point``)."""
+    the writer's ``LEROBOT_DAGGER_PAUSE`` hook stops it at that stage (see ``lerobot_embodied.durable.pause_point``)."""
     import os
     import subprocess
     import sys

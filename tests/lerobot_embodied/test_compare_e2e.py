@@ -40,7 +40,8 @@ def _tiny_act_checkpoint(path, seed):
 def test_compare_on_fetch_with_two_checkpoints(tmp_path, capsys):
     import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
 
-    from lerobot_embodied.compare import compare_main, read_episodes
+    from lerobot_embodied.compare import compare_main
+    from lerobot_embodied.durable import read_log
 
     a = _tiny_act_checkpoint(tmp_path / "a" / "pretrained_model", 0)
     b = _tiny_act_checkpoint(tmp_path / "b" / "pretrained_model", 1)
@@ -48,7 +49,7 @@ def test_compare_on_fetch_with_two_checkpoints(tmp_path, capsys):
     argv = [f"policy_a={a}", f"policy_b={b}", "env=fetch", "env.task=FetchPush-v4", "env.episode_length=20",
             "trials=2", "sequential=true", f"out={out}", "device=cpu"]  # fmt: skip
     assert compare_main(argv) == 0
-    recs = read_episodes(out / "episodes.jsonl")
+    recs = read_log(out / "episodes.jsonl")
     assert len(recs) == 4 and {r["seed"] for r in recs} == {1000, 1001}
     assert all(r["length"] == 20 for r in recs)  # the env's TimeLimit (no success by random weights)
     rep = json.loads((out / "report.json").read_text())
@@ -58,7 +59,7 @@ def test_compare_on_fetch_with_two_checkpoints(tmp_path, capsys):
         assert (out / name).stat().st_size > 0
     # Resume: nothing left to run, same report.
     assert compare_main(argv) == 0
-    assert len(read_episodes(out / "episodes.jsonl")) == 4
+    assert len(read_log(out / "episodes.jsonl")) == 4
     assert "report:" in capsys.readouterr().out
 
 

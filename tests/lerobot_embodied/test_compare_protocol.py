@@ -7,7 +7,8 @@ import pytest
 from lerobot_embodied_eval.cli import main
 
 from lerobot_embodied import compare
-from lerobot_embodied.compare import compare_main, parse_args, read_episodes, schedule
+from lerobot_embodied.compare import compare_main, parse_args, schedule
+from lerobot_embodied.durable import read_log
 
 
 class FakeEnv:
@@ -53,7 +54,7 @@ def test_fixed_run_writes_jsonl_report_and_plots(fake_lerobot, tmp_path, capsys)
     calls, _ = fake_lerobot
     out = tmp_path / "cmp"
     assert compare_main([*BASE, "trials=10", f"out={out}"]) == 0
-    recs = read_episodes(out / "episodes.jsonl")
+    recs = read_log(out / "episodes.jsonl")
     assert len(recs) == 20 and len(calls) == 20
     assert {tuple(sorted(r)) for r in recs} == {
         ("arm", "block", "length", "order", "policy", "return", "seed", "success", "task")
@@ -89,14 +90,14 @@ def test_resume_after_interruption_skips_done_episodes(fake_lerobot, tmp_path, m
     monkeypatch.setattr(compare, "run_episode", flaky)
     with pytest.raises(KeyboardInterrupt):
         compare_main([*BASE, "trials=6", f"out={out}"])
-    assert len(read_episodes(out / "episodes.jsonl")) == 7
+    assert len(read_log(out / "episodes.jsonl")) == 7
     with open(out / "episodes.jsonl", "a") as f:
         f.write('{"block": 3, "se')  # a torn last line is ignored
     monkeypatch.setattr(compare, "run_episode", real)
     calls.clear()
     assert compare_main([*BASE, "trials=6", f"out={out}"]) == 0
     assert len(calls) == 5  # only the missing episodes ran
-    recs = read_episodes(out / "episodes.jsonl")
+    recs = read_log(out / "episodes.jsonl")
     assert sorted((r["block"], r["arm"]) for r in recs) == sorted((b, a) for b in range(6) for a in "ab")
 
 
@@ -177,7 +178,7 @@ def test_report_carries_the_do_nothing_floor_of_the_paired_seeds(fake_lerobot, t
     assert compare_main([*BASE, "trials=40", "seed=1000", f"out={out}"]) == 0
     floor = do_nothing_floor(FetchEnv(task="FetchPush-v4"), range(1000, 1040))
     assert 0 < sum(floor) < 40  # some of these seeds start solved (the block in the goal)
-    recs = read_episodes(out / "episodes.jsonl")
+    recs = read_log(out / "episodes.jsonl")
     expect = {arm: sum(1 for r in recs if r["arm"] == arm and r["success"] and not floor[r["seed"] - 1000])
               for arm in ("a", "b")}  # fmt: skip
     fl = json.loads((out / "report.json").read_text())["floors"]["FetchPush-v4"]

@@ -12,7 +12,8 @@ import pytest
 from lerobot_embodied_eval.sequential import SequentialDesign
 
 from lerobot_embodied import compare
-from lerobot_embodied.compare import parse_args, read_episodes, replay_sequential, run_compare, schedule
+from lerobot_embodied.compare import parse_args, replay_sequential, run_compare, schedule
+from lerobot_embodied.durable import read_log
 from lerobot_embodied.rollouts.backends import BackendOptions
 
 RATES = {"a": 0.9, "b": 0.3}
@@ -78,8 +79,8 @@ def test_sequential_stop_on_out_of_order_results_matches_the_serial_run(fake_ler
     )  # same pairs fed in the same order: the same decision and path
     assert an_r.comparisons == an_s.comparisons
     assert fake_lerobot == [True]  # the workers were stopped
-    serial = {(r["block"], r["arm"]): r for r in read_episodes(tmp_path / "serial" / "episodes.jsonl")}
-    ray = {(r["block"], r["arm"]): r for r in read_episodes(tmp_path / "ray" / "episodes.jsonl")}
+    serial = {(r["block"], r["arm"]): r for r in read_log(tmp_path / "serial" / "episodes.jsonl")}
+    ray = {(r["block"], r["arm"]): r for r in read_log(tmp_path / "ray" / "episodes.jsonl")}
     assert all(ray[k] == serial[k] for k in serial.keys() & ray.keys())
     # Blocks past the stop that finished out of order are kept in the file but not analysed.
     rep_s = json.loads((tmp_path / "serial" / "report.json").read_text())

@@ -8,9 +8,10 @@ from lerobot_env_embodied import FetchEnv
 
 from lerobot_embodied.args import CliError
 from lerobot_embodied.cli import main
+from lerobot_embodied.durable import read_log
 from lerobot_embodied.rollouts.backends import BackendOptions, split_backend_args
 from lerobot_embodied.rollouts.episodes import SerialRollouts
-from lerobot_embodied.rollouts.evaluate import eval_tasks, read_records
+from lerobot_embodied.rollouts.evaluate import eval_tasks
 
 
 def test_backend_keys_are_taken_out_of_the_tokens():
@@ -60,8 +61,8 @@ def test_serial_and_ray_give_the_same_episodes(reach_checkpoint, tmp_path, capsy
     assert main(["eval", "backend=serial", *common, f"output_dir={tmp_path / 'serial'}"]) == 0
     assert main(["eval", "backend=ray", "workers=2", *common, f"output_dir={tmp_path / 'ray'}"]) == 0
     printed = capsys.readouterr().out
-    serial = {r["seed"]: r for r in read_records(tmp_path / "serial" / "episodes.jsonl")}
-    ray = {r["seed"]: r for r in read_records(tmp_path / "ray" / "episodes.jsonl")}
+    serial = {r["seed"]: r for r in read_log(tmp_path / "serial" / "episodes.jsonl")}
+    ray = {r["seed"]: r for r in read_log(tmp_path / "ray" / "episodes.jsonl")}
     assert sorted(serial) == sorted(ray) == list(range(20, 26))
     for seed in serial:  # episode by episode: outcome, return, length and the executed actions' digest
         assert ray[seed] == serial[seed], seed
@@ -78,12 +79,12 @@ def test_a_rerun_resumes_and_refuses_another_evaluation(reach_checkpoint, tmp_pa
     common = [f"policy.path={reach_checkpoint}", "env=fetch", "env.task=FetchReach-v4", "backend=serial",
               f"output_dir={out}"]  # fmt: skip
     assert main(["eval", *common, "eval.n_episodes=2", "seed=3"]) == 0
-    first = read_records(out / "episodes.jsonl")
+    first = read_log(out / "episodes.jsonl")
     with open(out / "episodes.jsonl", "a") as f:
         f.write('{"episode": 2, "se')  # a write torn by a crash
     capsys.readouterr()
     assert main(["eval", *common, "eval.n_episodes=2", "seed=3"]) == 0
     assert "resuming: 2 episodes" in capsys.readouterr().out
-    assert read_records(out / "episodes.jsonl") == first
+    assert read_log(out / "episodes.jsonl") == first
     assert main(["eval", *common, "eval.n_episodes=2", "seed=4"]) == 2
     assert "holds another evaluation (differs in seed)" in capsys.readouterr().err

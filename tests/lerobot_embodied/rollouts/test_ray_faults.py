@@ -9,7 +9,8 @@ import pytest
 from lerobot_env_embodied import FetchEnv
 from rollout_helpers import save_tiny_rh_diffusion
 
-from lerobot_embodied.compare import compare_main, read_episodes
+from lerobot_embodied.compare import compare_main
+from lerobot_embodied.durable import read_log
 from lerobot_embodied.rollouts.episodes import SerialRollouts
 from lerobot_embodied.rollouts.evaluate import eval_tasks
 from lerobot_embodied.rollouts.ray_backend import RayRollouts
@@ -56,6 +57,6 @@ def test_compare_on_ray_writes_the_serial_records(reach_checkpoint, tmp_path):
             "env.task=FetchReach-v4", "trials=3", "seed=40"]  # fmt: skip
     assert compare_main([*base, f"out={tmp_path / 'serial'}"]) == 0
     assert compare_main([*base, "backend=ray", "workers=2", f"out={tmp_path / 'ray'}"]) == 0
-    serial = {(r["block"], r["arm"]): r for r in read_episodes(tmp_path / "serial" / "episodes.jsonl")}
-    ray = {(r["block"], r["arm"]): r for r in read_episodes(tmp_path / "ray" / "episodes.jsonl")}
+    serial = {(r["block"], r["arm"]): r for r in read_log(tmp_path / "serial" / "episodes.jsonl")}
+    ray = {(r["block"], r["arm"]): r for r in read_log(tmp_path / "ray" / "episodes.jsonl")}
     assert len(serial) == 6 and ray == serial

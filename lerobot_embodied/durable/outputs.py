@@ -23,6 +23,8 @@ from pathlib import Path
 
 from lerobot_embodied.args import CliError
 
+from .files import atomic_write_json
+
 #: The marker file a run folder carries (JSON: ``{"command": ...}``).
 RUN_MARKER = ".lerobot_embodied_run.json"
 #: What a LeRobotDataset holds at its top level.
@@ -97,6 +99,4 @@ def mark_run(path: str | Path, command: str) -> None:
     """Create the run folder ``path`` (if needed) and write its :data:`RUN_MARKER` (atomically)."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    tmp = path / f".{RUN_MARKER}.{uuid.uuid4().hex[:8]}.tmp"
-    tmp.write_text(json.dumps({"command": command}))
-    os.replace(tmp, path / RUN_MARKER)
+    atomic_write_json(path / RUN_MARKER, {"command": command}, indent=None)

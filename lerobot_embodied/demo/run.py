@@ -42,7 +42,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from lerobot_embodied.args import CliError, given_keys, parse_config
-from lerobot_embodied.outputs import mark_run, safe_remove_output
+from lerobot_embodied.durable import mark_run, safe_remove_output
 
 #: The embedded default task every step runs on.
 DEFAULT_TASK = "FetchPush-v4"
