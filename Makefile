@@ -7,9 +7,12 @@ RUN_ENV := HF_HUB_OFFLINE=1 MUJOCO_GL=egl OMP_NUM_THREADS=1 WANDB_MODE=disabled 
 
 .PHONY: setup test test-all lint demo bench bench-quick clean
 
+# --compile-bytecode: every `lerobot` process (and every test that starts one) imports torch, transformers and
+# LeRobot; where PYTHONDONTWRITEBYTECODE is set, nothing caches their bytecode and each start-up compiles it anew
+# (import of lerobot.policies.factory: 27 CPU-s without, 12 with, 1-min load 3.2). uv compiles only what changed.
 setup:
 	@$(PYTHON) -m uv --version >/dev/null 2>&1 || $(PYTHON) -m pip install -q uv
-	$(UV) sync --frozen --all-packages --extra ray
+	$(UV) sync --frozen --all-packages --extra ray --compile-bytecode
 
 test: setup
 	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -m "not slow" -q -n 2 --dist loadscope
