@@ -21,7 +21,7 @@ lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
-# `lerobot demo` (lerobot_embodied/demo.py): demos, BC vs DAgger, lerobot compare, push, reload by id, Rerun,
+# `lerobot demo` (lerobot_embodied/demo/): demos, BC vs DAgger, lerobot compare, push, reload by id, Rerun,
 # demo_out/report.md. DEMO_ARGS passes key=value options, e.g. make demo DEMO_ARGS="seed=1 out=/tmp/demo".
 DEMO_ARGS ?=
 demo: setup

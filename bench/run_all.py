@@ -7,8 +7,8 @@ run fits in about 30 minutes on 2 CPU cores (``--quick``: a few minutes, plumbin
 its numbers as JSON into ``--work``, and its output goes to ``--work/logs/<name>.log``. The table compares each
 measurement with its reference from the same process: LeRobot's own ``diffusion`` and ``act``, LeRobot's
 ``lerobot-train`` data path, gymnasium-robotics' envs, 256-bin uniform binning, behaviour cloning. imitation's
-DAgger cannot be installed beside lerobot 0.6.1: ``bench/dagger_imitation.py`` measures it in its own venv and is
-not run here (``SEPARATE``).
+DAgger cannot be installed beside lerobot 0.6.1: ``studies/dagger_imitation.py`` measures it in its own venv
+(a study, not run here).
 
 ``--write-results`` puts the table, with machine, thread count, load and date, into ``bench/RESULTS.md`` between
 the ``run_all`` markers (created under the title the first time); the hand-written history below stays as it is.
@@ -42,13 +42,12 @@ BLOCK = "run_all"
 COMMAND = "python bench/run_all.py --write-results"
 IMITATION_NOTE = (
     "not in make bench: imitation 1.0.1 cannot be installed beside lerobot 0.6.1 (it needs gymnasium 0.29.1 and "
-    "huggingface-hub < 1), so `python bench/dagger_imitation.py` runs it in its own venv on the same Fetch tasks "
+    "huggingface-hub < 1), so `python studies/dagger_imitation.py` runs it in its own venv on the same Fetch tasks "
     '(v2 there) and expert; its numbers are in the dagger section below ("vs imitation\'s DAgger")'
 )
-#: Scripts run_all leaves out on purpose, with the reason (shown in the table's script list).
-SEPARATE = {
-    "dagger_imitation.py": "installs imitation and its pins into its own venv (/tmp/imit-venv); run it yourself",
-}
+#: Scripts of bench/ run_all leaves out on purpose, with the reason (shown in the table's script list). None now:
+#: the comparison with imitation's DAgger, which installs its own venv, is a study (studies/dagger_imitation.py).
+SEPARATE: dict[str, str] = {}
 
 
 @dataclass

@@ -36,7 +36,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,7 +44,7 @@ import numpy as np
 from lerobot.envs.configs import EnvConfig
 from lerobot_embodied_eval import report as report_mod
 from lerobot_embodied_eval.identity import describe_differences, differing_keys
-from lerobot_embodied_eval.sequential import A_BETTER, B_BETTER, SequentialDesign, SequentialTest
+from lerobot_embodied_eval.sequential import B_BETTER, SequentialDesign, SequentialTest
 
 from lerobot_embodied.args import CliError
 from lerobot_embodied.durable import EpisodeLog
@@ -477,42 +476,3 @@ def _add_floor(an, args, records: list[dict], test) -> None:
     n, f = len(seeds), sum(solved)
     task = args.task
     an.floors[task] = {"solved": f, "trials": n, "rate": f / n, "beyond": beyond}
-
-
-def compare_main(argv: list[str]) -> int:
-    """Entry point for ``lerobot compare``; ``argv`` are the raw ``key=value`` tokens after ``compare``.
-
-    Returns 0 on success, 1 with ``fail_if_worse`` when policy_a is significantly worse, 2 on bad input.
-    """
-    from lerobot_embodied.rollouts.backends import split_backend_args
-
-    try:
-        argv, backend = split_backend_args(list(argv))  # backend=ray workers=N ray_address=... (rollouts)
-        args = parse_args(argv)
-    except SystemExit as e:  # --help: every key with its default
-        return e.code if isinstance(e.code, int) else 0
-    except CliError as e:
-        print(f"lerobot compare: error: {e}", file=sys.stderr)
-        return 2
-    try:
-        an, test, out = run_compare(args, backend=backend)
-    except CliError as e:
-        print(f"lerobot compare: error: {e}", file=sys.stderr)
-        return 2
-    if test is not None:
-        pairs = test.n_pairs
-        word = {A_BETTER: "policy_a is better", B_BETTER: "policy_b is better"}.get(
-            test.decision, test.decision
-        )
-        print(f"sequential verdict after {pairs} pairs: {word} (S={test.s:+d}, {test.discordant} discordant)")
-    for c in an.comparisons:  # the sequential decision is the valid one when the test ran
-        print(report_mod.verdict(c, an.level, test.to_dict() if test is not None else None))
-    for task, fl in an.floors.items():
-        beyond = ", ".join(f"{pol} {k}/{fl['trials'] - fl['solved']}" for pol, k in fl["beyond"].items())
-        print(f"do-nothing floor ({task}): {fl['solved']}/{fl['trials']} of the paired seeds start solved; "
-              f"successes beyond it: {beyond}")  # fmt: skip
-    print(f"report: {out / 'report.md'}")
-    if args.fail_if_worse and a_is_worse(an, test, args.alpha):
-        print("policy_a is significantly worse than policy_b (--fail-if-worse)", file=sys.stderr)
-        return 1
-    return 0

@@ -456,31 +456,3 @@ def fast_train(cfg, *, keep_pretrained_stats: bool = False, action_plan: str | N
     logging.info("End of training")
     accelerator.end_training()
     return losses
-
-
-def main() -> None:
-    """``lerobot train ... fast_data=true``: parse the command line exactly as lerobot-train does, then train.
-
-    Falls back to LeRobot's own ``train`` (with a log line saying why) when the config needs something the fast
-    path does not do (video features, image augmentation, env evaluation during training, wandb, PEFT, ...).
-    """
-    from lerobot.configs import parser
-    from lerobot.configs.train import TrainPipelineConfig
-    from lerobot.scripts import lerobot_train
-
-    def _entry(cfg: TrainPipelineConfig):
-        reasons = fast_path_blockers(cfg)
-        if not reasons:
-            from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-            meta = LeRobotDatasetMetadata(
-                cfg.dataset.repo_id, root=cfg.dataset.root, revision=cfg.dataset.revision
-            )
-            reasons += in_memory_blockers(meta.features, meta.total_frames)
-        if reasons:
-            logging.warning(f"fast data path not used ({', '.join(reasons)}): running lerobot-train as is")
-            return lerobot_train.train(cfg)
-        return fast_train(cfg)
-
-    _entry.__annotations__["cfg"] = TrainPipelineConfig  # draccus reads the real class (module uses PEP 563)
-    parser.wrap()(_entry)()

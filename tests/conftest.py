@@ -32,12 +32,14 @@ except ImportError:  # the statistics tests run without torch
 
 @pytest.fixture
 def load_bench():
-    """``load_bench("dagger_imitation")``: import ``bench/<name>.py`` (not a package) as a fresh module."""
+    """``load_bench("dagger_imitation")``: import ``bench/<name>.py`` or ``studies/<name>.py`` (not packages) as a
+    fresh module."""
     import importlib.util
     from pathlib import Path
 
     def load(name: str):
-        path = Path(__file__).resolve().parents[1] / "bench" / f"{name}.py"
+        repo = Path(__file__).resolve().parents[1]
+        path = next(p for p in (repo / d / f"{name}.py" for d in ("bench", "studies")) if p.exists())
         spec = importlib.util.spec_from_file_location(f"bench_{name}", path)
         mod = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(mod)

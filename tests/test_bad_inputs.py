@@ -106,19 +106,19 @@ def _corrupt(repo_id: str, name: str, *, truncate: bool = False) -> None:
 @functools.cache
 def _tiny_dagger_config():
     """The DaggerRunConfig of :data:`TINY_DAGGER` (draccus builds its parser in seconds: parse once)."""
-    from lerobot_embodied.dagger.cli import parse_config
+    from lerobot_embodied.commands.dagger import dagger_config
 
-    return parse_config([*TINY_DAGGER, "out=unused"])
+    return dagger_config([*TINY_DAGGER, "out=unused"])
 
 
 def _dagger_run_on_disk(tmp: Path) -> Path:
     """``out/rounds.json`` as a run of :data:`TINY_DAGGER` leaves it after round 0 (no training needed)."""
-    from lerobot_embodied.dagger.loop import _config_summary
+    from lerobot_embodied.dagger.runfile import config_summary
 
     out = tmp / "dagger_run"
     out.mkdir()
     record = {"round": 0, "beta": 1.0, "episodes": 2, "success_rate": 0.5}
-    config = _config_summary(_tiny_dagger_config())
+    config = config_summary(_tiny_dagger_config())
     (out / "rounds.json").write_text(json.dumps({"config": config, "rounds": [record]}))
     return out
 
@@ -426,7 +426,8 @@ def _changed(**changes):
     ],
 )
 def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_path):
-    from lerobot_embodied.dagger.loop import DaggerRunError, check_resume
+    from lerobot_embodied.dagger.config import DaggerRunError
+    from lerobot_embodied.dagger.runfile import check_resume
 
     out = _dagger_run_on_disk(tmp_path)
     before = (out / "rounds.json").read_text()
@@ -437,7 +438,8 @@ def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_
 
 
 def test_dagger_resume_identity_accepts_the_same_run_and_more_rounds(tmp_path):
-    from lerobot_embodied.dagger.loop import DaggerRunError, check_resume
+    from lerobot_embodied.dagger.config import DaggerRunError
+    from lerobot_embodied.dagger.runfile import check_resume
 
     out = _dagger_run_on_disk(tmp_path)
     recorded = json.loads((out / "rounds.json").read_text())["config"]

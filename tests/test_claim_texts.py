@@ -12,8 +12,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_experiment_texts_do_not_state_the_refuted_randomization_claim():
-    # bench/RESULTS.md's randomization section: "The claim ... is not reproduced here."
-    assert "not reproduced here" in (ROOT / "bench" / "RESULTS.md").read_text()
+    # the randomization finding (docs/notes/bench-findings.md): "The claim ... is not reproduced here."
+    assert "not reproduced here" in (ROOT / "docs" / "notes" / "bench-findings.md").read_text()
     for doc in (experiments.__doc__, randomization.__doc__):
         assert "trades peak success for a bounded worst case" not in doc
         assert "not reproduce" in doc

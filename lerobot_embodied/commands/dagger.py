@@ -9,7 +9,7 @@ Usage::
 
 ``env=X`` means ``--env.type=X``; ``policy.learner.type=X`` trains the ``dagger`` wrapper around learner X
 (``--policy.type=dagger`` is implied; ``policy.learner.<field>=...`` sets learner fields); ``policy=X`` trains a
-bare X instead. Every other ``key=value`` is a field of :class:`~lerobot_embodied.dagger.loop.DaggerRunConfig`
+bare X instead. Every other ``key=value`` is a field of :class:`~lerobot_embodied.dagger.config.DaggerRunConfig`
 (``lerobot dagger --help`` lists them). Prints one line per round and writes ``out/rounds.json``,
 ``out/learning_curve.png`` and ``out/checkpoints/round_<i>/pretrained_model``. ``backend=ray workers=N`` collects
 each round's episodes on Ray workers (:mod:`lerobot_embodied.dagger.parallel`); this process still writes the
@@ -34,12 +34,11 @@ def _register_teleoperators() -> None:
             importlib.import_module(f"lerobot.teleoperators.{name}")
 
 
-def parse_config(tokens: list[str]):
+def dagger_config(tokens: list[str]):
     """Parse ``dagger`` tokens into a :class:`DaggerRunConfig` (raises CliError on a malformed token)."""
     from lerobot_embodied.args import CliError, flag_value, has_flag, parse_flags, translate_args
+    from lerobot_embodied.dagger.config import DaggerRunConfig
     from lerobot_embodied.plugins import register_plugins, validate_choice, validate_env_task
-
-    from .loop import DaggerRunConfig
 
     flags = translate_args(tokens)
     register_plugins()
@@ -91,18 +90,18 @@ def _print_round(rec: dict) -> None:
 def main(argv: list[str]) -> int:
     """Entry point of ``lerobot dagger``; returns the exit status (0 done, 1 a run error, 2 a usage error)."""
     from lerobot_embodied.args import CliError
+    from lerobot_embodied.dagger.config import DaggerRunError
+    from lerobot_embodied.dagger.loop import run_dagger
+    from lerobot_embodied.dagger.mixing import ExpertError
+    from lerobot_embodied.dagger.parallel import BackendRefusedError
+    from lerobot_embodied.dagger.schedules import ScheduleError
     from lerobot_embodied.rollouts.backends import split_backend_args
-
-    from .loop import DaggerRunError, run_dagger
-    from .mixing import ExpertError
-    from .parallel import BackendRefusedError
-    from .schedules import ScheduleError
 
     logging.getLogger("lerobot").setLevel(logging.WARNING)
     try:
         # backend=serial|ray workers=N ray_address=...: the rollouts' keys (lerobot_embodied.rollouts)
         argv, backend = split_backend_args(list(argv))
-        cfg = parse_config(argv)
+        cfg = dagger_config(argv)
     except SystemExit as e:  # draccus: --help or a parse error
         return e.code if isinstance(e.code, int) else 0
     except (CliError, ScheduleError, ValueError) as e:

@@ -72,7 +72,7 @@ def push_tokenizer(src: str | Path, repo_id: str, *, message: str = "") -> str:
     card = (
         "---\nlibrary_name: lerobot\ntags:\n- lerobot\n- lerobot-embodied\n- action-tokenizer\n"
         f"- {cfg.get('kind', 'tokenizer')}\n---\n\n# {repo_id}\n\nAn action tokenizer of kind `{cfg.get('kind')}` "
-        "(lerobot-embodied). Load it offline with\n\n```python\nfrom lerobot_embodied.hub_cli import pull\n"
+        "(lerobot-embodied). Load it offline with\n\n```python\nfrom lerobot_embodied.commands.hub import pull\n"
         "from lerobot_policy_tok_vla.tokenizers import load_tokenizer\n"
         f"tok = load_tokenizer(pull({repo_id!r}))\n```\n\nConfiguration:\n\n```json\n"
         f"{json.dumps(cfg.get('config', {}), indent=1)}\n```\n"

@@ -9,8 +9,9 @@ the driver writes them into the aggregated LeRobotDataset with their provenance,
 finishes early waits for those before it), so the dataset does not depend on the backend or on the workers'
 timing, and a crash leaves a prefix of the round that ``resume=true`` completes.
 
-Without ``backend=`` the round loop batches ``n_envs`` episodes through the learner at once (:func:`collect_round`),
-as before; its learner samples one generator across the batch, so its episodes are not per-episode reproducible.
+The driver side is :func:`lerobot_embodied.dagger.collect.collect_round_on`. Without ``backend=`` the round loop
+batches ``n_envs`` episodes through the learner at once (:func:`~lerobot_embodied.dagger.collect.collect_round`);
+its learner samples one generator across the batch, so its episodes are not per-episode reproducible.
 """
 
 from __future__ import annotations
@@ -94,7 +95,7 @@ def dagger_task(worker, task) -> dict:
 def collection_tasks(
     cfg, round_index: int, beta: float, seeds: list[int], *, learner_path, gate: Gate, features
 ):
-    """The round's episodes as tasks (one per seed, keyed by it), for :func:`collect_round_on`."""
+    """The round's episodes as tasks (one per seed, keyed by it), for :func:`.collect.collect_round_on`."""
     from lerobot_embodied.rollouts.episodes import EpisodeTask
 
     view = None
@@ -106,55 +107,3 @@ def collection_tasks(
                "gate": gate_fields, "view": view, "features": features}  # fmt: skip
     return [EpisodeTask(key=str(s), seed=s, policy=learner_path, runner=DAGGER_RUNNER, options=options)
             for s in seeds]  # fmt: skip
-
-
-def collect_round_on(pool, cfg, round_index: int, beta: float, *, writer, done_seeds: set[int], learner_path,
-                     gate: Gate) -> dict:  # fmt: skip
-    """:func:`~lerobot_embodied.dagger.loop.collect_round` on a rollout backend (``pool``), same accounting.
-
-    Args:
-        pool: a ``SerialRollouts`` or ``RayRollouts`` on ``cfg.env``.
-        learner_path: the previous round's checkpoint folder (None in round 0: pure expert demonstrations).
-        gate: the round's :class:`Gate` (``loop._gate``).
-
-    Returns:
-        ``{"episodes", "frames", "expert_labels", "expert_executed", "expert_queries", "takeovers", "successes",
-        "timing"}``.
-    """
-    from .loop import episode_seed
-
-    n_episodes = (cfg.demo_episodes or cfg.episodes_per_round) if round_index == 0 else cfg.episodes_per_round
-    seeds = [episode_seed(cfg, round_index, j) for j in range(n_episodes)]
-    seeds = [s for s in seeds if s not in done_seeds]
-    acc = {
-        "episodes": 0,
-        "frames": 0,
-        "expert_labels": 0,
-        "expert_executed": 0,
-        "expert_queries": 0,
-        "takeovers": 0,
-        "successes": [],
-    }
-    timing = {"expert_query": 0.0, "learner_inference": 0.0, "human": 0.0}
-    tasks = collection_tasks(cfg, round_index, beta, seeds, learner_path=learner_path, gate=gate,
-                             features=writer.features)  # fmt: skip
-    finished: dict[int, dict] = {}
-    next_i = 0  # seeds[:next_i] are written
-    for task, rec in pool.map(tasks):
-        finished[task.seed] = rec
-        while next_i < len(seeds) and seeds[next_i] in finished:  # write in seed order
-            res = finished.pop(seeds[next_i])
-            next_i += 1
-            # As collect_round: 1-frame takeovers are not aggregated (their queries still count as spent labels).
-            segments = [seg for seg in res["segments"] if len(seg) >= 2]
-            if segments:
-                writer.write_episodes(segments)
-                acc["frames"] += sum(len(seg) for seg in segments)
-            acc["episodes"] += 1
-            for key in ("expert_labels", "expert_queries", "expert_executed", "takeovers"):
-                acc[key] += res[key]
-            acc["successes"].append(res["success"])
-            timing["expert_query"] += res["timing"]["expert_s"]
-            timing["learner_inference"] += res["timing"]["learner_s"]
-    acc["timing"] = timing
-    return acc

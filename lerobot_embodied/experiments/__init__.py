@@ -11,15 +11,10 @@ Each experiment trains small policies in process, evaluates them on seeded episo
 | ``randomization`` | does randomized friction trade peak success for a bounded worst case? not reproduced here |
 
 The ``randomization`` claim is what the experiment tests, not a finding: the suite's own run does not reproduce it
-(``bench/RESULTS.md``, section randomization).
+(``docs/notes/bench-findings.md``, section randomization).
 """
 
 from __future__ import annotations
-
-import importlib
-import sys
-
-from lerobot_embodied.args import CliError
 
 EXPERIMENTS: dict[str, tuple[str, str]] = {
     "compounding": ("lerobot_embodied.experiments.compounding", "CompoundingConfig"),
@@ -27,31 +22,3 @@ EXPERIMENTS: dict[str, tuple[str, str]] = {
     "ensembling": ("lerobot_embodied.experiments.ensembling", "EnsemblingConfig"),
     "randomization": ("lerobot_embodied.experiments.randomization", "RandomizationExperimentConfig"),
 }
-
-USAGE = "usage: lerobot experiment {" + ",".join(EXPERIMENTS) + "} [key=value ...] out=DIR"
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``lerobot experiment NAME [key=value ...]``: run one experiment and print where its report went."""
-    from lerobot_embodied.args import parse_config
-
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] in ("-h", "--help", "help"):
-        print(USAGE + "\n\n" + (__doc__ or ""))
-        return 0 if argv else 2
-    name, tokens = argv[0], argv[1:]
-    if name not in EXPERIMENTS:
-        raise CliError(f"unknown experiment {name!r}. Experiments: {', '.join(EXPERIMENTS)}.")
-    module = importlib.import_module(EXPERIMENTS[name][0])
-    cls = getattr(module, EXPERIMENTS[name][1])
-    if any(t in ("-h", "--help") for t in tokens):
-        print(f"usage: lerobot experiment {name} [key=value ...]\n\n{(module.__doc__ or '').strip()}\n")
-    try:
-        cfg = parse_config(cls, tokens, command=f"experiment {name}")
-    except SystemExit as e:  # --help: draccus listed every option with its default
-        return e.code if isinstance(e.code, int) else 0
-    result = module.run(cfg)
-    print(f"{name}: report {result['report_md']}, data {result['report_json']}, plot {result['plot']}")
-    for line in result.get("verdict", []):
-        print(f"  {line}")
-    return 0

@@ -1,5 +1,5 @@
 """``lerobot experiment randomization``: does training under randomized friction trade peak success for a bounded
-worst case? The suite's own run (``bench/RESULTS.md``, randomization) does not reproduce that claim.
+worst case? The suite's own run (``docs/notes/bench-findings.md``, randomization) does not reproduce that claim.
 
 Two ``rh_diffusion`` policies are trained on scripted ``Obstacle-v0`` demos that differ only in the floor/puck
 friction of the demo episodes: ``nominal`` (the model's own coefficient, 1.0) and ``randomized`` (the env's

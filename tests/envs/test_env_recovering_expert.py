@@ -1,7 +1,7 @@
 """FetchPush's recovering expert (issue 20 item 1): a stateless vector field that corrects a drift instead of lifting
 and restarting. Bars: alone >= 48/50 seeds; >= 45/50 with sigma = 0.3 Gaussian noise on the executed actions; the
 label changes by at most 1 per cm of gripper motion at random states 6-20 cm from the block. The scripted expert
-stays the default (``env.expert``; its demos train better, see bench/RESULTS.md); its labels jump where its rules
+stays the default (``env.expert``; its demos train better, see docs/notes/recovering-expert.md); its labels jump where its rules
 switch."""
 
 from __future__ import annotations

@@ -26,7 +26,7 @@ def tiny_run(out, **overrides):
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
 
-    from lerobot_embodied.dagger.loop import DaggerRunConfig
+    from lerobot_embodied.dagger.config import DaggerRunConfig
 
     kwargs = {
         "env": FetchEnv(task="FetchReach-v4"),

@@ -5,7 +5,8 @@ import dataclasses
 import pytest
 
 from lerobot_embodied.args import CliError, flag_value, has_flag, parse_config, split_own, translate_args
-from lerobot_embodied.cli import eval_flags, train_flags
+from lerobot_embodied.commands.eval import eval_flags
+from lerobot_embodied.commands.train import train_flags
 
 
 def test_design_card_example_translates_to_lerobot_train_flags():

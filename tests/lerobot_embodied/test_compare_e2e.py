@@ -40,7 +40,7 @@ def _tiny_act_checkpoint(path, seed):
 def test_compare_on_fetch_with_two_checkpoints(tmp_path, capsys):
     import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)
 
-    from lerobot_embodied.compare import compare_main
+    from lerobot_embodied.commands.compare import compare_main
     from lerobot_embodied.durable import read_log
 
     a = _tiny_act_checkpoint(tmp_path / "a" / "pretrained_model", 0)
@@ -65,7 +65,7 @@ def test_compare_on_fetch_with_two_checkpoints(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_compare_unknown_env_and_missing_checkpoint(tmp_path, capsys):
-    from lerobot_embodied.compare import compare_main
+    from lerobot_embodied.commands.compare import compare_main
 
     assert compare_main(["policy_a=x", "policy_b=y", "env=nope", f"out={tmp_path / 'o'}", "trials=1"]) == 2
     assert "Unknown env type 'nope'" in capsys.readouterr().err

@@ -7,7 +7,8 @@ import pytest
 from lerobot_embodied_eval.cli import main
 
 from lerobot_embodied import compare
-from lerobot_embodied.compare import compare_main, parse_args, schedule
+from lerobot_embodied.commands.compare import compare_main
+from lerobot_embodied.compare import parse_args, schedule
 from lerobot_embodied.durable import read_log
 
 

@@ -13,14 +13,11 @@ from pathlib import Path
 import pytest
 
 from lerobot_embodied.args import CliError
-from lerobot_embodied.demo import (
-    TINY,
-    DemoConfig,
+from lerobot_embodied.demo import TINY, DemoConfig, parse_demo_args, run_demo
+from lerobot_embodied.demo.report import (
     better_arm,
     compare_summary,
-    parse_demo_args,
-    run_demo,
-    solved_at_reset,
+    floor_seeds,
     successes_beyond,
     verdict_lines,
 )
@@ -162,8 +159,9 @@ def test_tie_keeps_dagger_and_says_so(tmp_path):
 
 
 def test_floor_of_seeds_that_start_solved(tmp_path):
-    # Known answer for the FetchPush reset distribution: of seeds 1009..1011 only 1009 starts with the block in the goal.
-    assert solved_at_reset("FetchPush-v4", [1009, 1010, 1011]) == [1009]
+    # Known answer for the FetchPush reset distribution: of seeds 1009..1011 only 1009 starts with the block in the goal
+    # (the suite's do-nothing floor: zero actions for the whole episode).
+    assert floor_seeds("FetchPush-v4", [1009, 1010, 1011]) == [1009]
     episodes = tmp_path / "episodes.jsonl"
     rows = [("a", 1009, True), ("b", 1009, True), ("a", 1010, True), ("b", 1010, False), ("b", 1011, True)]
     episodes.write_text(

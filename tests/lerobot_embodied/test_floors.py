@@ -7,7 +7,8 @@ import json
 import pytest
 from lerobot_env_embodied import FetchEnv, do_nothing_floor
 
-from lerobot_embodied import cli, floors
+from lerobot_embodied import floors
+from lerobot_embodied.commands import eval as eval_command
 
 
 def test_do_nothing_floor_known_seeds():
@@ -43,11 +44,11 @@ def test_lerobot_eval_prints_the_floor_line(tmp_path, monkeypatch, capsys):
         (out / "eval_info.json").write_text(json.dumps(info))
         return 0
 
-    monkeypatch.setattr(cli, "_run_lerobot_script", fake_eval)
-    monkeypatch.setattr(cli, "_check_types", lambda flags: None)
+    monkeypatch.setattr(eval_command, "run_lerobot_script", fake_eval)
+    monkeypatch.setattr(eval_command, "check_types", lambda flags: None)
     monkeypatch.setattr("lerobot_embodied.obs_layout.check_policy_on_env", lambda *a: None)
     monkeypatch.setattr("lerobot_embodied.hub.verify_cached_policy", lambda *a: None)
-    code = cli.cmd_eval(
+    code = eval_command.main(
         ["policy.path=/nowhere", "env=fetch", "env.task=FetchPush-v4", "seed=1009", f"output_dir={out}"]
     )
     assert code == 0

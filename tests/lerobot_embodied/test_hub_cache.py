@@ -205,7 +205,7 @@ def test_tokenizer_push_and_load_by_id(cache, tmp_path, capsys):
     from lerobot_policy_tok_vla.tokenizers import load_tokenizer, make_tokenizer
 
     from lerobot_embodied.cli import main
-    from lerobot_embodied.hub_cli import pull
+    from lerobot_embodied.commands.hub import pull
 
     chunks = np.random.default_rng(0).uniform(-1, 1, size=(32, 8, 4)).astype(np.float32)  # (B, H, A)
     tok = make_tokenizer("uniform", n_bins=256).fit(chunks)

@@ -50,6 +50,6 @@ def test_ls_sizes_the_main_revision_not_the_newest(caches, capsys):
 
 def hub_cli_human(n: int) -> str:
     """The size text ``lerobot hub ls`` prints (its own formatter)."""
-    from lerobot_embodied.hub_cli import _human
+    from lerobot_embodied.commands.hub import _human
 
     return _human(n)

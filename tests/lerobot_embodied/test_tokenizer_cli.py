@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from lerobot_policy_tok_vla.tokenizers import load_tokenizer
 
-from lerobot_embodied.tokenizer_cli import main
+from lerobot_embodied.commands.tokenizer import main
 
 DS = ["dataset.repo_id=local/tok_test"]
 RVQ_TINY = ["levels=3", "codebook_size=16", "latents=2", "latent_dim=4", "hidden=16", "steps=40", "batch_size=32",

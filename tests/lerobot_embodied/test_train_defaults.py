@@ -7,7 +7,7 @@ from types import SimpleNamespace
 import pytest
 
 from lerobot_embodied.args import CliError, split_own
-from lerobot_embodied.cli import SMALL_POLICY_BATCH, TrainOptions, train_flags, train_threads
+from lerobot_embodied.commands.train import SMALL_POLICY_BATCH, TrainOptions, train_flags, train_threads
 from lerobot_embodied.fast_data import fast_path_blockers
 
 

@@ -10,7 +10,8 @@ from pathlib import Path
 import pytest
 
 from lerobot_embodied.args import CliError, split_own
-from lerobot_embodied.cli import TrainOptions, launch_command
+from lerobot_embodied.commands.train import TrainOptions
+from lerobot_embodied.training import launch_command
 
 BIN = Path(sys.executable).parent
 
@@ -26,7 +27,7 @@ def test_cpu_uses_torchrun_and_gpus_use_accelerate():
 
 @pytest.mark.parametrize(
     ("tokens", "needle"),
-    [(["num_processes=2"], "needs launcher=accelerate"), (["launcher=ray"], "launcher must be accelerate or none"),
+    [(["num_processes=2"], "needs launcher=accelerate"), (["launcher=ray"], "launcher must be none or accelerate"),
      (["launcher=accelerate", "num_processes=0"], "num_processes must be a positive integer")],
 )  # fmt: skip
 def test_bad_launcher_options_name_the_fix(tokens, needle):

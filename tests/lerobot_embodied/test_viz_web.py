@@ -15,7 +15,8 @@ from lerobot_policy_rh_diffusion import RhDiffusionConfig
 from tiny import TINY_RH_DIFFUSION, save_untrained
 
 from lerobot_embodied.args import CliError
-from lerobot_embodied.viz import record_rollout, serve_web, view_main
+from lerobot_embodied.commands.view import main as view_main
+from lerobot_embodied.viz import record_rollout, serve_web
 
 
 @pytest.fixture(scope="module")

@@ -40,8 +40,8 @@ class RhDiffusionConfig(PreTrainedConfig):
         decaying as exp(-j / inpaint_decay) along the chunk (j = steps after the committed prefix), so
         consecutive chunks join without a jump.
 
-    Inputs: `observation.state` (required), `observation.environment_state` and `observation.images.*`
-    (optional). The language `task` string is ignored. Output: `action`.
+    Inputs: any of `observation.state`, `observation.environment_state` and `observation.images.*` (at least
+    one). The language `task` string is ignored. Output: `action`.
     """
 
     # Inputs / output structure.

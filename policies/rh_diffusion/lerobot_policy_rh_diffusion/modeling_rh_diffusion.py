@@ -8,8 +8,8 @@ Pieces, top to bottom:
   - `TemporalEnsembler` (exp(-m * age) weighted mean of overlapping chunks);
   - networks: `ObservationEncoder` (state / env-state MLPs, optional image encoder), `ConditionalUnet1d`
     (1D temporal conv U-Net with FiLM on [step embedding, obs embedding]), `TransformerDenoiser`;
-  - `RhDiffusionModel` (encoder + denoiser, loss and sampler with RePaint-style inpainting);
-  - `RhDiffusionPolicy` (LeRobot policy: EMA, observation history, execution modes, RTC interface).
+  - `RhDiffusionModel` (the network, encoder + denoiser: what LeRobot's `DiffusionModel` is to its policy);
+  - `RhDiffusionPolicy` (LeRobot policy: loss, sampler with RePaint-style inpainting, EMA, history, RTC interface).
 """
 
 import copy

@@ -5,11 +5,11 @@ from dagger_helpers import TINY_LEARNER_TOKENS
 from lerobot_policy_dagger import DaggerConfig
 
 from lerobot_embodied.args import CliError
-from lerobot_embodied.dagger.cli import main, parse_config
+from lerobot_embodied.commands.dagger import dagger_config, main
 
 
 def test_learner_tokens_imply_the_dagger_wrapper():
-    cfg = parse_config(
+    cfg = dagger_config(
         [
             "env=fetch",
             "env.task=FetchReach-v4",
@@ -26,7 +26,7 @@ def test_learner_tokens_imply_the_dagger_wrapper():
 
 
 def test_bare_policy_is_allowed():
-    cfg = parse_config(["env=fetch", "policy=rh_diffusion", "beta=0.9,0.5", "rounds=2"])
+    cfg = dagger_config(["env=fetch", "policy=rh_diffusion", "beta=0.9,0.5", "rounds=2"])
     assert cfg.policy.type == "rh_diffusion" and cfg.beta == "0.9,0.5"
 
 
@@ -43,7 +43,7 @@ def test_bare_policy_is_allowed():
 )
 def test_usage_errors_say_what_to_write(tokens, match):
     with pytest.raises(CliError, match=match):
-        parse_config(tokens)
+        dagger_config(tokens)
 
 
 def test_main_reports_errors_with_exit_codes(tmp_path, capsys):

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from dagger_helpers import tiny_learner, tiny_run
 
-from lerobot_embodied.dagger.loop import DaggerRunError, plan_horizon, run_dagger
+from lerobot_embodied.dagger.config import DaggerRunError
+from lerobot_embodied.dagger.loop import run_dagger
 from lerobot_embodied.dagger.rollout import run_batch
 
 H = 8  # the tiny learner's horizon
@@ -123,10 +124,10 @@ def test_a_run_stores_plans_trains_on_them_and_counts_h_queries_per_label(tmp_pa
 
 def test_window_labels_stay_the_default_and_cost_one_query_each(tmp_path):
     cfg = tiny_run(tmp_path)
-    assert cfg.labels == "window" and plan_horizon(cfg) == 0
-    assert plan_horizon(tiny_run(tmp_path, labels="expert_plan")) == H
+    assert cfg.labels == "window" and cfg.plan_horizon == 0
+    assert tiny_run(tmp_path, labels="expert_plan").plan_horizon == H
     bare = tiny_run(tmp_path, labels="expert_plan", policy=tiny_learner(horizon=12, n_action_steps=4))
-    assert plan_horizon(bare) == 12
+    assert bare.plan_horizon == 12
 
 
 @pytest.mark.parametrize(
@@ -158,7 +159,7 @@ def test_a_one_step_learner_is_refused(tmp_path):
 def test_an_env_without_a_planner_is_refused():
     import gymnasium as gym
 
-    from lerobot_embodied.dagger.loop import _make_envs
+    from lerobot_embodied.dagger.collect import make_envs
 
     class _NoPlan(gym.Env):
         observation_space = gym.spaces.Box(-1, 1, (2,))
@@ -172,15 +173,15 @@ def test_an_env_without_a_planner_is_refused():
     class _Cfg:
         type, task, gym_id, gym_kwargs = "noplan", "NoPlan-v0", "test_dagger_expert_plan/NoPlan-v0", {}
 
-    assert len(_make_envs(_Cfg, 1)) == 1  # labels=window: an expert_action() is enough
+    assert len(make_envs(_Cfg, 1)) == 1  # labels=window: an expert_action() is enough
     with pytest.raises(
         DaggerRunError, match=r"has no expert_plan\(\); labels=expert_plan needs .*labels=window"
     ):
-        _make_envs(_Cfg, 1, need_plan=True)
+        make_envs(_Cfg, 1, need_plan=True)
 
 
 def test_help_text_says_what_the_budget_counts(capsys):
-    from lerobot_embodied.dagger.cli import main
+    from lerobot_embodied.commands.dagger import main
 
     assert main(["--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())

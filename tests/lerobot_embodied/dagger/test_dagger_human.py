@@ -15,7 +15,8 @@ from lerobot.teleoperators.config import TeleoperatorConfig
 from lerobot.teleoperators.teleoperator import Teleoperator
 from lerobot.teleoperators.utils import TeleopEvents
 
-from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.config import DaggerRunError
+from lerobot_embodied.dagger.loop import run_dagger
 from lerobot_embodied.dagger.teleop import TeleopExpert
 
 

@@ -8,14 +8,14 @@ import json
 import pytest
 from dagger_helpers import tiny_run
 
-from lerobot_embodied.dagger.loop import DaggerRunError, _validate
+from lerobot_embodied.dagger.config import DaggerRunError
 
 
 @pytest.mark.parametrize(
     ("overrides", "needle"),
     [
         ({"launcher": "ray"}, "launcher must be none or accelerate, got 'ray'"),
-        ({"num_processes": 0}, "num_processes must be >= 1, got 0"),
+        ({"num_processes": 0}, "num_processes must be a positive integer, got 0"),
         ({"num_processes": 2}, "num_processes=2 needs launcher=accelerate"),
         ({"launcher": "accelerate", "fast_data": "true"}, "cannot do fast_data=true"),
         (
@@ -26,13 +26,13 @@ from lerobot_embodied.dagger.loop import DaggerRunError, _validate
 )
 def test_launcher_settings_that_cannot_work_are_refused_with_the_fix(tmp_path, overrides, needle):
     with pytest.raises(DaggerRunError, match=needle):
-        _validate(tiny_run(tmp_path, **overrides))
+        tiny_run(tmp_path, **overrides)  # checked when built
 
 
 def test_launcher_keys_parse_from_the_command_line():
-    from lerobot_embodied.dagger.cli import parse_config
+    from lerobot_embodied.commands.dagger import dagger_config
 
-    cfg = parse_config(["env=fetch", "policy.learner.type=mlp", "launcher=accelerate", "num_processes=2"])
+    cfg = dagger_config(["env=fetch", "policy.learner.type=mlp", "launcher=accelerate", "num_processes=2"])
     assert (cfg.launcher, cfg.num_processes) == ("accelerate", 2)
 
 

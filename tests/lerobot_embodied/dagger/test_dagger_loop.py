@@ -7,7 +7,8 @@ import pytest
 from dagger_helpers import tiny_run
 
 from lerobot_embodied.dagger.aggregate import PROVENANCE_FEATURES, episodes_per_round
-from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.config import DaggerRunError
+from lerobot_embodied.dagger.loop import run_dagger
 
 
 @pytest.fixture(scope="module")

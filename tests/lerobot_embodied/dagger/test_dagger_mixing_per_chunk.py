@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from lerobot_embodied.dagger.loop import DaggerRunError, _gate
+from lerobot_embodied.dagger.collect import round_gate
+from lerobot_embodied.dagger.config import DaggerRunError
 from lerobot_embodied.dagger.rollout import Gate, run_batch
 
 
@@ -63,9 +64,11 @@ def test_per_chunk_draws_the_first_coin_of_each_chunk_from_the_episode_stream():
 def test_gate_uses_the_learners_chunk_only_for_per_chunk_mixing(tmp_path):
     from dagger_helpers import tiny_run
 
-    assert _gate(tiny_run(tmp_path, mixing="per_chunk"), 1).chunk == 4  # the tiny learner's n_action_steps
-    assert _gate(tiny_run(tmp_path), 1).chunk == 1
-    assert _gate(tiny_run(tmp_path, mixing="per_chunk"), 0).chunk == 1  # round 0: expert demos
+    assert (
+        round_gate(tiny_run(tmp_path, mixing="per_chunk"), 1).chunk == 4
+    )  # the tiny learner's n_action_steps
+    assert round_gate(tiny_run(tmp_path), 1).chunk == 1
+    assert round_gate(tiny_run(tmp_path, mixing="per_chunk"), 0).chunk == 1  # round 0: expert demos
 
 
 def test_unknown_mixing_is_refused(tmp_path):

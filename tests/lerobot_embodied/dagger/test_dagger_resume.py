@@ -30,10 +30,10 @@ def test_kill_mid_round_then_resume(tmp_path):
     """Killed inside LeRobot's writer (parquet files open) while round 1's 2nd episode is being written."""
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    from lerobot_embodied.dagger.cli import main
+    from lerobot_embodied.commands.dagger import main
 
     out, root = tmp_path / "run", tmp_path / "run" / "dataset"
-    code = f"import sys; from lerobot_embodied.dagger.cli import main; sys.exit(main({[*TOKENS, f'out={out}']!r}))"
+    code = f"import sys; from lerobot_embodied.commands.dagger import main; sys.exit(main({[*TOKENS, f'out={out}']!r}))"
     proc = spawn(["-c", code], pause="saved@4")  # write sessions: 2 demos, then round 1's episodes
     try:
         lines = lines_until_pause(proc)

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from dagger_helpers import tiny_run
 
-from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.config import DaggerRunError
+from lerobot_embodied.dagger.loop import run_dagger
 from lerobot_embodied.dagger.rollout import StudentView
 
 

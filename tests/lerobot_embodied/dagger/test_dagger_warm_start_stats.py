@@ -10,7 +10,8 @@ import torch
 from dagger_helpers import tiny_run
 from safetensors.torch import load_file
 
-from lerobot_embodied.dagger.loop import DaggerRunError, run_dagger
+from lerobot_embodied.dagger.config import DaggerRunError
+from lerobot_embodied.dagger.loop import run_dagger
 
 
 def _normalizer_stats(ckpt: str | Path) -> dict[str, torch.Tensor]:

@@ -3,7 +3,7 @@
 The checks are on the fields each claim rests on, with their intervals, not on a single lucky number: the report
 files exist and agree with each other, the quantities are finite and inside their intervals, and where the claim is
 a comparison the intervals are compared (e.g. MSE's collision rate above rh_diffusion's with disjoint Wilson
-intervals). The measured numbers are in bench/RESULTS.md ("Experiments").
+intervals). The measured numbers are in docs/notes/bench-findings.md ("Experiments").
 """
 
 import json

@@ -10,7 +10,7 @@ from lerobot_policy_dagger import DaggerConfig
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
 
 from lerobot_embodied.cli import main
-from lerobot_embodied.dagger.loop import DaggerRunConfig
+from lerobot_embodied.dagger.config import DaggerRunConfig
 from lerobot_embodied.dagger.parallel import BackendRefusedError, check_backend
 
 TINY = TINY_LEARNER_TOKENS

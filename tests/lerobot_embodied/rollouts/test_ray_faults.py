@@ -9,7 +9,7 @@ import pytest
 from lerobot_env_embodied import FetchEnv
 from rollout_helpers import save_tiny_rh_diffusion
 
-from lerobot_embodied.compare import compare_main
+from lerobot_embodied.commands.compare import compare_main
 from lerobot_embodied.durable import read_log
 from lerobot_embodied.rollouts.episodes import SerialRollouts
 from lerobot_embodied.rollouts.evaluate import eval_tasks

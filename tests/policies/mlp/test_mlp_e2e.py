@@ -107,7 +107,8 @@ def test_tiny_dagger_run_with_an_mlp_learner(tmp_path):
     from lerobot_policy_dagger import DaggerConfig
     from lerobot_policy_mlp import MlpConfig
 
-    from lerobot_embodied.dagger.loop import DaggerRunConfig, run_dagger
+    from lerobot_embodied.dagger.config import DaggerRunConfig
+    from lerobot_embodied.dagger.loop import run_dagger
 
     learner = MlpConfig(hidden_dims=(32, 32), device="cpu", push_to_hub=False)
     cfg = DaggerRunConfig(

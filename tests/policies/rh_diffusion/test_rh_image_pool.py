@@ -1,7 +1,7 @@
 """rh_diffusion's conv image encoder keeps *where* things are (LeRobot's SpatialSoftmax), not only *what*.
 
 FetchReach from 64 px is a two-pixel target on a table: a global average pool hands the policy what is in view but
-averages its position away (14/100 from pixels, bench/RESULTS.md). The claim, at a tiny size: regressing a dot's
+averages its position away (14/100 from pixels, docs/notes/learning.md). The claim, at a tiny size: regressing a dot's
 (x, y) from 64 px images works through the spatial-softmax encoder and fails through the average-pooled one (at 32 px
 and below the average-pooled net's last map is 2 x 2 or smaller and it still can; 64 px is the size the bench uses).
 """

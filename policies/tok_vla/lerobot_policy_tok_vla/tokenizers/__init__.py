@@ -13,32 +13,12 @@ Load any saved one with ``load_tokenizer(dir)``. The binning kinds need only num
 
 from __future__ import annotations
 
-import importlib
 from pathlib import Path
 from typing import Any
 
 from lerobot_policy_tok_vla.tokenizers.base import ActionTokenizer, NotFittedError, check_chunks, check_tokens
 from lerobot_policy_tok_vla.tokenizers.binning import QuantileTokenizer, UniformTokenizer
-
-#: kind -> "module:Class" (imported on first use, so torch is not imported for the binning kinds).
-TOKENIZER_KINDS: dict[str, str] = {
-    "uniform": "lerobot_policy_tok_vla.tokenizers.binning:UniformTokenizer",
-    "quantile": "lerobot_policy_tok_vla.tokenizers.binning:QuantileTokenizer",
-    "rvq": "lerobot_policy_tok_vla.tokenizers.rvq:RVQTokenizer",
-    "fast": "lerobot_policy_tok_vla.tokenizers.fast:FASTTokenizer",
-}
-
-
-def tokenizer_class(kind: str) -> type[ActionTokenizer]:
-    """The tokenizer class registered as ``kind``.
-
-    Raises:
-        ValueError: an unknown kind (the message lists the known ones).
-    """
-    if kind not in TOKENIZER_KINDS:
-        raise ValueError(f"Unknown tokenizer {kind!r}; choose one of {', '.join(TOKENIZER_KINDS)}.")
-    module, name = TOKENIZER_KINDS[kind].split(":")
-    return getattr(importlib.import_module(module), name)
+from lerobot_policy_tok_vla.tokenizers.registry import TOKENIZER_KINDS, tokenizer_class
 
 
 def make_tokenizer(kind: str, **options: Any) -> ActionTokenizer:

@@ -216,7 +216,7 @@ class ActionTokenizer(ABC):
                 f"`lerobot tokenizer fit ... out={path}`."
             )
         cfg = json.loads(cfg_path.read_text())
-        from lerobot_policy_tok_vla.tokenizers import tokenizer_class
+        from lerobot_policy_tok_vla.tokenizers.registry import tokenizer_class
 
         klass = tokenizer_class(cfg["kind"])
         if cls is not ActionTokenizer and not issubclass(klass, cls):

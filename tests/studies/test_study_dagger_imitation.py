@@ -1,4 +1,4 @@
-"""bench/dagger_imitation.py's pieces that run without its separate imitation venv (nothing is installed here)."""
+"""studies/dagger_imitation.py's pieces that run without its separate imitation venv (nothing is installed here)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-BENCH = REPO / "bench" / "dagger_imitation.py"
+BENCH = REPO / "studies" / "dagger_imitation.py"
 
 
 def test_fetch_expert_loads_without_lerobot():

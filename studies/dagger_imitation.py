@@ -1,9 +1,9 @@
 """imitation's DAgger (HumanCompatibleAI/imitation, PyPI ``imitation``) on the suite's Fetch tasks and scripted expert.
 
-    python bench/dagger_imitation.py [--tasks FetchReach FetchPush] [--venv /tmp/imit-venv] [--out DIR]
+    python studies/dagger_imitation.py [--tasks FetchReach FetchPush] [--venv /tmp/imit-venv] [--out DIR]
 
 imitation 1.0.1 pins gymnasium 0.29 and stable-baselines3 2.2, which cannot be installed beside lerobot 0.6.1, so this
-script builds its own virtual environment (``--venv``, from ``bench/imitation-requirements.txt``, through ``uv``;
+script builds its own virtual environment (``--venv``, from ``studies/imitation-requirements.txt``, through ``uv``;
 the project's ``.venv`` is not touched) and re-runs itself inside it (``--inner``). The first run installs ~110
 packages from PyPI (about 40 s with a warm uv cache); later runs reuse the venv.
 
@@ -53,7 +53,7 @@ import types
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-REQUIREMENTS = REPO / "bench" / "imitation-requirements.txt"
+REQUIREMENTS = REPO / "studies" / "imitation-requirements.txt"
 FETCH_PKG_DIR = REPO / "envs" / "embodied" / "lerobot_env_embodied"
 # imitation 1.0.1 -> gymnasium-robotics 1.2.4 -> mujoco 2.3.7, which has wheels up to CPython 3.11 only.
 PYTHON_CANDIDATES = ("python3.11", "python3.10")
@@ -87,7 +87,7 @@ def _python(explicit: str | None) -> str:
 
 
 def ensure_venv(venv: Path, python: str | None) -> Path:
-    """Create ``venv`` (if missing) and install ``bench/imitation-requirements.txt`` into it; returns its python."""
+    """Create ``venv`` (if missing) and install ``studies/imitation-requirements.txt`` into it; returns its python."""
     exe = venv / "bin" / "python"
     stamp = venv / ".imitation-requirements.txt"
     if exe.exists() and stamp.exists() and stamp.read_text() == REQUIREMENTS.read_text():
