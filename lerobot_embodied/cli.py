@@ -104,7 +104,7 @@ def _run_lerobot_script(prog: str, module: str, flags: list[str]) -> int:
 # intra-op threads buy nothing at their sizes and lose most of the time to synchronisation whenever another process
 # competes for the cores (400 steps: 40 s with 2 threads under load, 7 s with 1); and LeRobot's default batch of 8
 # gives them too few samples per step, so `lerobot train` uses SMALL_POLICY_BATCH unless batch_size= is given.
-SMALL_POLICIES = frozenset({"rh_diffusion", "mlp"})
+SMALL_POLICIES = frozenset({"rh_diffusion", "mlp", "tok_vla"})
 SMALL_POLICY_BATCH = 64
 
 

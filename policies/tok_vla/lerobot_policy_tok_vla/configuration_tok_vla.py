@@ -8,7 +8,7 @@ from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 
 TOKENIZER_KINDS = ("uniform", "quantile", "rvq", "fast")
 DECODING_MODES = ("autoregressive", "parallel")
-STATE_MODES = ("none", "text")
+STATE_MODES = ("none", "text", "vector", "dim")
 DTYPES = ("float32", "bfloat16")
 PROMPT_PLACEHOLDER = "{task}"
 
@@ -35,15 +35,17 @@ class TokVLAConfig(PreTrainedConfig):
     (OpenVLA-OFT), attending bidirectionally when the backbone has a prefix-LM mask (PaliGemma).
     Receding horizon: H actions predicted, `n_action_steps` (Ta) executed, then re-plan.
 
-    Inputs: `observation.image` / `observation.images.*` (required), `observation.state` (optional, as text),
-    the `task` string. Output: `action` in the dataset's own units (the tokenizer is fitted on raw actions).
+    Inputs: `observation.image` / `observation.images.*` (optional), `observation.state` and
+    `observation.environment_state` (optional; as text bins, or as continuous tokens: one projected token per
+    vector, as pi0 / SmolVLA, or one per dimension), the `task` string. At least one camera or state feature.
+    Output: `action` in the dataset's own units (the tokenizer is fitted on raw actions).
     """
 
     # Inputs / output structure.
     # Prediction horizon H: actions per predicted chunk (the tokenizer's chunk length).
-    chunk_size: int = 16
-    # Executed steps Ta per chunk before re-planning.
-    n_action_steps: int = 8
+    chunk_size: int = 8
+    # Executed steps Ta per chunk before re-planning (1: re-plan every step, the FetchPush recipe).
+    n_action_steps: int = 1
 
     normalization_mapping: dict[str, NormalizationMode] = field(
         default_factory=lambda: {
@@ -63,9 +65,16 @@ class TokVLAConfig(PreTrainedConfig):
     prompt_template: str = "What action should the robot take to {task}?"
     # Instruction used when a batch carries no `task` strings.
     default_task: str = "complete the task"
-    # "none" or "text": the normalized state binned into `state_bins` integers written after the prompt.
-    state_mode: str = "text"
+    # How `observation.state` / `observation.environment_state` (normalized to [-1, 1]) enter the model:
+    # "text": binned into `state_bins` integers written after the prompt (pi0-FAST, suits a pretrained LM);
+    # "vector": one continuous token per state feature, a linear projection of the vector zero-padded to
+    # `max_state_dim` (pi0 / SmolVLA); "dim": one continuous token per dimension (x_i * w_i + b_i);
+    # "none": the state is not read.
+    state_mode: str = "vector"
     state_bins: int = 256
+    # Width every state feature is zero-padded to in "vector" mode (pi0's max_state_dim), so datasets of
+    # different tasks (different state widths) share the weights; also the widest feature "dim" accepts.
+    max_state_dim: int = 32
     # Weights dtype: "float32" or "bfloat16".
     dtype: str = "float32"
 
@@ -108,8 +117,9 @@ class TokVLAConfig(PreTrainedConfig):
     action_token_offset: int | None = None
 
     # Decoding.
-    # "autoregressive" (K forward steps with a KV cache) or "parallel" (one pass, trained that way too).
-    decoding: str = "autoregressive"
+    # "autoregressive" (K forward steps with a KV cache) or "parallel" (one pass from K learned query
+    # embeddings, OpenVLA-OFT; trained that way too).
+    decoding: str = "parallel"
     # 0 = greedy; > 0 samples from softmax(logits / temperature) with the policy's seeded generator.
     temperature: float = 0.0
     # Seed of the sampling generator created at `reset()` when no seed is passed; None: drawn from torch's global
@@ -124,8 +134,19 @@ class TokVLAConfig(PreTrainedConfig):
     lora_alpha: int = 16
     gradient_checkpointing: bool = False
 
+    # Objective (ordered codes only: uniform / quantile bins; rvq / fast codes are unordered and take plain CE).
+    # Gaussian soft labels: the target of a value in bin c is softmax-normalized exp(-(j - c)^2 / (2 sigma^2))
+    # over the bins j of its dimension (sigma in bins; 0 = one-hot cross-entropy).
+    label_sigma: float = 0.0
+    # Weight of an L1 term between the expected bin value (softmax over the bins . bin centres) and the target
+    # action (OpenVLA-OFT's continuous signal, on the token logits); 0 = off.
+    l1_weight: float = 0.0
+    # Log the offline gate (first-action MAE of the greedy chunk against the batch's first action) every N
+    # training batches (0 = never); in eval mode (LeRobot's held-out split) every batch is logged as held-out.
+    gate_log_every: int = 500
+
     # Training.
-    optimizer_lr: float = 1e-4
+    optimizer_lr: float = 1e-3
     optimizer_betas: tuple[float, float] = (0.9, 0.95)
     optimizer_eps: float = 1e-8
     optimizer_weight_decay: float = 1e-4
@@ -164,6 +185,12 @@ class TokVLAConfig(PreTrainedConfig):
             raise ValueError(f"`temperature` must be >= 0 (0 = greedy). Got {self.temperature}.")
         if self.lora_rank < 0:
             raise ValueError(f"`lora_rank` must be >= 0 (0 = full fine-tuning). Got {self.lora_rank}.")
+        if self.max_state_dim < 1:
+            raise ValueError(f"`max_state_dim` must be >= 1. Got {self.max_state_dim}.")
+        if self.label_sigma < 0 or self.l1_weight < 0:
+            raise ValueError(
+                f"`label_sigma` and `l1_weight` must be >= 0 (0 = off). Got {self.label_sigma}, {self.l1_weight}."
+            )
         if self.state_bins < 2:
             raise ValueError(f"`state_bins` must be >= 2. Got {self.state_bins}.")
         if self.max_action_tokens is not None and self.max_action_tokens < 1:
@@ -195,14 +222,29 @@ class TokVLAConfig(PreTrainedConfig):
 
     def validate_features(self) -> None:
         """Check the input/output features; called by `TokVLAPolicy.__init__`."""
-        if not self.image_features:
+        states = self.state_keys()
+        if not self.image_features and not (states and self.state_mode != "none"):
             raise ValueError(
-                "tok_vla's vision-language backbone needs a camera image (`observation.image` or "
-                f"`observation.images.*`) among the input features; got {list(self.input_features)}. Record the "
-                "dataset with obs_type=pixels_agent_pos (`lerobot record-demos ... obs_type=pixels_agent_pos`)."
+                "tok_vla needs a camera image (`observation.image(s)`) or a state feature (`observation.state`, "
+                f"`observation.environment_state`) read with state_mode != none; got {list(self.input_features)} "
+                f"and state_mode={self.state_mode!r}."
             )
+        if self.state_mode in ("vector", "dim"):
+            for key in states:
+                width = self.input_features[key].shape[0]
+                if width > self.max_state_dim:
+                    raise ValueError(
+                        f"`{key}` has {width} dims but max_state_dim={self.max_state_dim}: set "
+                        f"--policy.max_state_dim={width} (or more)."
+                    )
         if self.action_feature is None:
             raise ValueError(f"tok_vla needs an `action` output feature. Got {list(self.output_features)}.")
+
+    def state_keys(self) -> list[str]:
+        """The state features the model reads, in order: `observation.state`, then `observation.environment_state`."""
+        from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+        return [k for k in (OBS_STATE, OBS_ENV_STATE) if k in (self.input_features or {})]
 
     @property
     def observation_delta_indices(self) -> None:

@@ -13,6 +13,7 @@ Pieces, top to bottom:
 
 # No `from __future__ import annotations`: LeRobot's contract test reads the `config` annotation of `__init__`
 # as a class (`issubclass(cfg_cls, annotation)`).
+import logging
 import math
 import os
 from collections import deque
@@ -23,8 +24,8 @@ import torch
 import torch.nn.functional as F
 from lerobot.configs import PreTrainedConfig
 from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.utils.constants import ACTION, OBS_STATE
-from torch import Tensor
+from lerobot.utils.constants import ACTION
+from torch import Tensor, nn
 
 from .backbone_tok_vla import (
     ActionVocab,
@@ -42,6 +43,7 @@ VLM_DIR = "vlm"
 TASK_KEY = "task"
 # Families whose position ids we compute from the attention mask (left padding): model_type -> first position.
 _POSITION_BASE = {"paligemma": 1, "gemma": 0, "llama": 0}
+logger = logging.getLogger(__name__)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -235,6 +237,13 @@ class TokVLAPolicy(PreTrainedPolicy):
         self.vocab = ActionVocab(offset=offset, n_codes=tok.vocab_size, lo=lo, hi=hi, pad_code=pad)
         self.max_length = text_max_length(vlm)
         self.vlm = apply_finetuning(vlm.to(dtype), config)
+        self._init_inputs()
+        for module in (self.state_proj,):
+            module.to(dtype)
+        for name in ("state_dim_w", "state_dim_b", "action_queries"):
+            p = getattr(self, name)
+            if p is not None:
+                p.data = p.data.to(dtype)
         self.reset()
 
     @staticmethod
@@ -340,10 +349,49 @@ class TokVLAPolicy(PreTrainedPolicy):
         return policy
 
     # -- Inputs ----------------------------------------------------------------------------------------------
+    #
+    # The sequence is built as embeddings (B, T, D) and run through the backbone's language model directly:
+    #
+    #     [image features x n_img] [pad .. <bos> prompt (State: bins) \n] [state tokens] | [K action tail]
+    #     '------------------------------ prefix: bidirectional ------------------------'   '- queries / codes -'
+    #
+    # Left padding sits inside the text block; padded keys are masked and the position ids count real tokens
+    # only, so a sample's logits do not depend on its batch (tested). The prompt ids are tokenized once per
+    # instruction (cached) and the state bins are looked up, so a training step re-tokenizes nothing.
 
     @property
     def device(self) -> torch.device:
         return self.vlm.get_input_embeddings().weight.device
+
+    def _init_inputs(self) -> None:
+        """New input modules: continuous state projections and the K parallel query embeddings."""
+        D = self.vlm.config.get_text_config().hidden_size  # noqa: N806
+        emb = self.vlm.get_input_embeddings()
+        scale = float(getattr(emb, "scalar_embed_scale", 1.0))
+        std = 0.02 * scale  # the scale of the backbone's (scaled) word embeddings at init
+        keys, n = self.config.state_keys(), self.config.max_state_dim
+        g = torch.Generator().manual_seed(self.config.tiny_seed)
+        self.state_proj = nn.ModuleList()
+        self.state_dim_w = self.state_dim_b = None
+        if self.config.state_mode == "vector":
+            self.state_proj = nn.ModuleList(nn.Linear(n, D) for _ in keys)
+            for lin in self.state_proj:
+                nn.init.normal_(lin.weight, std=std, generator=g)
+                nn.init.zeros_(lin.bias)
+        elif self.config.state_mode == "dim":
+            self.state_dim_w = nn.Parameter(torch.randn(len(keys), n, D, generator=g) * std)
+            self.state_dim_b = nn.Parameter(torch.randn(len(keys), n, D, generator=g) * std)
+        self.action_queries = None
+        if self.config.decoding == "parallel":
+            self.action_queries = nn.Parameter(torch.randn(self.n_action_tokens, D, generator=g) * std)
+        self._prompt_cache: dict[str, list[int]] = {}
+        self._bin_ids: list[list[int]] | None = None
+        tok = self.action_tokenizer
+        centers = None
+        if tok.kind in ("uniform", "quantile"):  # (K, V) value of every code at every position (time-major)
+            c = torch.as_tensor(np.asarray(tok.centers, np.float32))  # (A, V)
+            centers = c.repeat(self.config.chunk_size, 1)
+        self.register_buffer("code_values", centers, persistent=False)
 
     def _tasks(self, batch: dict, B: int) -> list[str]:  # noqa: N803
         tasks = batch.get(TASK_KEY)
@@ -356,8 +404,19 @@ class TokVLAPolicy(PreTrainedPolicy):
             raise ValueError(f"`task` holds {len(tasks)} strings for a batch of {B}. Pass one per sample.")
         return tasks
 
+    def _batch_size(self, batch: dict) -> int:
+        for key in (*self.config.image_features, *self.config.state_keys(), ACTION):
+            if key in batch and hasattr(batch[key], "shape"):
+                return int(batch[key].shape[0])
+        tasks = batch.get(TASK_KEY)
+        if isinstance(tasks, (list, tuple)):
+            return len(tasks)
+        raise ValueError(
+            f"Cannot tell the batch size: the batch has none of the policy's inputs ({sorted(batch)})."
+        )
+
     def _images(self, batch: dict) -> list[list[Tensor]]:
-        """B lists of camera images (C, Hi, Wi) float in [0, 1] on the CPU (the processor's input)."""
+        """B lists of camera images (C, Hi, Wi) float in [0, 1] on the CPU (the image processor's input)."""
         missing = [k for k in self.config.image_features if k not in batch]
         if missing:
             raise ValueError(
@@ -371,30 +430,148 @@ class TokVLAPolicy(PreTrainedPolicy):
         cams = [c.detach().float().cpu().clamp(0, 1) for c in cams]
         return [[c[b] for c in cams] for b in range(cams[0].shape[0])]
 
-    def prompts(self, batch: dict, B: int) -> list[str]:  # noqa: N803
-        """The text prompt of each sample (without image tokens): instruction (+ binned state)."""
-        texts = [self.config.prompt_template.replace("{task}", t.strip()) for t in self._tasks(batch, B)]
-        if self.config.state_mode == "text" and OBS_STATE in batch:
-            s = batch[OBS_STATE].detach().float().cpu()  # (B, Ds) normalized to [-1, 1]
-            n = self.config.state_bins
-            bins = ((s.clamp(-1, 1) + 1) / 2 * (n - 1)).round().long()  # (B, Ds)
-            texts = [
-                f"{t} State: {' '.join(str(int(v)) for v in row)}" for t, row in zip(texts, bins, strict=True)
+    def _states(self, batch: dict) -> list[Tensor]:
+        """The normalized state vectors the model reads, each (B, Ds) float, in `config.state_keys()` order."""
+        if self.config.state_mode == "none":
+            return []
+        missing = [k for k in self.config.state_keys() if k not in batch]
+        if missing:
+            raise ValueError(
+                f"tok_vla reads {missing} (state_mode={self.config.state_mode}) but the batch has only "
+                f"{sorted(batch)}. Record the dataset with that feature or set --policy.state_mode=none."
+            )
+        return [batch[k].detach().float().to(self.device) for k in self.config.state_keys()]
+
+    def prompt_text(self, task: str) -> str:
+        """The text prompt of one instruction (the state bins, in text mode, follow it)."""
+        text = self.config.prompt_template.replace("{task}", task.strip())
+        if self.config.state_mode == "text" and self.config.state_keys():
+            text += " State:"
+        return text
+
+    def _prompt_ids(self, task: str) -> list[int]:
+        """`<bos>` + the prompt's ids (cached per instruction), checked against the reserved action ids."""
+        ids = self._prompt_cache.get(task)
+        if ids is None:
+            tk = self.processor.tokenizer
+            text = self.prompt_text(task)
+            ids = [int(tk.bos_token_id)] if tk.bos_token_id is not None else []
+            ids += [int(i) for i in tk(text, add_special_tokens=False)["input_ids"]]
+            self._check_ids(ids, text)
+            self._prompt_cache[task] = ids
+        return ids
+
+    def _check_ids(self, ids: list[int], text: str) -> None:
+        lo, hi = self.vocab.id_range()
+        if any(lo <= i < hi for i in ids):
+            raise ValueError(
+                f"The prompt {text!r} contains ids in the reserved action range [{lo}, {hi}). Set "
+                "--policy.action_token_offset to a range the prompts do not use."
+            )
+
+    def _state_bin_ids(self) -> list[list[int]]:
+        """Token ids of every state bin value 0 .. state_bins - 1 as text (looked up, not re-tokenized)."""
+        if self._bin_ids is None:
+            tk = self.processor.tokenizer
+            words = [f" {v}" for v in range(self.config.state_bins)]
+            self._bin_ids = [
+                [int(i) for i in row] for row in tk(words, add_special_tokens=False)["input_ids"]
             ]
+            for w, row in zip(words, self._bin_ids, strict=True):
+                self._check_ids(row, w)
+        return self._bin_ids
+
+    def prompts(self, batch: dict, B: int) -> list[str]:  # noqa: N803
+        """The text prompt of each sample (without image tokens): instruction (+ binned state in text mode)."""
+        texts = [self.prompt_text(t) for t in self._tasks(batch, B)]
+        if self.config.state_mode == "text" and self.config.state_keys():
+            bins = self._state_bins(self._states(batch)).cpu()  # (B, sum Ds)
+            texts = [f"{t} {' '.join(str(int(v)) for v in row)}" for t, row in zip(texts, bins, strict=True)]
         return texts
 
-    def encode_prompt(self, batch: dict) -> dict[str, Tensor]:
-        """Processor outputs for the batch, left-padded: input_ids / attention_mask (B, L), pixel_values, ...
+    def _state_bins(self, states: list[Tensor]) -> Tensor:
+        """(B, sum Ds) int64 bins of the [-1, 1]-normalized state values (pi0-FAST's text state)."""
+        s = torch.cat(states, dim=1)
+        n = self.config.state_bins
+        return ((s.clamp(-1, 1) + 1) / 2 * (n - 1)).round().long()
 
-        Raises:
-            ValueError: a missing image, a prompt longer than the backbone's context, or a prompt token inside
-                the reserved action ids.
+    def _state_tokens(self, states: list[Tensor]) -> Tensor | None:
+        """Continuous state tokens (B, S, D): one per feature ("vector") or one per dimension ("dim")."""
+        mode = self.config.state_mode
+        if mode not in ("vector", "dim") or not states:
+            return None
+        dtype = self.vlm.get_input_embeddings().weight.dtype
+        out = []
+        for i, s in enumerate(states):  # s: (B, Ds)
+            s = s.to(dtype)
+            if mode == "vector":
+                padded = F.pad(s, (0, self.config.max_state_dim - s.shape[1]))  # (B, max_state_dim)
+                out.append(self.state_proj[i](padded)[:, None])  # (B, 1, D)
+            else:
+                d = s.shape[1]
+                out.append(s[:, :, None] * self.state_dim_w[i, :d] + self.state_dim_b[i, :d])  # (B, Ds, D)
+        return torch.cat(out, dim=1)
+
+    def encode_prefix(self, batch: dict) -> tuple[Tensor, Tensor]:
+        """The prompt as embeddings (B, L, D) and its padding mask (B, L) bool (left padding in the text)."""
+        B = self._batch_size(batch)  # noqa: N806
+        dev = self.device
+        emb = self.vlm.get_input_embeddings()
+        states = self._states(batch)
+        rows = [list(self._prompt_ids(t)) for t in self._tasks(batch, B)]
+        if self.config.state_mode == "text" and states:
+            table = self._state_bin_ids()
+            for row, bins in zip(rows, self._state_bins(states).tolist(), strict=True):
+                for v in bins:
+                    row.extend(table[v])
+        L = max(len(r) for r in rows)  # noqa: N806
+        pad = int(self.processor.tokenizer.pad_token_id or 0)
+        ids = torch.full((B, L), pad, dtype=torch.long)
+        mask = torch.zeros(B, L, dtype=torch.bool)
+        for b, r in enumerate(rows):
+            ids[b, L - len(r) :] = torch.as_tensor(r, dtype=torch.long)
+            mask[b, L - len(r) :] = True
+        parts, masks = [emb(ids.to(dev))], [mask.to(dev)]
+        if self.config.image_features:
+            img = self._image_features(batch)  # (B, n_img, D)
+            parts.insert(0, img)
+            masks.insert(0, torch.ones(B, img.shape[1], dtype=torch.bool, device=dev))
+        tokens = self._state_tokens(states)
+        if tokens is not None:
+            parts.append(tokens)
+            masks.append(torch.ones(B, tokens.shape[1], dtype=torch.bool, device=dev))
+        x, m = torch.cat(parts, dim=1), torch.cat(masks, dim=1)
+        if self.max_length is not None and x.shape[1] + self.n_action_tokens > self.max_length:
+            raise ValueError(
+                f"The prompt is {x.shape[1]} tokens (image and state tokens included); with the "
+                f"K={self.n_action_tokens} action tokens it exceeds the backbone's context of {self.max_length}. "
+                "Shorten the instruction, use fewer action tokens (e.g. action_tokenizer=rvq), a smaller image or "
+                "state_mode=vector."
+            )
+        return x, m
+
+    def _image_features(self, batch: dict) -> Tensor:
+        """Camera images -> the backbone's projected image features (B, n_cam * n_patch, D)."""
+        images = self._images(batch)
+        flat = [im for row in images for im in row]
+        pix = self.processor.image_processor(images=flat, return_tensors="pt", do_rescale=False)[
+            "pixel_values"
+        ]
+        dtype = self.vlm.get_input_embeddings().weight.dtype
+        feats = self.vlm.model.get_image_features(pix.to(self.device, dtype))
+        feats = getattr(feats, "pooler_output", feats)  # (B * n_cam, n_patch, D)
+        return feats.reshape(len(images), -1, feats.shape[-1])
+
+    def encode_prompt(self, batch: dict) -> dict[str, Tensor]:
+        """The backbone processor's own encoding of the same prompt (input_ids, attention_mask, pixel_values, ...).
+
+        Not used by training or decoding (they run on `encode_prefix`); kept to check the embedding path against
+        the backbone's own forward pass (text state mode).
         """
         images = self._images(batch)
         B = len(images)  # noqa: N806
-        texts = self.prompts(batch, B)
         image_token = getattr(self.processor, "image_token", "<image>")
-        full = [image_token * len(images[0]) + t for t in texts]
+        full = [image_token * len(images[0]) + t for t in self.prompts(batch, B)]
         enc = self.processor(
             text=full,
             images=images,
@@ -403,33 +580,45 @@ class TokVLAPolicy(PreTrainedPolicy):
             padding_side="left",
             do_rescale=False,
         )
-        out = {k: v for k, v in enc.items() if k != "labels"}
-        L = out["input_ids"].shape[1]  # noqa: N806
-        if self.max_length is not None and L + self.n_action_tokens > self.max_length:
-            longest = max(range(B), key=lambda i: int(out["attention_mask"][i].sum()))
-            raise ValueError(
-                f"The prompt of task {self._tasks(batch, B)[longest]!r} is {L} tokens (image tokens included); with "
-                f"the K={self.n_action_tokens} action tokens it exceeds the backbone's context of {self.max_length}. "
-                "Shorten the instruction, use fewer action tokens (e.g. action_tokenizer=rvq) or a smaller image."
-            )
-        lo, hi = self.vocab.id_range()
-        ids, mask = out["input_ids"], out["attention_mask"].bool()
-        if ((ids >= lo) & (ids < hi) & mask).any():
-            bad = int(((ids >= lo) & (ids < hi) & mask).any(dim=1).nonzero()[0])
-            raise ValueError(
-                f"The prompt {full[bad]!r} contains ids in the reserved action range [{lo}, {hi}). Set "
-                "--policy.action_token_offset to a range the prompts do not use."
-            )
-        dtype = next(self.vlm.parameters()).dtype
-        dev = self.device
-        return {k: (v.to(dev, dtype) if v.is_floating_point() else v.to(dev)) for k, v in out.items()}
+        return {k: v for k, v in enc.items() if k != "labels"}
 
-    def _position_ids(self, mask: Tensor) -> Tensor | None:
-        """(B, L) positions counted over real tokens (left padding), for the families that take them."""
-        base = _POSITION_BASE.get(getattr(self.vlm.config, "model_type", ""))
-        if base is None:
-            return None
+    def _attention(self, mask: Tensor, prefix: Tensor) -> Tensor:
+        """4D prefix-LM mask (B, 1, T, T) from the padding mask (B, T) and the prefix flags (B, T).
+
+        Prefix tokens attend to each other both ways, the others causally; padded keys are hidden (a padded query
+        sees itself, so no row is empty). Bool for sdpa, additive float for eager attention.
+        """
+        T = mask.shape[1]  # noqa: N806
+        causal = torch.ones(T, T, dtype=torch.bool, device=mask.device).tril()[None]  # (1, T, T)
+        m = (causal | (prefix[:, :, None] & prefix[:, None, :])) & mask[:, None, :]  # (B, T, T)
+        m = (m | torch.eye(T, dtype=torch.bool, device=mask.device)[None])[:, None]  # (B, 1, T, T)
+        if self._attn_impl() == "eager":
+            dtype = self.vlm.get_input_embeddings().weight.dtype
+            return torch.zeros(m.shape, dtype=dtype, device=m.device).masked_fill(~m, torch.finfo(dtype).min)
+        return m
+
+    def _attn_impl(self) -> str:
+        return getattr(self.vlm.config.get_text_config(), "_attn_implementation", None) or "sdpa"
+
+    def _positions(self, mask: Tensor) -> Tensor:
+        """(B, T) positions counted over real tokens (left padding)."""
+        base = _POSITION_BASE.get(getattr(self.vlm.config, "model_type", ""), 0)
         return (mask.long().cumsum(dim=1) - 1).clamp_min(0) + base
+
+    def _language_model(self):
+        lm = getattr(getattr(self.vlm, "model", None), "language_model", None)
+        if lm is None:
+            raise ValueError(
+                f"tok_vla runs the backbone's language model on embeddings (`model.language_model`), which "
+                f"{type(self.vlm).__name__} does not have: use a PaliGemma-family vlm_path or vlm_config=tiny."
+            )
+        return lm
+
+    def code_logits(self, hidden: Tensor) -> Tensor:
+        """Hidden states (B, K, D) -> logits over the V action codes (B, K, V) (the LM head's action rows)."""
+        off, V = self.vocab.offset, self.vocab.n_codes  # noqa: N806
+        w = self.vlm.get_output_embeddings().weight[off : off + V]  # (V, D)
+        return F.linear(hidden, w).float()
 
     def encode_actions(self, actions: Tensor) -> Tensor:
         """Action chunks (B, H, A) -> codes (B, K) int64 on the policy's device (FAST padded to K with its pad)."""
@@ -454,133 +643,173 @@ class TokVLAPolicy(PreTrainedPolicy):
         chunk = self.action_tokenizer.decode(codes.cpu().numpy())  # (B, H, A)
         return torch.from_numpy(np.ascontiguousarray(chunk, dtype=np.float32))
 
-    def _sequence(self, enc: dict[str, Tensor], tail: Tensor, tail_type: int) -> dict[str, Tensor]:
-        """Append `tail` ids (B, T) to the prompt; `tail_type` is their token type (PaliGemma: 1 causal, 0 prefix)."""
-        B, T = tail.shape  # noqa: N806
-        ones = torch.ones(B, T, dtype=enc["attention_mask"].dtype, device=tail.device)
-        inputs = {k: v for k, v in enc.items() if k not in ("input_ids", "attention_mask", "token_type_ids")}
-        inputs["input_ids"] = torch.cat([enc["input_ids"], tail], dim=1)
-        inputs["attention_mask"] = torch.cat([enc["attention_mask"], ones], dim=1)
-        if "token_type_ids" in enc:
-            tt = torch.full_like(tail, tail_type)
-            inputs["token_type_ids"] = torch.cat([enc["token_type_ids"], tt], dim=1)
-        pos = self._position_ids(inputs["attention_mask"])
-        if pos is not None:
-            inputs["position_ids"] = pos
-        return self._with_prefix_mask(inputs)
-
-    def _with_prefix_mask(self, inputs: dict[str, Tensor]) -> dict[str, Tensor]:
-        """PaliGemma (sdpa / eager attention): replace the (B, T) padding mask by the 4D prefix-LM mask.
-
-        Prefix tokens (token type 0) attend to each other both ways, suffix tokens (type 1) causally; padded keys
-        are hidden. Numerically the mask PaliGemma builds itself (tested), but built directly: transformers
-        builds it through torch.func.vmap, which costs ~2/3 of a tiny model's forward pass on the CPU.
-        """
-        impl = getattr(self.vlm.config.get_text_config(), "_attn_implementation", None)
-        if (
-            self.vlm.config.model_type != "paligemma"
-            or "token_type_ids" not in inputs
-            or impl not in ("sdpa", "eager")
-        ):
-            return inputs
-        am, tt = inputs["attention_mask"].bool(), inputs["token_type_ids"]
-        T = am.shape[1]  # noqa: N806
-        eye = torch.eye(T, dtype=torch.bool, device=am.device)
-        prefix = tt == 0  # (B, T)
-        mask = torch.ones(T, T, dtype=torch.bool, device=am.device).tril()[None]  # (1, T, T) causal
-        mask = (mask | (prefix[:, :, None] & prefix[:, None, :])) & am[:, None, :]  # (B, T, T)
-        mask = (mask | eye[None])[:, None]  # (B, 1, T, T); a padded query sees itself (no empty rows)
-        if impl == "eager":
-            dtype = next(self.vlm.parameters()).dtype
-            mask = torch.zeros(mask.shape, dtype=dtype, device=am.device).masked_fill(
-                ~mask, torch.finfo(dtype).min
-            )
-        return {**inputs, "attention_mask": mask}
+    def _run(self, x: Tensor, mask: Tensor, prefix: Tensor, **kwargs):
+        """The language model on embeddings x (B, T, D) with the prefix-LM mask; returns its output."""
+        return self._language_model()(
+            inputs_embeds=x,
+            attention_mask=self._attention(mask, prefix),
+            position_ids=self._positions(mask),
+            **kwargs,
+        )
 
     # -- Training --------------------------------------------------------------------------------------------
 
     def action_logits(self, batch: dict, codes: Tensor | None = None) -> Tensor:
-        """Teacher-forced logits over the action codes (B, K, V) (autoregressive) or parallel logits (B, K, V)."""
-        enc = self.encode_prompt(batch)
-        B, K, off, V = enc["input_ids"].shape[0], self.n_action_tokens, self.vocab.offset, self.vocab.n_codes  # noqa: N806
+        """Logits over the action codes (B, K, V): parallel (from the K queries) or teacher-forced (from `codes`)."""
+        x, mask = self.encode_prefix(batch)
+        B = mask.shape[0]  # noqa: N806
+        K = self.n_action_tokens  # noqa: N806
+        emb = self.vlm.get_input_embeddings()
         if self.config.decoding == "parallel":
-            tail = torch.full((B, K), self.vocab.placeholder_id, dtype=torch.long, device=self.device)
-            inputs = self._sequence(enc, tail, tail_type=0)
+            ph = torch.full((B, K), self.vocab.placeholder_id, dtype=torch.long, device=self.device)
+            tail = emb(ph) + self.action_queries[None]  # (B, K, D) distinct learned query positions
+            tail_prefix = True
         else:
-            inputs = self._sequence(enc, off + codes[:, :-1], tail_type=1)
-        out = self.vlm(**inputs, use_cache=False, logits_to_keep=K)
-        return out.logits[:, -K:, off : off + V].float()  # (B, K, V)
+            tail = emb(self.vocab.offset + codes[:, :-1])  # (B, K - 1, D), teacher forcing
+            tail_prefix = False
+        T = tail.shape[1]  # noqa: N806
+        x = torch.cat([x, tail], dim=1)
+        ones = torch.ones(B, T, dtype=torch.bool, device=mask.device)
+        prefix = torch.cat([torch.ones_like(mask), ones if tail_prefix else ~ones], dim=1)
+        h = self._run(x, torch.cat([mask, ones], dim=1), prefix, use_cache=False).last_hidden_state
+        return self.code_logits(h[:, -K:])  # (B, K, V)
+
+    def _allowed(self, device) -> Tensor:
+        """(K, V) bool: the codes each position may take."""
+        v = torch.arange(self.vocab.n_codes, device=device)
+        return (v[None] >= self.vocab.lo.to(device)[:, None]) & (v[None] < self.vocab.hi.to(device)[:, None])
+
+    def token_weights(self, batch: dict) -> Tensor | None:
+        """(B, K) float weights from `action_is_pad`: 0 on the tokens of padded steps (binning kinds, time-major).
+
+        RVQ / FAST tokens describe a whole chunk, so there a chunk counts fully (its padded tail is LeRobot's
+        repeated boundary action). None when the batch has no `action_is_pad`.
+        """
+        pad = batch.get(f"{ACTION}_is_pad")
+        if pad is None or self.action_tokenizer.kind not in ("uniform", "quantile"):
+            return None
+        A = self.action_tokenizer.action_dim  # noqa: N806
+        keep = (~pad.bool()).float().to(self.device)  # (B, H)
+        return keep.repeat_interleave(A, dim=1)  # (B, H * A), token k = h * A + a
 
     def forward(self, batch: dict, reduction: str = "mean") -> tuple[Tensor, dict]:
-        """Cross-entropy on the K action tokens only (the prompt carries no loss).
+        """Loss on the K action tokens only (the prompt carries no loss); padded steps (`action_is_pad`) excluded.
 
-        Returns: (loss () or (B,) with reduction="none", {"loss", "token_accuracy"}).
+        Ordered codes (uniform / quantile): cross-entropy against Gaussian soft labels over neighbouring bins
+        (`label_sigma`; one-hot at 0) plus `l1_weight` x L1 between the expected bin value and the target action.
+        Unordered codes (rvq / fast): cross-entropy.
+
+        Returns: (loss () or (B,) with reduction="none", {"loss", "ce", "l1", "token_accuracy", "first_action_mae"}).
         """
-        codes = self.encode_actions(batch[ACTION])  # (B, K)
+        actions = batch[ACTION]
+        codes = self.encode_actions(actions)  # (B, K)
         logits = self.action_logits(batch, codes)  # (B, K, V)
-        # positions outside their level's range (RVQ) are never decoded: mask them out of the softmax too
-        k_lo, k_hi = self.vocab.lo.to(logits.device), self.vocab.hi.to(logits.device)
-        v = torch.arange(logits.shape[-1], device=logits.device)
-        allowed = (v[None] >= k_lo[:, None]) & (v[None] < k_hi[:, None])  # (K, V)
-        logits = logits.masked_fill(~allowed[None], torch.finfo(logits.dtype).min)
-        ce = F.cross_entropy(logits.transpose(1, 2), codes, reduction="none")  # (B, K)
-        per_sample = ce.mean(dim=1)  # (B,)
-        acc = (logits.argmax(-1) == codes).float().mean().item()
-        if reduction == "none":
-            return per_sample, {"loss": per_sample.mean().item(), "token_accuracy": acc}
-        loss = per_sample.mean()
-        return loss, {"loss": loss.item(), "token_accuracy": acc}
+        logits = logits.masked_fill(~self._allowed(logits.device)[None], torch.finfo(logits.dtype).min)
+        logp = F.log_softmax(logits, dim=-1)  # (B, K, V)
+        sigma = self.config.label_sigma
+        if sigma > 0 and self.code_values is not None:
+            j = torch.arange(logits.shape[-1], device=logits.device, dtype=torch.float32)
+            target = torch.softmax(
+                -((j[None, None] - codes[..., None].float()) ** 2) / (2 * sigma**2), dim=-1
+            )
+            ce = -(target * logp).sum(-1)  # (B, K)
+        else:
+            ce = -logp.gather(-1, codes[..., None]).squeeze(-1)  # (B, K)
+        loss_k = ce
+        l1 = None
+        if self.config.l1_weight > 0 and self.code_values is not None:
+            expected = (logp.exp() * self.code_values.to(logits.device)[None]).sum(-1)  # (B, K)
+            l1 = (expected - actions.to(logits.device).float().flatten(1)).abs()  # (B, K), time-major
+            loss_k = ce + self.config.l1_weight * l1
+        w = self.token_weights(batch)
+        if w is None:
+            w = torch.ones_like(loss_k)
+        per_sample = (loss_k * w).sum(1) / w.sum(1).clamp_min(1.0)  # (B,)
+        pred = logits.detach().argmax(-1)
+        n = w.sum().clamp_min(1.0)
+        info = {
+            "ce": float((ce.detach() * w).sum() / n),
+            "token_accuracy": float(((pred == codes).float() * w).sum() / n),
+        }
+        if l1 is not None:
+            info["l1"] = float((l1.detach() * w).sum() / n)
+        if self.config.decoding == "parallel":  # the greedy chunk is the argmax: the offline gate comes free
+            first = self.decode_actions(pred.detach())[:, 0]  # (B, A)
+            info["first_action_mae"] = float((first - actions[:, 0].detach().float().cpu()).abs().mean())
+            self._log_gate(info["first_action_mae"])
+        loss = per_sample if reduction == "none" else per_sample.mean()
+        info["loss"] = float(per_sample.detach().mean())
+        return loss, info
+
+    def _log_gate(self, mae: float) -> None:
+        """Training log line of the offline gate (every `gate_log_every` training batches; every eval batch)."""
+        every = self.config.gate_log_every
+        if every <= 0:
+            return
+        if not self.training:
+            logger.info(f"tok_vla gate: first-action MAE {mae:.4f} (held-out batch)")
+            return
+        self._n_forward = getattr(self, "_n_forward", 0) + 1
+        if self._n_forward % every == 0:
+            logger.info(f"tok_vla gate: first-action MAE {mae:.4f} (training batch {self._n_forward})")
 
     # -- Decoding --------------------------------------------------------------------------------------------
 
     def _bounds(self, k: int, prev: Tensor | None, B: int) -> tuple[Tensor, Tensor]:  # noqa: N803
-        """(B,) id bounds of position k; after FAST's pad only pad may follow."""
-        off = self.vocab.offset
-        lo = torch.full((B,), int(self.vocab.lo[k]) + off, dtype=torch.long)
-        hi = torch.full((B,), int(self.vocab.hi[k]) + off, dtype=torch.long)
+        """(B,) code bounds of position k; after FAST's pad only pad may follow."""
+        lo = torch.full((B,), int(self.vocab.lo[k]), dtype=torch.long)
+        hi = torch.full((B,), int(self.vocab.hi[k]), dtype=torch.long)
         if self.vocab.pad_code is not None and prev is not None:
             is_pad = prev.cpu() == self.vocab.pad_code
-            lo = torch.where(is_pad, self.vocab.pad_code + off, lo)
-            hi = torch.where(is_pad, self.vocab.pad_code + off + 1, hi)
+            lo = torch.where(is_pad, self.vocab.pad_code, lo)
+            hi = torch.where(is_pad, self.vocab.pad_code + 1, hi)
         return lo, hi
 
     @torch.no_grad()
     def generate_codes(self, batch: dict, generator: torch.Generator | None = None) -> Tensor:
         """Constrained decoding of K action codes (B, K) int64 (each in its position's range)."""
         g = generator or self._generator
-        T, off = self.config.temperature, self.vocab.offset  # noqa: N806
-        enc = self.encode_prompt(batch)
-        B, K = enc["input_ids"].shape[0], self.n_action_tokens  # noqa: N806
+        T = self.config.temperature  # noqa: N806
+        K = self.n_action_tokens  # noqa: N806
         if self.config.decoding == "parallel":
-            tail = torch.full((B, K), self.vocab.placeholder_id, dtype=torch.long, device=self.device)
-            logits = self.vlm(**self._sequence(enc, tail, 0), use_cache=False, logits_to_keep=K).logits[
-                :, -K:
-            ]
+            logits = self.action_logits(batch)  # (B, K, V)
+            B = logits.shape[0]  # noqa: N806
             codes, prev = [], None
             for k in range(K):
                 lo, hi = self._bounds(k, prev, B)
-                prev = constrained_pick(logits[:, k], lo, hi, T, g) - off
+                prev = constrained_pick(logits[:, k], lo, hi, T, g)
                 codes.append(prev)
             return torch.stack(codes, dim=1)
-        inputs = dict(enc)
-        pos = self._position_ids(enc["attention_mask"])
-        if pos is not None:
-            inputs["position_ids"] = pos
-        out = self.vlm(**self._with_prefix_mask(inputs), use_cache=True, logits_to_keep=1)
-        mask = enc["attention_mask"]
+        x, mask = self.encode_prefix(batch)
+        B = x.shape[0]  # noqa: N806
+        out = self._run(x, mask, torch.ones_like(mask), use_cache=True)
+        pos = self._positions(mask)[:, -1:]  # (B, 1)
+        cache, h = out.past_key_values, out.last_hidden_state[:, -1:]
+        emb, lm = self.vlm.get_input_embeddings(), self._language_model()
         codes, prev = [], None
         for k in range(K):
             lo, hi = self._bounds(k, prev, B)
-            prev = constrained_pick(out.logits[:, -1], lo, hi, T, g) - off  # (B,)
+            prev = constrained_pick(self.code_logits(h)[:, -1], lo, hi, T, g)  # (B,)
             codes.append(prev)
             if k == K - 1:
                 break
-            mask = torch.cat([mask, torch.ones_like(mask[:, :1])], dim=1)
-            step = {"input_ids": (prev + off)[:, None].to(self.device), "attention_mask": mask}
-            if pos is not None:
-                pos = pos[:, -1:] + 1
-                step["position_ids"] = pos
-            out = self.vlm(**step, past_key_values=out.past_key_values, use_cache=True, logits_to_keep=1)
+            mask = torch.cat([mask, torch.ones_like(mask[:, :1])], dim=1)  # (B, L + k + 1)
+            keys = mask[:, None, None, :]  # (B, 1, 1, T): the new token sees every real key
+            if self._attn_impl() == "eager":
+                dtype = emb.weight.dtype
+                keys = torch.zeros(keys.shape, dtype=dtype, device=keys.device).masked_fill(
+                    ~keys, torch.finfo(dtype).min
+                )
+            pos = pos + 1
+            step = emb((prev + self.vocab.offset)[:, None].to(self.device))
+            out = lm(
+                inputs_embeds=step,
+                attention_mask=keys,
+                position_ids=pos,
+                past_key_values=cache,
+                use_cache=True,
+            )
+            cache, h = out.past_key_values, out.last_hidden_state
         return torch.stack(codes, dim=1)  # (B, K)
 
     @torch.no_grad()

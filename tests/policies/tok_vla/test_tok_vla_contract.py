@@ -44,8 +44,9 @@ def test_defaults_instantiate_and_policy_name():
         "tiny",
         "uniform",
         256,
-        "autoregressive",
+        "parallel",
     )
+    assert (cfg.chunk_size, cfg.n_action_steps) == (8, 1)  # the FetchPush recipe: H 8, re-plan every step
     assert cfg.action_delta_indices == list(range(cfg.chunk_size)) and cfg.observation_delta_indices is None
     assert TokVLAPolicy.name == "tok_vla" and TokVLAPolicy.config_class is TokVLAConfig
     policy = TokVLAPolicy(tiny_config())

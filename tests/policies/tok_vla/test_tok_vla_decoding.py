@@ -50,24 +50,18 @@ def test_constrained_pick_is_argmax_inside_the_range():
 
 
 def _adversarial(policy: TokVLAPolicy, monkeypatch, seed: int = 0) -> None:
-    """Replace the backbone's logits with noise that strongly prefers every non-action id (and NaN / inf)."""
-    real = policy.vlm.forward
+    """Replace the action-code logits by noise with NaN, +-inf and huge scores (the best often out of range)."""
+    real = policy.code_logits
     g = torch.Generator().manual_seed(seed)
-    lo, hi = policy.vocab.id_range()
 
-    def forward(*args, **kwargs):
-        out = real(*args, **kwargs)
-        x = torch.randn(out.logits.shape, generator=g) * 10
-        x[..., :lo] += 1e6
-        x[..., hi:] = math.inf
-        x[..., hi - 1] = 1e9  # the placeholder id is reserved but never a valid output
-        x[..., lo : hi - 1] = torch.where(
-            torch.rand(x[..., lo : hi - 1].shape, generator=g) < 0.3, math.nan, x[..., lo : hi - 1]
-        )
-        out.logits = x
-        return out
+    def code_logits(hidden):
+        out = real(hidden)
+        x = torch.randn(out.shape, generator=g) * 10
+        x[..., -1] = 1e9  # the last code: out of every RVQ level's range but the last
+        x[..., 0] = math.inf
+        return torch.where(torch.rand(x.shape, generator=g) < 0.3, math.nan, x)
 
-    monkeypatch.setattr(policy.vlm, "forward", forward)
+    monkeypatch.setattr(policy, "code_logits", code_logits)
 
 
 @pytest.mark.parametrize("decoding", ["autoregressive", "parallel"])
@@ -121,21 +115,20 @@ def test_cached_decoding_matches_teacher_forcing_and_batching():
     assert torch.equal(singles, codes)  # left padding and position ids: a sample decodes alike in any batch
 
 
-@pytest.mark.parametrize("tail_type", [0, 1], ids=["parallel_prefix", "autoregressive_suffix"])
-def test_direct_prefix_lm_mask_matches_paligemmas_own(tail_type):
-    policy = TokVLAPolicy(tiny_config()).eval()
+@pytest.mark.parametrize("decoding", ["autoregressive", "parallel"])
+def test_embedding_path_matches_the_backbones_own_forward(decoding):
+    """Text-state prompt with an image: our embeddings + direct prefix-LM mask = PaliGemma's own forward pass."""
+    policy = TokVLAPolicy(tiny_config(state_mode="text", decoding=decoding)).eval()
     b = batch(3, with_action=False)
     b["task"][1] = "reach the goal now please"  # different prompt lengths: left padding
-    enc = policy.encode_prompt(b)
-    tail = policy.vocab.offset + torch.randint(0, 256, (3, 7), generator=torch.Generator().manual_seed(0))
-    inputs = policy._sequence(enc, tail, tail_type)
-    assert inputs["attention_mask"].ndim == 4  # the direct mask is in use
-    own = dict(inputs, attention_mask=torch.cat([enc["attention_mask"], torch.ones_like(tail)], dim=1))
+    x, mask = policy.encode_prefix(b)
+    enc = policy.encode_prompt(b)  # the processor's ids of the same prompt
+    assert int(mask.sum()) == int(enc["attention_mask"].sum())
     with torch.no_grad():
-        ours = policy.vlm(**inputs, use_cache=False).logits
-        theirs = policy.vlm(**own, use_cache=False).logits
-    real = own["attention_mask"].bool()
-    torch.testing.assert_close(ours[real], theirs[real], rtol=0, atol=1e-5)
+        ours = policy._run(x, mask, torch.ones_like(mask), use_cache=False).last_hidden_state[mask]
+        own = policy.vlm.model(**enc, use_cache=False).last_hidden_state  # HF's own prefix-LM mask
+    theirs = own[enc["attention_mask"].bool()]
+    torch.testing.assert_close(ours, theirs, rtol=0, atol=1e-5)
 
 
 def test_fast_chunks_longer_than_k_are_cut_and_counted():

@@ -12,10 +12,17 @@ from lerobot_policy_tok_vla.tokenizers import make_tokenizer
 from tok_vla_helpers import ACTION_DIM, batch, tiny_config
 
 
-def test_no_camera_feature_is_refused():
-    cfg = tiny_config(input_features={OBS_STATE: PolicyFeature(FeatureType.STATE, (4,))})
-    with pytest.raises(ValueError, match=r"needs a camera image.*pixels_agent_pos"):
+def test_no_camera_and_no_state_read_is_refused():
+    cfg = tiny_config(input_features={OBS_STATE: PolicyFeature(FeatureType.STATE, (4,))}, state_mode="none")
+    with pytest.raises(ValueError, match=r"needs a camera image.*or a state feature.*state_mode"):
         TokVLAPolicy(cfg)
+
+
+def test_state_wider_than_max_state_dim_is_refused():
+    with pytest.raises(
+        ValueError, match=r"observation.state. has 4 dims but max_state_dim=3.*max_state_dim=4"
+    ):
+        TokVLAPolicy(tiny_config(max_state_dim=3))
 
 
 def test_batch_without_the_image_is_refused():
@@ -60,6 +67,9 @@ def test_missing_backbone_path():
         ({"temperature": -1.0}, r"temperature"),
         ({"lora_rank": -2}, r"lora_rank"),
         ({"tiny_image_size": 30}, r"tiny_patch_size"),
+        ({"state_mode": "bins"}, r"state_mode"),
+        ({"label_sigma": -1.0}, r"label_sigma"),
+        ({"max_state_dim": 0}, r"max_state_dim"),
     ],
 )
 def test_bad_config_values(overrides, message):
