@@ -16,6 +16,11 @@ Usage (~3-6 min on 2 shared cores):
     python bench/tok_vla.py --json r.json         # also the numbers as {"rows": [...]} (bench/run_all.py)
     python bench/tok_vla.py --write-results       # also rewrite RESULTS.md's `tok_vla` block
 
+Ablation mode (state demos; variants trained round-robin on the same batches, same seed; the held-out offline gate,
+first-action MAE of the greedy chunk on demos of other seeds, every --eval-every steps; CPU-s per step):
+    python bench/tok_vla.py --ablate --data DIR --heldout DIR2 --steps 1500 \
+        --variant base: --variant sigma2:label_sigma=2 --variant text:state_mode=text [--save OUT --json r.json]
+
 The multi-task study (one policy on FetchReach + FetchPush with their instructions, a goal head, an early-frame
 sampler) that lived here until 28f2a33 is recorded, with its commands and numbers, in docs/notes/tok_vla-multitask.md.
 """
@@ -155,7 +160,153 @@ def interleaved(setups: dict, batches: list[dict], obs: list[dict], reps: int, s
     return out
 
 
+# ----------------------------------------------------------------------------------------------------------
+# Ablation: variants trained side by side on the same batches, judged by the offline gate
+# ----------------------------------------------------------------------------------------------------------
+
+
+def parse_variants(spec: list[str]) -> dict[str, dict]:
+    """`name:key=value,key=value` strings -> {name: {key: value}} (values parsed as JSON when they parse)."""
+    out = {}
+    for item in spec:
+        name, _, rest = item.partition(":")
+        kw = {}
+        for pair in filter(None, rest.split(",")):
+            k, _, v = pair.partition("=")
+            try:
+                kw[k] = json.loads(v)
+            except json.JSONDecodeError:
+                kw[k] = v
+        out[name] = kw
+    return out
+
+
+def state_dataset(repo_id: str, root: Path, chunk: int):
+    """A LeRobotDataset with the action window of H = `chunk` steps (what lerobot-train builds for tok_vla)."""
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    meta = LeRobotDataset(repo_id, root=root).meta
+    return LeRobotDataset(
+        repo_id, root=root, delta_timestamps={"action": [i / meta.fps for i in range(chunk)]}
+    )
+
+
+def build_variant(ds, seed: int, **overrides):
+    """(policy, preprocessor, postprocessor, optimizer, scheduler) of one tok_vla variant on a state dataset."""
+    from lerobot.policies.factory import make_policy_config, make_pre_post_processors
+    from lerobot.utils.feature_utils import dataset_to_policy_features
+    from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
+
+    cfg = make_policy_config("tok_vla", device="cpu", push_to_hub=False, **overrides)
+    feats = dataset_to_policy_features(ds.meta.features)
+    cfg.input_features = {k: f for k, f in feats.items() if k.startswith("observation.")}
+    cfg.output_features = {"action": feats["action"]}
+    torch.manual_seed(seed)
+    policy = TokVLAPolicy(cfg, dataset_stats=ds.meta.stats, dataset_meta=ds.meta)
+    pre, post = make_pre_post_processors(cfg, dataset_stats=ds.meta.stats)
+    opt = cfg.get_optimizer_preset().build(policy.get_optim_params())
+    return policy, pre, post, opt
+
+
+def heldout_gate(policy, pre, post, windows, batch_size: int = 250) -> dict:
+    """Offline gate: greedy first action vs the recorded action on every held-out frame (per dim and mean)."""
+    policy.eval()
+    errs = []
+    with torch.no_grad():
+        for s in range(0, len(windows), batch_size):
+            b = windows.batch(list(range(s, min(s + batch_size, len(windows)))))
+            target = b["action"][:, 0]  # (B, A) the recorded action of the frame
+            obs = pre({k: v for k, v in b.items() if k != "action"})
+            policy.reset()
+            errs.append((post(policy.predict_action_chunk(obs)[:, 0]) - target).abs())
+    policy.train()
+    e = torch.cat(errs)  # (N, A)
+    return {"gate_mae": float(e.mean()), "gate_mae_per_dim": [round(float(x), 4) for x in e.mean(0)]}
+
+
+def ablate_main(args) -> int:
+    """Train every `--variant` round-robin on the same batches; print the held-out offline gate of each."""
+    from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig  # noqa: F401 (preset type)
+
+    from lerobot_embodied.fast_data import InMemoryWindows
+
+    torch.set_num_threads(1)
+    variants = parse_variants(args.variant)
+    first = next(iter(variants.values()))
+    chunk = int(first.get("chunk_size", 8))
+    if any(int(v.get("chunk_size", 8)) != chunk for v in variants.values()):
+        raise SystemExit("--variant: every variant must share chunk_size (one action window).")
+    ds = state_dataset(args.repo_id, args.data, chunk)
+    ho = state_dataset(args.heldout_repo_id, args.heldout, chunk)
+    windows, ho_windows = InMemoryWindows(ds), InMemoryWindows(ho)
+    runs = {}
+    for name, kw in variants.items():
+        policy, pre, post, opt = build_variant(ds, args.seed, **kw)
+        sched = policy.config.get_scheduler_preset().build(opt, args.steps)
+        runs[name] = {"policy": policy, "pre": pre, "post": post, "opt": opt, "sched": sched, "cpu": 0.0,
+                      "loss": [], "K": policy.n_action_tokens, "kw": kw}  # fmt: skip
+    g = torch.Generator().manual_seed(args.seed)
+    rows = []
+    for step in range(1, args.steps + 1):
+        idx = torch.randint(0, len(windows), (args.batch_size,), generator=g).tolist()
+        raw = windows.batch(idx)
+        for r in runs.values():
+            t0 = time.process_time()
+            batch = r["pre"](dict(raw))
+            loss, info = r["policy"].forward(batch)
+            r["opt"].zero_grad()
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(
+                r["policy"].get_optim_params(), r["policy"].config.optimizer_grad_clip_norm
+            )
+            r["opt"].step()
+            r["sched"].step()
+            r["cpu"] += time.process_time() - t0
+            r["loss"].append(info.get("first_action_mae", float("nan")))
+        if step % args.eval_every == 0 or step == args.steps:
+            for name, r in runs.items():
+                gate = heldout_gate(r["policy"], r["pre"], r["post"], ho_windows)
+                train_gate = statistics.fmean(r["loss"][-50:])
+                row = {"variant": name, "step": step, **gate, "train_first_action_mae": round(train_gate, 4),
+                       "cpu_s_per_step": round(r["cpu"] / step, 4), "K": r["K"], "flags": r["kw"]}  # fmt: skip
+                rows.append(row)
+                print(json.dumps(row), flush=True)
+            print(f"load {Path('/proc/loadavg').read_text().split()[0]}", flush=True)
+    if args.save:
+        for name, r in runs.items():
+            r["policy"].save_pretrained(args.save / name)
+            r["pre"].save_pretrained(args.save / name)
+            r["post"].save_pretrained(args.save / name)
+    if args.json:
+        args.json.write_text(json.dumps({"rows": rows}, indent=1))
+    return 0
+
+
+def ablate_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(
+        description="tok_vla ablation on state demos, judged by the held-out offline gate"
+    )
+    ap.add_argument("--ablate", action="store_true")
+    ap.add_argument("--data", type=Path, required=True, help="root of the training demos")
+    ap.add_argument("--repo-id", default="local/push")
+    ap.add_argument("--heldout", type=Path, required=True, help="root of held-out demos (other seeds)")
+    ap.add_argument("--heldout-repo-id", default="local/push_ho")
+    ap.add_argument(
+        "--variant", action="append", required=True, help="name:key=value,key=value (policy keys)"
+    )
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--batch-size", type=int, default=64)
+    ap.add_argument("--eval-every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--save", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None)
+    return ap.parse_args(argv)
+
+
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--ablate" in argv:
+        return ablate_main(ablate_args(argv))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", type=Path, default=Path("/tmp/tok_vla_bench"))
     ap.add_argument("--episodes", type=int, default=10)

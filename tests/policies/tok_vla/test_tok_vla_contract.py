@@ -61,7 +61,8 @@ def test_shapes_of_forward_chunk_and_select_action(decoding):
     b = batch(3)
     policy.train()
     loss, info = policy.forward(b)
-    assert loss.ndim == 0 and torch.isfinite(loss) and set(info) == {"loss", "token_accuracy"}
+    assert loss.ndim == 0 and torch.isfinite(loss) and {"loss", "ce", "token_accuracy"} <= set(info)
+    assert ("first_action_mae" in info) == (decoding == "parallel")  # the offline gate of parallel decoding
     loss.backward()
     assert any(p.grad is not None for p in policy.get_optim_params())
     per_sample, _ = policy.forward(b, reduction="none")
@@ -170,7 +171,13 @@ def test_finetuning_flags_select_the_trainable_parameters():
     vision = sum(p.numel() for p in full.vlm.model.vision_tower.parameters())
     assert n["frozen"] == n["full"] - vision
     lora_names = [name for name, p in lora.named_parameters() if p.requires_grad]
-    assert lora_names and all("lora_" in name for name in lora_names) and n["lora"] < n["full"] / 5
+    new_inputs = (
+        "state_proj.",
+        "state_dim_",
+        "action_queries",
+    )  # new modules (not in the backbone) train fully
+    assert lora_names and all("lora_" in name or name.startswith(new_inputs) for name in lora_names)
+    assert any("lora_" in name for name in lora_names) and n["lora"] < n["full"] / 5
     ckpt = TokVLAPolicy(tiny_config(gradient_checkpointing=True))
     assert ckpt.vlm.is_gradient_checkpointing
     ckpt.train()

@@ -77,6 +77,36 @@ def test_lerobot_train_on_a_synthetic_pixel_dataset(tmp_path):
     assert ACTION in policy.config.output_features
 
 
+def test_lerobot_train_front_door_on_fetchpush_state_demos(tmp_path):
+    """`lerobot train policy=tok_vla` on a state-only dataset (no camera): env state read, checkpoint acts."""
+    import lerobot_env_embodied  # noqa: F401
+
+    root = tmp_path / "push"
+    _run(
+        [str(BIN / "lerobot"), "record-demos", "env=fetch", "env.task=FetchPush-v4", "episodes=2",
+         "repo_id=local/push_state", f"root={root}", "seed=0"],
+        cwd=tmp_path,
+    )  # fmt: skip
+    _run(
+        [str(BIN / "lerobot"), "train", "policy=tok_vla", "dataset.repo_id=local/push_state",
+         f"dataset.root={root}", "steps=2", "save_freq=2", f"output_dir={tmp_path / 'out'}"],
+        cwd=tmp_path,
+    )  # fmt: skip
+    ckpt = tmp_path / "out" / "checkpoints" / "000002" / "pretrained_model"
+    policy = TokVLAPolicy.from_pretrained(ckpt)
+    assert not policy.config.image_features
+    assert policy.config.state_keys() == [OBS_STATE, "observation.environment_state"]
+    assert (policy.config.state_mode, policy.config.decoding) == ("vector", "parallel")
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(ckpt))
+    g = torch.Generator().manual_seed(0)
+    raw = {
+        OBS_STATE: torch.rand(10, generator=g),
+        "observation.environment_state": torch.rand(15, generator=g),
+    }
+    action = post(policy.select_action(pre({**raw, "task": "push the block to the red target"})))
+    assert action.shape == (1, 4) and torch.isfinite(action).all()
+
+
 @pytest.fixture(scope="module")
 def checkpoint(tmp_path_factory) -> Path:
     import lerobot_env_embodied  # noqa: F401  (a broken install fails, it does not skip)

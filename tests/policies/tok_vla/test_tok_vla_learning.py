@@ -60,7 +60,7 @@ def _train(ds, policy, pre, steps: int, lr: float) -> list[float]:
 @pytest.mark.parametrize(
     ("overrides", "lr", "ratio"),
     # LoRA adapts a frozen random backbone here (no pretrained features to steer), so it falls more slowly
-    [({}, 3e-3, 0.75), ({"decoding": "parallel"}, 3e-3, 0.75), ({"lora_rank": 8}, 1e-2, 0.92)],
+    [({"decoding": "autoregressive"}, 3e-3, 0.75), ({}, 3e-3, 0.75), ({"lora_rank": 8}, 1e-2, 0.92)],
     ids=["autoregressive", "parallel", "lora"],
 )
 def test_loss_falls_on_recorded_demos(overrides, lr, ratio):
