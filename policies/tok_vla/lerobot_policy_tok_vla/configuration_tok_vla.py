@@ -137,10 +137,10 @@ class TokVLAConfig(PreTrainedConfig):
     # Objective (ordered codes only: uniform / quantile bins; rvq / fast codes are unordered and take plain CE).
     # Gaussian soft labels: the target of a value in bin c is softmax-normalized exp(-(j - c)^2 / (2 sigma^2))
     # over the bins j of its dimension (sigma in bins; 0 = one-hot cross-entropy).
-    label_sigma: float = 0.0
+    label_sigma: float = 2.0
     # Weight of an L1 term between the expected bin value (softmax over the bins . bin centres) and the target
     # action (OpenVLA-OFT's continuous signal, on the token logits); 0 = off.
-    l1_weight: float = 0.0
+    l1_weight: float = 1.0
     # Log the offline gate (first-action MAE of the greedy chunk against the batch's first action) every N
     # training batches (0 = never); in eval mode (LeRobot's held-out split) every batch is logged as held-out.
     gate_log_every: int = 500

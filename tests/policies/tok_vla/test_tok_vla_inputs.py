@@ -90,7 +90,7 @@ def test_parallel_queries_are_distinct_positions():
     assert torch.cdist(q, q)[~torch.eye(q.shape[0], dtype=torch.bool)].min() > 0
 
 
-@pytest.mark.parametrize("overrides", [{}, {"label_sigma": 2.0, "l1_weight": 1.0}])
+@pytest.mark.parametrize("overrides", [{"label_sigma": 0.0, "l1_weight": 0.0}, {}])
 def test_action_is_pad_masks_the_loss(overrides):
     policy = TokVLAPolicy(state_only(**overrides))
     b = state_batch(3)
@@ -110,8 +110,10 @@ def test_action_is_pad_masks_the_loss(overrides):
 
 def test_soft_labels_and_l1_term_follow_their_formulas():
     b = state_batch(3)
-    hard = TokVLAPolicy(state_only())
-    soft = TokVLAPolicy(state_only(label_sigma=1e-3))  # a vanishing sigma is the one-hot target
+    hard = TokVLAPolicy(state_only(label_sigma=0.0, l1_weight=0.0))
+    soft = TokVLAPolicy(
+        state_only(label_sigma=1e-3, l1_weight=0.0)
+    )  # a vanishing sigma is the one-hot target
     with torch.no_grad():
         torch.testing.assert_close(hard.forward(b)[0], soft.forward(b)[0])
         wide = TokVLAPolicy(state_only(label_sigma=3.0, l1_weight=0.5))
