@@ -21,6 +21,9 @@ first-action MAE of the greedy chunk on demos of other seeds, every --eval-every
     python bench/tok_vla.py --ablate --data DIR --heldout DIR2 --steps 1500 \
         --variant base: --variant sigma2:label_sigma=2 --variant text:state_mode=text [--save OUT --json r.json]
 
+Step speed (tok_vla vs rh_diffusion defaults, FetchPush state shapes, batch 64, CPU-s, round-robin):
+    python bench/tok_vla.py --step-speed
+
 The multi-task study (one policy on FetchReach + FetchPush with their instructions, a goal head, an early-frame
 sampler) that lived here until 28f2a33 is recorded, with its commands and numbers, in docs/notes/tok_vla-multitask.md.
 """
@@ -282,6 +285,59 @@ def ablate_main(args) -> int:
     return 0
 
 
+def step_speed_main(steps: int = 40, warmup: int = 10, batch_size: int = 64) -> int:
+    """CPU-s per training step: tok_vla vs rh_diffusion at their defaults on FetchPush's state shapes.
+
+    State (10,) + environment state (15,), action (4,), random inputs in [-1, 1]; forward + backward + AdamW,
+    round-robin in one process (load hits both alike), median over `steps - warmup` steps, one torch thread.
+    """
+    import os
+
+    from lerobot.configs.types import FeatureType, PolicyFeature
+    from lerobot.policies.factory import get_policy_class, make_policy_config
+
+    from lerobot_embodied.plugins import register_plugins
+
+    register_plugins()
+    torch.set_num_threads(1)
+    feats = {
+        "observation.state": PolicyFeature(FeatureType.STATE, (10,)),
+        "observation.environment_state": PolicyFeature(FeatureType.ENV, (15,)),
+    }
+    runs = {}
+    g = torch.Generator().manual_seed(0)
+    for kind in ("tok_vla", "rh_diffusion"):
+        cfg = make_policy_config(kind, device="cpu", push_to_hub=False)
+        cfg.input_features = dict(feats)
+        cfg.output_features = {"action": PolicyFeature(FeatureType.ACTION, (4,))}
+        policy = get_policy_class(kind)(cfg)
+        n_obs, horizon = getattr(cfg, "n_obs_steps", 1), getattr(cfg, "horizon", None) or cfg.chunk_size
+        b = {
+            "action": torch.rand(batch_size, horizon, 4, generator=g) * 2 - 1,
+            "action_is_pad": torch.zeros(batch_size, horizon, dtype=torch.bool),
+            "task": ["push the block to the red target"] * batch_size,
+        }
+        for k, f in feats.items():
+            shape = (batch_size, n_obs, f.shape[0]) if n_obs > 1 else (batch_size, f.shape[0])
+            b[k] = torch.rand(shape, generator=g) * 2 - 1
+        runs[kind] = (policy, torch.optim.AdamW(policy.parameters(), 1e-3), b, [])
+    for i in range(steps):
+        for policy, opt, b, times in runs.values():
+            t0 = time.process_time()
+            loss, _ = policy.forward(b)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if i >= warmup:
+                times.append(time.process_time() - t0)
+    med = {k: statistics.median(r[3]) for k, r in runs.items()}
+    print(
+        f"CPU-s per batch-{batch_size} step: tok_vla {med['tok_vla']:.4f}, rh_diffusion {med['rh_diffusion']:.4f}, "
+        f"ratio {med['tok_vla'] / med['rh_diffusion']:.2f} (1-min load {os.getloadavg()[0]:.1f})"
+    )
+    return 0
+
+
 def ablate_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(
         description="tok_vla ablation on state demos, judged by the held-out offline gate"
@@ -307,6 +363,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--ablate" in argv:
         return ablate_main(ablate_args(argv))
+    if "--step-speed" in argv:
+        return step_speed_main()
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", type=Path, default=Path("/tmp/tok_vla_bench"))
     ap.add_argument("--episodes", type=int, default=10)
