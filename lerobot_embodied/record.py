@@ -104,12 +104,22 @@ def frame_from_obs(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
     """Map one raw env observation to dataset keys (numpy arrays; images (Hi, Wi, 3) uint8).
 
     Args:
-        obs: the env's raw observation dict (``agent_pos`` (Ds,), ``environment_state`` (De,), ``pixels``).
+        obs: the env's raw observation dict (``agent_pos`` (Ds,), ``environment_state`` (De,), ``pixels``: one
+            frame, or ``{camera: frame}`` recorded as ``observation.images.<camera>``).
         env_cfg: its EnvConfig (for ``features_map``).
         feats: the dataset features (from :func:`dataset_features`); keys not in it are dropped.
     """
     frame = {}
-    for raw_key, value in obs.items():
+    flat = {}
+    for (
+        raw_key,
+        value,
+    ) in obs.items():  # a dict of cameras under "pixels" -> "pixels/<cam>", as LeRobot's configs
+        if isinstance(value, dict):
+            flat.update({f"{raw_key}/{k}": v for k, v in value.items()})
+        else:
+            flat[raw_key] = value
+    for raw_key, value in flat.items():
         key = env_cfg.features_map.get(raw_key)
         if key is None or key not in feats:
             continue

@@ -12,6 +12,10 @@ carries ``agent_pos`` (Ds,) and ``environment_state`` (De,); ``obs_type="pixels_
 | fetch    | FetchPickAndPlace-v4 | 10 | 15 | 4 | 25  | 50             |
 | obstacle | Obstacle-v0          |  4 |  2 | 2 | 20  | 100            |
 
+Fetch's cameras: ``--env.cameras=[front,side]`` (names from ``lerobot_env_embodied.fetch.FETCH_CAMERAS``) makes
+``pixels`` a dict, raw keys ``pixels/<name>`` -> ``observation.images.<name>`` (LeRobot's ``OBS_IMAGES`` layout, as
+its ``aloha`` / ``libero`` configs); unset (default) keeps the single ``observation.image``.
+
 Fetch's ``De`` is for the default ``--env.obs_layout=relative``; ``world`` (the older layout) has De 3 for Reach.
 ``feature_names`` names every entry of each vector feature (recorded datasets carry these names).
 """
@@ -22,7 +26,7 @@ from dataclasses import asdict, dataclass, field
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_IMAGES, OBS_STATE
 
 from lerobot_env_embodied import fetch as _fetch
 from lerobot_env_embodied import obstacle as _obstacle
@@ -189,8 +193,18 @@ class FetchEnv(_EmbodiedEnvConfig):
     # Test-time perturbations, off by default: --env.perturb.action_noise=0.3 (Gaussian std on executed actions),
     # --env.perturb.shove=0.05 (metres, the block pushed sideways at step --env.perturb.shove_step=20).
     perturb: PerturbationConfig = field(default_factory=PerturbationConfig)
+    # Named cameras, e.g. --env.cameras=[front,side,wrist] (FETCH_CAMERAS: front = the single camera's view, side =
+    # orthogonal to it, wrist = moves with the gripper): each becomes observation.images.<name>. Unset (default):
+    # the single observation.image. Used with obs_type=pixels_agent_pos. (A string "[a,b]" is accepted and read
+    # as the list: draccus passes a choice type's CLI value through unparsed.)
+    cameras: list[str] | str | None = None
+    # Render shadows from a light above the table (off: 4-5x slower frames on software EGL, and the goal casts
+    # none; docs/notes/cameras.md).
+    shadows: bool = False
 
     def __post_init__(self):
+        cams = _fetch.check_cameras(self.cameras)
+        self.cameras = None if cams is None else list(cams)
         _fetch.check_obs_layout(self.obs_layout)
         _fetch.check_expert(self.expert)
         self.perturb = normalize_perturbation(self.perturb)
@@ -200,6 +214,11 @@ class FetchEnv(_EmbodiedEnvConfig):
                 "FetchPickAndPlace-v4, or set --env.perturb.shove=0."
             )
         super().__post_init__()
+        if self.cameras is not None and "pixels" in self.features:
+            frame = self.features.pop("pixels")  # (H, W, 3), the same for every camera
+            for cam in self.cameras:
+                self.features[f"pixels/{cam}"] = frame
+                self.features_map[f"pixels/{cam}"] = f"{OBS_IMAGES}.{cam}"
 
     def _task_dims(self) -> tuple[int, int, int]:
         ds, _, a = TASK_DIMS[self.task]
@@ -220,6 +239,8 @@ class FetchEnv(_EmbodiedEnvConfig):
             "obs_layout": self.obs_layout,
             "expert": self.expert,
             "perturb": asdict(self.perturb),
+            "cameras": self.cameras,
+            "shadows": self.shadows,
         }
 
 

@@ -18,7 +18,10 @@ Observation split of gymnasium-robotics' Dict observation (``Ds`` = 10 for every
 
   Both layouts keep the block position at 0:3 and the goal at the last three entries, which is all the scripted
   expert reads. ``FETCH_ENV_STATE_NAMES[layout][task]`` names every entry (recorded datasets carry these names).
-- ``pixels`` (H, W, 3) uint8 when ``obs_type="pixels_agent_pos"``.
+- ``pixels`` when ``obs_type="pixels_agent_pos"``: with ``cameras=None`` (default) one (H, W, 3) uint8 frame from
+  ``CAMERA_CONFIG`` (LeRobot's ``observation.image``, as before 2026-12-22); with ``cameras=("front", "side", ...)``
+  a dict ``{name: (H, W, 3) uint8}``, one frame per named camera of :data:`FETCH_CAMERAS` (LeRobot's env
+  preprocessing maps it to ``observation.images.<name>``).
 
 Action (4,) float32 in [-1, 1]: gripper displacement (dx, dy, dz) in units of 5 cm, and the finger command
 (+1 open, -1 close; ignored by Reach and Push, whose fingers are blocked).
@@ -62,6 +65,53 @@ CAMERA_CONFIG: dict[str, Any] = {
     "elevation": -45.0,
     "lookat": np.array([1.3, 0.75, 0.42]),
 }
+
+#: The named cameras ``cameras=`` chooses from (LeRobot's ``observation.images.<name>``), MuJoCo free cameras:
+#: ``front`` is ``CAMERA_CONFIG`` (the single camera's view: along -x from across the table, 45 degrees down; its
+#: rays lie in the x-z plane, so x and z mix along them); ``side`` looks along the y axis from the robot's side
+#: (orthogonal to ``front``: it sees x and z where ``front`` cannot tell them apart); ``wrist`` moves with the
+#: gripper: it looks at a point 3 cm below and 8 cm ahead (+x) of ``track`` (the grip site between the fingers,
+#: ``agent_pos[:3]``) from 45 cm behind and above it, at a fixed orientation (an over-the-shoulder wrist view: the
+#: gripper in the lower half, what lies ahead of it above).
+FETCH_CAMERAS: dict[str, dict[str, Any]] = {
+    "front": {**CAMERA_CONFIG, "lookat": tuple(float(v) for v in CAMERA_CONFIG["lookat"])},
+    "side": {"distance": 1.0, "azimuth": 90.0, "elevation": -30.0, "lookat": (1.3, 0.75, 0.5)},
+    "wrist": {
+        "distance": 0.45, "azimuth": 180.0, "elevation": -40.0, "lookat": (0.08, 0.0, -0.03),
+        "track": "robot0:grip",
+    },
+}  # fmt: skip
+#: The camera set the goal-readout probe picked (docs/notes/cameras.md): what the README's pixel recipe records.
+DEFAULT_CAMERAS: tuple[str, ...] = ("front", "side")
+#: Shadow map size (pixels) when ``shadows=True``, and where the shadow-casting light sits: straight above the
+#: table's centre, pointing down, so a floating target's shadow falls on the table directly under it.
+SHADOW_SIZE = 1024
+SHADOW_LIGHT_POS = (1.3, 0.75, 2.0)
+
+
+def check_cameras(cameras: Any) -> tuple[str, ...] | None:
+    """``cameras`` as a tuple of distinct names of :data:`FETCH_CAMERAS`, or None (the single legacy camera).
+
+    Raises:
+        ValueError: on an empty list, an unknown or a repeated name (the message lists the valid names).
+    """
+    if cameras is None:
+        return None
+    if isinstance(cameras, str):
+        cameras = [c.strip() for c in cameras.strip("[]").split(",") if c.strip()]
+    names = tuple(str(c) for c in cameras)
+    valid = list(FETCH_CAMERAS)
+    if not names:
+        raise ValueError(f"cameras=[] names no camera: give one or more of {valid}, or leave cameras unset.")
+    unknown = [c for c in names if c not in FETCH_CAMERAS]
+    if unknown:
+        raise ValueError(
+            f"Unknown Fetch camera(s) {unknown}: use --env.cameras=[...] with names from {valid}."
+        )
+    if len(set(names)) != len(names):
+        raise ValueError(f"cameras={list(names)} repeats a camera: name each one once.")
+    return names
+
 
 #: The experts ``expert_action()`` can answer with (``--env.expert``). ``scripted`` (the default): the rule-based
 #: experts (FetchPush: approach from above, push, lift to recover). ``recovering``: FetchPush's stateless vector field
@@ -304,6 +354,11 @@ class FetchTaskEnv(gym.Env):
         expert: which expert ``expert_action()`` answers with, one of ``FETCH_EXPERTS`` (default "scripted").
         perturb: test-time perturbations (``PerturbationConfig``, a dict or None: off); see
             :mod:`lerobot_env_embodied.perturbation`. ``expert_action()`` stays the clean expert's answer.
+        cameras: None (default): ``pixels`` is one (H, W, 3) frame from ``CAMERA_CONFIG``; a list of names of
+            :data:`FETCH_CAMERAS`: ``pixels`` is ``{name: (H, W, 3) uint8}`` in that order.
+        shadows: render shadows from a light above the table (``SHADOW_LIGHT_POS``, ``SHADOW_SIZE``); off by
+            default: on Mesa's software EGL they cost 4-5x the frame time and the goal (a site) casts none
+            (docs/notes/cameras.md).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
@@ -319,6 +374,8 @@ class FetchTaskEnv(gym.Env):
         obs_layout: str = DEFAULT_OBS_LAYOUT,
         expert: str = DEFAULT_EXPERT,
         perturb: Any = None,
+        cameras: Any = None,
+        shadows: bool = False,
     ):
         if task not in _ENTRY_POINTS:
             raise ValueError(f"Unknown Fetch task {task!r}. Valid tasks: {list(FETCH_TASKS)}.")
@@ -340,6 +397,8 @@ class FetchTaskEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_height = observation_height
         self.observation_width = observation_width
+        self.cameras = check_cameras(cameras)
+        self.shadows = bool(shadows)
         creator = load_env_creator(_ENTRY_POINTS[task])
         self._raw = creator(
             render_mode="rgb_array",
@@ -353,6 +412,13 @@ class FetchTaskEnv(gym.Env):
         m.vis.quality.offsamples = 0
         m.vis.global_.offwidth = observation_width
         m.vis.global_.offheight = observation_height
+        if self.shadows:
+            m.vis.quality.shadowsize = SHADOW_SIZE
+            m.light_pos[0] = SHADOW_LIGHT_POS
+            m.light_dir[0] = (0.0, 0.0, -1.0)
+            m.light_castshadow[0] = 1
+        self._renderer: mujoco.Renderer | None = None  # the named cameras' renderer, made at the first frame
+        self._mjv_cameras: dict[str, mujoco.MjvCamera] = {}
         self._has_object = fetch_has_object(task)
 
         de = fetch_env_state_dim(task, self.obs_layout)
@@ -361,7 +427,10 @@ class FetchTaskEnv(gym.Env):
             "environment_state": gym.spaces.Box(-np.inf, np.inf, (de,), np.float32),
         }
         if obs_type == "pixels_agent_pos":
-            spaces["pixels"] = gym.spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
+            frame = gym.spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
+            spaces["pixels"] = (
+                frame if self.cameras is None else gym.spaces.Dict({c: frame for c in self.cameras})
+            )
         self.observation_space = gym.spaces.Dict(spaces)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
 
@@ -431,10 +500,35 @@ class FetchTaskEnv(gym.Env):
             track(self)
         return frame
 
+    def render_cameras(self) -> dict[str, np.ndarray]:
+        """``{name: (H, W, 3) uint8}``: one frame per camera of ``self.cameras`` (the env's current state)."""
+        if self.cameras is None:
+            raise ValueError("render_cameras() needs named cameras: make the env with cameras=[...].")
+        raw = self._raw.unwrapped
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(raw.model, self.observation_height, self.observation_width)
+            self._mjv_cameras = {name: _free_camera(FETCH_CAMERAS[name]) for name in self.cameras}
+            if not self._tracked:  # the renderer now exists: close it before EGL shuts down
+                self._tracked = True
+                track(self)
+        raw._render_callback()  # gymnasium-robotics moves the target site to the goal here
+        frames = {}
+        for name, cam in self._mjv_cameras.items():
+            spec = FETCH_CAMERAS[name]
+            if "track" in spec:  # follows the site: lookat = site position + the spec's offset (world frame)
+                sid = mujoco.mj_name2id(raw.model, mujoco.mjtObj.mjOBJ_SITE, spec["track"])
+                cam.lookat[:] = raw.data.site_xpos[sid] + np.asarray(spec["lookat"])
+            self._renderer.update_scene(raw.data, camera=cam)
+            frames[name] = self._renderer.render()  # (H, W, 3) uint8, a fresh array
+        return frames
+
     def close(self):
-        """Free the offscreen renderer (idempotent)."""
+        """Free the offscreen renderers (idempotent)."""
         if not self._closed:
             self._closed = True
+            if self._renderer is not None:
+                self._renderer.close()
+                self._renderer = None
             self._raw.close()
 
     def _shove_block(self) -> None:
@@ -477,5 +571,16 @@ class FetchTaskEnv(gym.Env):
         agent, env_state = split_fetch_obs(self.task, raw_obs, self.obs_layout)
         obs = {"agent_pos": agent, "environment_state": env_state}
         if self.obs_type == "pixels_agent_pos":
-            obs["pixels"] = self.render()
+            obs["pixels"] = self.render() if self.cameras is None else self.render_cameras()
         return obs
+
+
+def _free_camera(spec: dict[str, Any]) -> mujoco.MjvCamera:
+    """A MuJoCo free camera from a :data:`FETCH_CAMERAS` entry (a tracking entry's lookat is set per frame)."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance = float(spec["distance"])
+    cam.azimuth = float(spec["azimuth"])
+    cam.elevation = float(spec["elevation"])
+    cam.lookat[:] = np.asarray(spec["lookat"], dtype=np.float64)
+    return cam
