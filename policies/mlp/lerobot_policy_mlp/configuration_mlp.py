@@ -8,6 +8,27 @@ from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 
 ACTIVATIONS = ("relu", "gelu", "mish", "silu")
 LOSSES = ("mse", "l1")
+OBSERVATION_MODES = ("auto", "pixels", "all")
+
+
+def select_observations(input_features: dict, mode: str) -> dict:
+    """The input features a policy reads under ``observation`` (see the config field), in their order.
+
+    ``auto``: with camera images, the images and ``observation.state`` (the privileged
+    ``observation.environment_state`` is left out); without images, every feature. ``pixels``: the same as ``auto``
+    with images, an error without. ``all``: every feature given.
+    """
+    from lerobot.configs import FeatureType
+
+    has_images = any(ft.type is FeatureType.VISUAL for ft in input_features.values())
+    if mode == "pixels" and not has_images:
+        raise ValueError(
+            f"`observation=pixels` needs camera images among the input features; got {list(input_features)}. "
+            "Record with env.obs_type=pixels_agent_pos, or use --policy.observation=auto."
+        )
+    if mode == "all" or not has_images:
+        return dict(input_features)
+    return {k: ft for k, ft in input_features.items() if ft.type is not FeatureType.ENV}
 
 
 @PreTrainedConfig.register_subclass("mlp")
@@ -64,6 +85,15 @@ class MlpConfig(PreTrainedConfig):
     image_encoder_channels: tuple[int, ...] = (16, 32, 64)
     # Width of the per-camera, per-step image feature.
     image_feature_dim: int = 64
+    # Which observations reach the policy: "auto" (default): with camera images, the images and observation.state
+    # only (the privileged observation.environment_state, which holds the goal and the block, is left out); without
+    # images, every input feature (the state path). "pixels": images + state, an error without images. "all": every
+    # input feature, environment_state included.
+    observation: str = "auto"
+    # Random-shift augmentation while training (DrQ / diffusion policy's random crop): each camera image is padded
+    # by this many pixels (edge replicated) and cropped back at a random offset, the same offset for the To steps
+    # of a sample; drawn from torch's global RNG (seeded by --seed). 0 turns it off; inference never shifts.
+    image_random_shift: int = 4
 
     # Training.
     # Regression loss on normalized actions: "mse" or "l1".
@@ -119,6 +149,14 @@ class MlpConfig(PreTrainedConfig):
             raise ValueError(f"`dropout` must be in [0, 1). Got {self.dropout}. Use 0 for no dropout.")
         if self.optimizer_lr <= 0:
             raise ValueError(f"`optimizer_lr` must be > 0. Got {self.optimizer_lr}.")
+        if self.observation not in OBSERVATION_MODES:
+            raise ValueError(
+                f"`observation` must be one of {list(OBSERVATION_MODES)}. Got {self.observation!r}."
+            )
+        if not isinstance(self.image_random_shift, int) or self.image_random_shift < 0:
+            raise ValueError(
+                f"`image_random_shift` must be an integer >= 0 (pixels; 0 = off). Got {self.image_random_shift!r}."
+            )
         if self.scheduler_warmup_steps < 0:
             raise ValueError(
                 f"`scheduler_warmup_steps` must be >= 0. Got {self.scheduler_warmup_steps}. Use 0 for no warm-up."
@@ -136,7 +174,12 @@ class MlpConfig(PreTrainedConfig):
         return CosineAnnealingWithWarmupSchedulerConfig(num_warmup_steps=self.scheduler_warmup_steps)
 
     def validate_features(self) -> None:
-        """Check the input/output features; called by `MlpPolicy.__init__`."""
+        """Check the input/output features; called by `MlpPolicy.__init__`.
+
+        First narrows `input_features` to what `observation` lets through (:func:`select_observations`), so the
+        saved config and the processors list only what the policy reads.
+        """
+        self.input_features = select_observations(self.input_features, self.observation)
         if self.robot_state_feature is None and self.env_state_feature is None and not self.image_features:
             raise ValueError(
                 "mlp needs at least one of `observation.state`, `observation.environment_state` or "

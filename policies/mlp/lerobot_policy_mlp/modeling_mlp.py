@@ -52,11 +52,42 @@ class SmallConvImageEncoder(nn.Module):
         return self.out(self.convs(x))  # (B, F)
 
 
+def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
+    """DrQ-style random shift: (B, T, N, C, Hi, Wi) -> the same shape, each (sample, camera) shifted at random.
+
+    Every image is padded by ``pad`` pixels (edge replicated) and cropped back to (Hi, Wi) at an offset drawn
+    uniformly from [0, 2 * pad] per axis; one offset per (sample, camera), shared by its T steps (a window of
+    observation steps moves together, so no motion is invented). ``generator`` None draws from torch's global RNG.
+    """
+    if pad <= 0:
+        return images
+    b, t, n, c, h, w = images.shape
+    x = F.pad(einops.rearrange(images, "b t n c h w -> (b n) (t c) h w"), (pad,) * 4, mode="replicate")
+    off = torch.randint(0, 2 * pad + 1, (b * n, 2), generator=generator, device="cpu").to(images.device)
+    rows = off[:, :1] + torch.arange(h, device=images.device)  # (B*N, Hi)
+    cols = off[:, 1:] + torch.arange(w, device=images.device)  # (B*N, Wi)
+    batch_idx = torch.arange(b * n, device=images.device)[:, None, None]
+    out = x[batch_idx, :, rows[:, :, None], cols[:, None, :]]  # (B*N, Hi, Wi, T*C)
+    return einops.rearrange(out, "(b n) h w (t c) -> b t n c h w", b=b, n=n, t=t)
+
+
+def check_cameras(expected: list[str], batch: dict) -> None:
+    """Raise ValueError naming both camera sets when ``batch`` lacks one of the ``expected`` image keys."""
+    missing = [k for k in expected if k not in batch]
+    if missing:
+        given = sorted(k for k in batch if k.startswith("observation.image"))
+        raise ValueError(
+            f"this policy was trained on the cameras {list(expected)}, but the observation has {given} "
+            f"(missing {missing}): evaluate it on an env with the same cameras (env.cameras=[...]), or retrain."
+        )
+
+
 class MlpModel(nn.Module):
     """Observations {key: (B, To, ...)} -> normalized action chunk (B, H, A).
 
     Input vector per sample: [state (To*Ds), env state (To*De), image features (To*N*F)], in that order;
-    cameras in sorted key order, each with its own encoder.
+    cameras in sorted key order, each with its own encoder; in training mode the images are randomly shifted
+    first (`image_random_shift`).
     """
 
     def __init__(self, config: MlpConfig):
@@ -90,6 +121,8 @@ class MlpModel(nn.Module):
         parts = [einops.rearrange(obs[k], "b t d -> b (t d)") for k in self.vector_keys]  # (B, To*D) each
         for key, encoder in zip(self.image_keys, self.image_encoders, strict=True):
             img = obs[key]  # (B, To, C, Hi, Wi)
+            if self.training:
+                img = random_shift(img[:, :, None], self.config.image_random_shift)[:, :, 0]
             feats = encoder(einops.rearrange(img, "b t c h w -> (b t) c h w"))  # (B*To, F)
             parts.append(einops.rearrange(feats, "(b t) f -> b (t f)", b=img.shape[0]))  # (B, To*F)
         out = self.head(torch.cat(parts, dim=-1))  # (B, H*A)
@@ -155,6 +188,7 @@ class MlpPolicy(PreTrainedPolicy):
     def _stack_observations(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         """{key: (B, To, ...)} from a batch with a time axis, or from one step (B, ...) when To = 1."""
         to = self.config.n_obs_steps
+        check_cameras(self.model.image_keys, batch)
         out = {}
         for key in self._observation_keys():
             if key not in batch:
@@ -177,6 +211,7 @@ class MlpPolicy(PreTrainedPolicy):
 
     def _push_observation(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
         """Append one step (B, ...) to the history (filled with it after `reset()`); return (B, To, ...)."""
+        check_cameras(self.model.image_keys, batch)
         for key in self._observation_keys():
             if key not in batch:
                 raise KeyError(f"mlp expects {key!r} in the batch; got keys {sorted(batch)}.")

@@ -11,6 +11,27 @@ IMAGE_ENCODERS = ("conv", "resnet18")
 SAMPLERS = ("ddim", "dpmsolver++", "ddpm")
 PREDICTION_TYPES = ("epsilon", "sample")
 EXECUTION_MODES = ("receding_horizon", "temporal_ensemble", "inpainting")
+OBSERVATION_MODES = ("auto", "pixels", "all")
+
+
+def select_observations(input_features: dict, mode: str) -> dict:
+    """The input features a policy reads under ``observation`` (see the config field), in their order.
+
+    ``auto``: with camera images, the images and ``observation.state`` (the privileged
+    ``observation.environment_state`` is left out); without images, every feature. ``pixels``: the same as ``auto``
+    with images, an error without. ``all``: every feature given.
+    """
+    from lerobot.configs import FeatureType
+
+    has_images = any(ft.type is FeatureType.VISUAL for ft in input_features.values())
+    if mode == "pixels" and not has_images:
+        raise ValueError(
+            f"`observation=pixels` needs camera images among the input features; got {list(input_features)}. "
+            "Record with env.obs_type=pixels_agent_pos, or use --policy.observation=auto."
+        )
+    if mode == "all" or not has_images:
+        return dict(input_features)
+    return {k: ft for k, ft in input_features.items() if ft.type is not FeatureType.ENV}
 
 
 @PreTrainedConfig.register_subclass("rh_diffusion")
@@ -82,6 +103,15 @@ class RhDiffusionConfig(PreTrainedConfig):
     # against spatial_softmax's 31/100, bench/RESULTS.md).
     image_pool: str = "spatial_softmax"
     spatial_softmax_num_keypoints: int = 32
+    # Which observations reach the policy: "auto" (default): with camera images, the images and observation.state
+    # only (the privileged observation.environment_state, which holds the goal and the block, is left out); without
+    # images, every input feature (the state path). "pixels": images + state, an error without images. "all": every
+    # input feature, environment_state included.
+    observation: str = "auto"
+    # Random-shift augmentation while training (DrQ / diffusion policy's random crop): each camera image is padded
+    # by this many pixels (edge replicated) and cropped back at a random offset, the same offset for the To steps
+    # of a sample; drawn from torch's global RNG (seeded by --seed). 0 turns it off; inference never shifts.
+    image_random_shift: int = 4
 
     # Denoiser.
     # Denoiser network: "unet" (1D temporal conv U-Net with FiLM) or "transformer".
@@ -183,6 +213,7 @@ class RhDiffusionConfig(PreTrainedConfig):
             ("sampler", self.sampler, SAMPLERS),
             ("prediction_type", self.prediction_type, PREDICTION_TYPES),
             ("execution_mode", self.execution_mode, EXECUTION_MODES),
+            ("observation", self.observation, OBSERVATION_MODES),
         ):
             if value not in allowed:
                 raise ValueError(f"`{name}` must be one of {list(allowed)}. Got {value!r}.")
@@ -219,6 +250,10 @@ class RhDiffusionConfig(PreTrainedConfig):
                 "EMA decays must satisfy 0 <= ema_min_decay <= ema_max_decay <= 1. Got "
                 f"ema_min_decay={self.ema_min_decay}, ema_max_decay={self.ema_max_decay}."
             )
+        if not isinstance(self.image_random_shift, int) or self.image_random_shift < 0:
+            raise ValueError(
+                f"`image_random_shift` must be an integer >= 0 (pixels; 0 = off). Got {self.image_random_shift!r}."
+            )
         if self.clip_sample_range <= 0:
             raise ValueError(f"`clip_sample_range` must be > 0. Got {self.clip_sample_range}.")
         if self.image_encoder == "resnet18" and self.image_encoder_weights_path is None:
@@ -239,7 +274,12 @@ class RhDiffusionConfig(PreTrainedConfig):
         return DiffuserSchedulerConfig(name=self.scheduler_name, num_warmup_steps=self.scheduler_warmup_steps)
 
     def validate_features(self) -> None:
-        """Check the input/output features; called by `RhDiffusionPolicy.__init__`."""
+        """Check the input/output features; called by `RhDiffusionPolicy.__init__`.
+
+        First narrows `input_features` to what `observation` lets through (:func:`select_observations`), so the
+        saved config and the processors list only what the policy reads.
+        """
+        self.input_features = select_observations(self.input_features, self.observation)
         if self.robot_state_feature is None and self.env_state_feature is None and not self.image_features:
             raise ValueError(
                 "rh_diffusion needs at least one of `observation.state`, `observation.environment_state` or "

@@ -128,6 +128,36 @@ class SinusoidalStepEmbedding(nn.Module):
         return self.mlp(x)
 
 
+def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
+    """DrQ-style random shift: (B, T, N, C, Hi, Wi) -> the same shape, each (sample, camera) shifted at random.
+
+    Every image is padded by ``pad`` pixels (edge replicated) and cropped back to (Hi, Wi) at an offset drawn
+    uniformly from [0, 2 * pad] per axis; one offset per (sample, camera), shared by its T steps (a window of
+    observation steps moves together, so no motion is invented). ``generator`` None draws from torch's global RNG.
+    """
+    if pad <= 0:
+        return images
+    b, t, n, c, h, w = images.shape
+    x = F.pad(einops.rearrange(images, "b t n c h w -> (b n) (t c) h w"), (pad,) * 4, mode="replicate")
+    off = torch.randint(0, 2 * pad + 1, (b * n, 2), generator=generator, device="cpu").to(images.device)
+    rows = off[:, :1] + torch.arange(h, device=images.device)  # (B*N, Hi)
+    cols = off[:, 1:] + torch.arange(w, device=images.device)  # (B*N, Wi)
+    batch_idx = torch.arange(b * n, device=images.device)[:, None, None]
+    out = x[batch_idx, :, rows[:, :, None], cols[:, None, :]]  # (B*N, Hi, Wi, T*C)
+    return einops.rearrange(out, "(b n) h w (t c) -> b t n c h w", b=b, n=n, t=t)
+
+
+def check_cameras(expected: list[str], batch: dict) -> None:
+    """Raise ValueError naming both camera sets when ``batch`` lacks one of the ``expected`` image keys."""
+    missing = [k for k in expected if k not in batch]
+    if missing:
+        given = sorted(k for k in batch if k.startswith("observation.image"))
+        raise ValueError(
+            f"this policy was trained on the cameras {list(expected)}, but the observation has {given} "
+            f"(missing {missing}): evaluate it on an env with the same cameras (env.cameras=[...]), or retrain."
+        )
+
+
 def _mlp(in_dim: int, dim: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(in_dim, dim), nn.Mish(), nn.Linear(dim, dim))
 
@@ -201,6 +231,8 @@ class ObservationEncoder(nn.Module):
     Input dict: `observation.state` (B, To, Ds), `observation.environment_state` (B, To, De),
     `observation.images` (B, To, N, C, Hi, Wi), each optional per the config.
     Output: (B, To * F) with F the concatenated per-step feature width (`self.out_dim`).
+    One conv encoder is shared by the N cameras (its features are concatenated per camera, so which camera saw
+    what is kept); in training mode the images are randomly shifted first (`image_random_shift`).
     """
 
     def __init__(self, config: RhDiffusionConfig):
@@ -237,6 +269,8 @@ class ObservationEncoder(nn.Module):
             feats.append(self.env_mlp(obs[OBS_ENV_STATE]))  # (B, To, Fs)
         if self.image_encoder is not None:
             img = obs[OBS_IMAGES]  # (B, To, N, C, Hi, Wi)
+            if self.training:
+                img = random_shift(img, self.config.image_random_shift)
             b, to, n = img.shape[:3]
             f = self.image_encoder(einops.rearrange(img, "b t n c h w -> (b t n) c h w"))
             feats.append(einops.rearrange(f, "(b t n) f -> b t (n f)", b=b, t=to, n=n))
@@ -616,6 +650,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             if feat is not None:
                 out[key] = batch[key]
         if self.config.image_features:
+            check_cameras(list(self.config.image_features), batch)
             out[OBS_IMAGES] = torch.stack([batch[k] for k in self.config.image_features], dim=-4)
         if with_time:
             for key, v in out.items():
