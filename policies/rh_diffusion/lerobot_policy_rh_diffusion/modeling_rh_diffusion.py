@@ -137,7 +137,7 @@ def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = N
     """
     if pad <= 0:
         return images
-    b, t, n, c, h, w = images.shape
+    b, t, n, _, h, w = images.shape
     x = F.pad(einops.rearrange(images, "b t n c h w -> (b n) (t c) h w"), (pad,) * 4, mode="replicate")
     off = torch.randint(0, 2 * pad + 1, (b * n, 2), generator=generator, device="cpu").to(images.device)
     rows = off[:, :1] + torch.arange(h, device=images.device)  # (B*N, Hi)

@@ -61,7 +61,7 @@ def test_with_images_the_environment_state_is_left_out_unless_asked():
     assert auto.config.env_state_feature is None and auto.model.encoder.env_mlp is None
     everything = RhDiffusionPolicy(_config(observation="all"))
     assert OBS_ENV_STATE in everything.config.input_features and everything.model.encoder.env_mlp is not None
-    with pytest.raises(ValueError, match="observation=pixels.*needs camera images"):
+    with pytest.raises(ValueError, match=r"observation=pixels.*needs camera images"):
         RhDiffusionPolicy(_config(observation="pixels", input_features={
             OBS_STATE: PolicyFeature(FeatureType.STATE, (4,))}))  # fmt: skip
     with pytest.raises(ValueError, match="`observation` must be one of"):
