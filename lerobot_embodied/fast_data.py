@@ -14,7 +14,10 @@ step is LeRobot's own ``update_policy`` with its ``make_policy`` / ``make_pre_po
 
 Camera features stored as images (``record-demos`` default, ``video=false``) are decoded once into uint8 tensors
 and converted to LeRobot's float32 ``(C, H, W)`` in [0, 1] per batch, when the frames fit in
-:data:`MAX_IMAGE_BYTES`; video, depth and image augmentation keep LeRobot's path (:func:`in_memory_blockers`).
+:data:`MAX_IMAGE_BYTES`; video, depth and LeRobot's dataset-side image augmentation (``image_transforms``) keep
+LeRobot's path (:func:`in_memory_blockers`). rh_diffusion's and mlp's random-shift augmentation
+(``policy.image_random_shift``) runs inside the policy's training forward, so it works on this path and on
+lerobot-train's alike (one camera or several: ``observation.images.<name>`` columns are held like any image).
 """
 
 from __future__ import annotations
@@ -276,7 +279,9 @@ def fast_path_blockers(cfg) -> list[str]:
         reasons.append("reward-model training")
     if cfg.dataset.streaming:
         reasons.append("a streaming dataset")
-    if cfg.dataset.image_transforms.enable:
+    if (
+        cfg.dataset.image_transforms.enable
+    ):  # rh_diffusion / mlp shift images in the policy (image_random_shift)
         reasons.append("image augmentation (dataset.image_transforms.enable=true)")
     if cfg.peft is not None:
         reasons.append("PEFT")

@@ -97,10 +97,40 @@ def check_same_observations(
             )
 
 
+def env_cameras(env_cfg) -> list[str]:
+    """The LeRobot camera keys an env config's observations carry (``observation.image`` / ``.images.<name>``)."""
+    from lerobot.configs import FeatureType
+
+    return sorted(
+        env_cfg.features_map[k] for k, ft in env_cfg.features.items() if ft.type is FeatureType.VISUAL
+    )
+
+
+def checkpoint_cameras(policy_dir: str | Path) -> list[str] | None:
+    """The camera keys a checkpoint's policy reads (its ``config.json`` VISUAL input features), None if unknown."""
+    try:
+        feats = json.loads((Path(policy_dir) / "config.json").read_text())["input_features"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return sorted(k for k, ft in feats.items() if isinstance(ft, dict) and ft.get("type") == "VISUAL")
+
+
 def check_policy_on_env(policy_dir: str | Path | None, env_cfg) -> None:
-    """Refuse a local checkpoint whose training observations differ from ``env_cfg``'s (no-op when unknown)."""
+    """Refuse a local checkpoint whose training observations differ from ``env_cfg``'s (no-op when unknown).
+
+    Compares the vector layouts' entry names, and the camera set: a policy that reads cameras runs only on an env
+    that renders exactly those cameras (the message names both sets).
+    """
     if policy_dir is None or not Path(policy_dir).is_dir():
         return
+    cams = checkpoint_cameras(policy_dir)
+    if cams and cams != env_cameras(env_cfg):
+        raise CliError(
+            f"camera mismatch: the policy {policy_dir} reads the cameras {cams}, but the env "
+            f"{env_cfg.type}/{env_cfg.task} gives {env_cameras(env_cfg)}. Evaluate it with the cameras it was "
+            "trained on (env.obs_type=pixels_agent_pos env.cameras=[...], or no env.cameras for "
+            "observation.image), or retrain."
+        )
     trained, source = checkpoint_names(policy_dir)
     if trained:
         check_same_observations(
