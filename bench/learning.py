@@ -11,8 +11,10 @@ the rh_diffusion checkpoint whose training seconds are closest.
 
 Tasks (``--tasks``): ``FetchPush-v4``, ``FetchPickAndPlace-v4`` and ``Obstacle-v0`` from state;
 ``FetchReach-v4-pixels``: a 64 px camera + ``agent_pos`` (the env also emits ``environment_state``; the policies are
-given ``policy.input_features`` without it, so only the image and the state reach them); ``FetchReach-v4`` (state)
-is the quick task. Policies (``--policies``): ``rh_diffusion`` and ``mlp`` (their defaults), ``diffusion``
+given ``policy.input_features`` without it, so only the image and the state reach them); ``FetchReach-v4-cameras``
+and ``FetchPush-v4-cameras`` (200 demos): 64 px named cameras (``--cameras``, default ``front,side``, the
+goal-readout probe's pick, docs/notes/cameras.md) + ``agent_pos``, the same way; ``FetchReach-v4`` (state) is the
+quick task. Policies (``--policies``): ``rh_diffusion`` and ``mlp`` (their defaults), ``diffusion``
 (LeRobot's, U-Net 64/128/256, ``n_obs_steps=2 horizon=16 n_action_steps=8``, DDIM 10 steps) and ``act`` (LeRobot's,
 ``dim_model=128``, 2 encoder / 1 decoder layers, feed-forward 512, chunk 10); from pixels LeRobot's two get an
 untrained ResNet-18 (no download offline; diffusion with group norm, as in the diffusion-policy paper).
@@ -73,6 +75,17 @@ class Task(NamedTuple):
         return "env.obs_type=pixels_agent_pos" in self.env_flags
 
 
+#: The pixel flags of the camera tasks; ``env.cameras`` last (``with_cameras`` replaces it).
+CAMERA_FLAGS = ("env.obs_type=pixels_agent_pos", "env.observation_height=64", "env.observation_width=64",
+                "env.cameras=[front,side]")  # fmt: skip
+
+
+def with_cameras(task: Task, cameras: Sequence[str]) -> Task:
+    """``task`` with its ``env.cameras`` flag set to ``cameras``."""
+    flags = [f for f in task.env_flags if not f.startswith("env.cameras=")]
+    return task._replace(env_flags=(*flags, f"env.cameras=[{','.join(cameras)}]"))
+
+
 TASKS: dict[str, Task] = {
     "FetchPush-v4": Task(("env=fetch", "env.task=FetchPush-v4")),
     "FetchPickAndPlace-v4": Task(("env=fetch", "env.task=FetchPickAndPlace-v4"), demos=200),
@@ -80,7 +93,12 @@ TASKS: dict[str, Task] = {
                                   "env.observation_height=64", "env.observation_width=64")),
     "Obstacle-v0": Task(("env=obstacle", "env.task=Obstacle-v0")),
     "FetchReach-v4": Task(("env=fetch", "env.task=FetchReach-v4")),
+    # From named cameras (observation.images.<name>, 64 px; --cameras picks them, default the probe's pick
+    # lerobot_env_embodied.fetch.DEFAULT_CAMERAS) + agent_pos.
+    "FetchReach-v4-cameras": Task(("env=fetch", "env.task=FetchReach-v4", *CAMERA_FLAGS)),
+    "FetchPush-v4-cameras": Task(("env=fetch", "env.task=FetchPush-v4", *CAMERA_FLAGS), demos=200),
 }  # fmt: skip
+CAMERA_TASKS = ("FetchReach-v4-cameras", "FetchPush-v4-cameras")
 DEFAULT_TASKS = ["FetchPush-v4", "FetchPickAndPlace-v4", "FetchReach-v4-pixels", "Obstacle-v0"]
 POLICIES: dict[str, list[str]] = {
     "rh_diffusion": ["policy=rh_diffusion"],
@@ -428,6 +446,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--work", help="datasets, checkpoints and eval outputs (default: a new temporary folder)")
     ap.add_argument("--json", help="write the rows (and per-seed outcomes) to this JSON file")
     ap.add_argument("--quick", action="store_true", help="tiny settings (FetchReach state): plumbing only")
+    ap.add_argument("--cameras", help="the camera tasks' cameras, comma-separated (default: front,side)")
     ap.add_argument(
         "--merge", nargs="+", metavar="JSON",
         help="earlier runs' --json files to show beside this run's tasks (this run's tasks replace theirs)",
@@ -449,6 +468,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for key in ("episodes", "eval_episodes", "threads"):
         if getattr(args, key) is not None and getattr(args, key) < 1:
             ap.error(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}.")
+    if args.cameras:
+        for name in CAMERA_TASKS:
+            TASKS[name] = with_cameras(TASKS[name], [c.strip() for c in args.cameras.split(",") if c.strip()])
     if REFERENCE not in args.policies:
         print(f"note: {REFERENCE} is not among --policies: no McNemar column", file=sys.stderr)
     return args
