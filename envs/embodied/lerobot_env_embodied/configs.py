@@ -198,8 +198,8 @@ class FetchEnv(_EmbodiedEnvConfig):
     # the single observation.image. Used with obs_type=pixels_agent_pos. (A string "[a,b]" is accepted and read
     # as the list: draccus passes a choice type's CLI value through unparsed.)
     cameras: list[str] | str | None = None
-    # Render shadows from a light above the table (off: 4-5x slower frames on software EGL, and the goal casts
-    # none; docs/notes/cameras.md).
+    # Render shadows from a light straight above the table (off by default: 4-5x slower frames on software EGL, and
+    # at 64 px the goal's shadow is a pixel or two; a second camera reads depth better: docs/notes/cameras.md).
     shadows: bool = False
 
     def __post_init__(self):

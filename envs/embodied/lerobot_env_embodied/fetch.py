@@ -357,8 +357,8 @@ class FetchTaskEnv(gym.Env):
         cameras: None (default): ``pixels`` is one (H, W, 3) frame from ``CAMERA_CONFIG``; a list of names of
             :data:`FETCH_CAMERAS`: ``pixels`` is ``{name: (H, W, 3) uint8}`` in that order.
         shadows: render shadows from a light above the table (``SHADOW_LIGHT_POS``, ``SHADOW_SIZE``); off by
-            default: on Mesa's software EGL they cost 4-5x the frame time and the goal (a site) casts none
-            (docs/notes/cameras.md).
+            default: on Mesa's software EGL they cost 4-5x the frame time, and at 64 px the goal's shadow on the
+            table is a pixel or two (docs/notes/cameras.md).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
