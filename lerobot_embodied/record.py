@@ -6,7 +6,8 @@ Usage::
         [action_noise=0.1] [obs_type=pixels_agent_pos] [video=false] [overwrite=false]
 
 Each frame holds the observation in LeRobot's keys (``observation.state``, ``observation.environment_state``,
-``observation.image`` with pixels), the clean expert label as ``action``, the action actually executed as
+``observation.image`` with pixels, or one ``observation.images.<name>`` per camera with ``env.cameras=[...]``), the
+clean expert label as ``action``, the action actually executed as
 ``executed_action`` (differs only with ``action_noise``: DART-style noise injected into execution while the clean
 label is recorded), ``next.reward`` / ``next.success`` / ``next.done``, the task string, and ``episode_seed`` (episode
 ``j`` is reset with seed ``seed + j``).
