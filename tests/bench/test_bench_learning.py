@@ -170,3 +170,13 @@ def test_render_runs_nothing_and_plots_the_merged_runs(load_bench, tmp_path):
     b.write_text(json.dumps(_run_doc("B", 2)))
     assert learning.main(["--render", str(a), str(b)]) == 0
     assert (tmp_path / "learning.png").stat().st_size > 0
+
+
+def test_camera_tasks_take_the_cameras_flag(load_bench):
+    learning = load_bench("learning")
+    task = learning.TASKS["FetchReach-v4-cameras"]
+    assert task.pixels and "env.cameras=[front,side]" in task.env_flags
+    moved = learning.with_cameras(task, ["front", "wrist"])
+    assert moved.env_flags[-1] == "env.cameras=[front,wrist]"
+    assert sum(f.startswith("env.cameras=") for f in moved.env_flags) == 1
+    assert learning.TASKS["FetchPush-v4-cameras"].demos == 200
