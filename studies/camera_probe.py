@@ -1,0 +1,194 @@
+"""Goal-readout probe: how well can a small CNN read FetchReach's goal from first frames, per camera set and size?
+
+The diagnostic behind issue 30 (docs/notes/cameras.md). A policy from pixels + ``agent_pos`` must read the goal
+(3-D, 5 cm success radius) from the images: the probe measures whether the images hold it. Per camera set (subsets
+of ``lerobot_env_embodied.fetch.FETCH_CAMERAS``) and image size, it renders the first frame of FetchReach-v4
+episodes (``--train`` seeds from 0, ``--test`` unseen seeds from 100000), trains rh_diffusion's own image encoder
+(``SmallConvImageEncoder``, spatial softmax; shared across cameras, or one per camera with ``--encoders per``) and a
+Linear-Mish-Linear head to regress the goal, and prints the test MAE per axis in cm.
+
+Usage::
+
+    OMP_NUM_THREADS=1 MUJOCO_GL=egl python studies/camera_probe.py --sets front front,side front,wrist \\
+        front,side,wrist --sizes 64 96 --train 2000 --test 500 --epochs 20 --json /tmp/probe.json
+
+Rendered frames are cached per size in ``--cache`` (npz), so the sets of one size share one rendering.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+TASK = "FetchReach-v4"
+TEST_SEED0 = 100_000  # test seeds start here: never a training seed
+
+
+def render_first_frames(
+    cameras: tuple[str, ...], size: int, seeds: list[int], shadows: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
+    """First frames and goals of FetchReach-v4 episodes.
+
+    Returns:
+        images (N, Ncam, 3, H, W) uint8 in ``cameras`` order, goals (N, 3) float32 (metres, world frame).
+    """
+    from lerobot_env_embodied.fetch import FetchTaskEnv
+    from tqdm import tqdm
+
+    env = FetchTaskEnv(TASK, obs_type="pixels_agent_pos", observation_height=size, observation_width=size,
+                       cameras=list(cameras), shadows=shadows)  # fmt: skip
+    images = np.empty((len(seeds), len(cameras), 3, size, size), dtype=np.uint8)
+    goals = np.empty((len(seeds), 3), dtype=np.float32)
+    try:
+        for i, seed in enumerate(tqdm(seeds, desc=f"render {size} px", unit="episode")):
+            obs, _ = env.reset(seed=seed)
+            goals[i] = obs["environment_state"][:3]  # the goal (both layouts keep it first for Reach)
+            for j, cam in enumerate(cameras):
+                images[i, j] = obs["pixels"][cam].transpose(2, 0, 1)
+    finally:
+        env.close()
+    return images, goals
+
+
+class GoalProbe(nn.Module):
+    """(B, Ncam, 3, H, W) float in [0, 1] -> (B, 3) normalized goal: a conv encoder per camera, then an MLP head."""
+
+    def __init__(self, n_cams: int, size: int, shared: bool, feature_dim: int = 64):
+        super().__init__()
+        from lerobot_policy_rh_diffusion.modeling_rh_diffusion import SmallConvImageEncoder
+
+        def make():
+            return SmallConvImageEncoder(3, feature_dim, image_hw=(size, size))
+
+        self.shared = shared
+        self.encoders = nn.ModuleList([make()] if shared else [make() for _ in range(n_cams)])
+        self.head = nn.Sequential(nn.Linear(n_cams * feature_dim, 256), nn.Mish(), nn.Linear(256, 3))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        b = x.shape[0]
+        if self.shared:
+            f = self.encoders[0](x.flatten(0, 1)).view(b, -1)  # (B, Ncam * F)
+        else:
+            f = torch.cat([enc(x[:, j]) for j, enc in enumerate(self.encoders)], dim=-1)  # (B, Ncam * F)
+        return self.head(f)
+
+
+def train_probe(
+    train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *, shared: bool,
+    epochs: int, batch_size: int = 64, lr: float = 1e-3, seed: int = 0,
+) -> dict:  # fmt: skip
+    """Train :class:`GoalProbe` on (N, Ncam, 3, H, W) uint8 -> (N, 3) goals; returns test MAE per axis (cm)."""
+    from tqdm import tqdm
+
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    mean, std = train_y.mean(0), train_y.std(0) + 1e-6
+    xs, ys = torch.from_numpy(train_x), torch.from_numpy((train_y - mean) / std)
+    model = GoalProbe(train_x.shape[1], train_x.shape[-1], shared)
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
+    steps = epochs * ((len(xs) + batch_size - 1) // batch_size)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    t0 = time.process_time()
+    model.train()
+    for _ in tqdm(
+        range(epochs), desc=f"probe {train_x.shape[1]} cam(s) {train_x.shape[-1]} px", unit="epoch"
+    ):
+        perm = torch.randperm(len(xs), generator=gen)
+        for k in range(0, len(xs), batch_size):
+            idx = perm[k : k + batch_size]
+            loss = nn.functional.smooth_l1_loss(model(xs[idx].float() / 255), ys[idx], beta=0.1)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+    model.eval()
+    with torch.no_grad():
+        pred = torch.cat([model(torch.from_numpy(test_x[k : k + 256]).float() / 255)
+                          for k in range(0, len(test_x), 256)]).numpy()  # fmt: skip
+    err = np.abs(pred * std + mean - test_y) * 100  # (N, 3) cm
+    return {
+        "mae_cm": [float(v) for v in err.mean(0)],
+        "p90_cm": [float(v) for v in np.percentile(err, 90, axis=0)],
+        "within_1cm_all_axes": float((err.max(1) <= 1.0).mean()),
+        "cpu_s": time.process_time() - t0,
+        "params": sum(p.numel() for p in model.parameters()),
+    }
+
+
+def main() -> None:
+    """Parse the flags, render (or load) frames per size, train one probe per (set, size), print the table."""
+    from lerobot_env_embodied.fetch import FETCH_CAMERAS
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--sets", nargs="+", default=["front", "front,side", "front,wrist", "front,side,wrist"])
+    ap.add_argument("--sizes", nargs="+", type=int, default=[64, 96])
+    ap.add_argument("--train", type=int, default=2000, help="training episodes (seeds 0..N-1)")
+    ap.add_argument("--test", type=int, default=500, help=f"test episodes (seeds {TEST_SEED0}..)")
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument(
+        "--encoders",
+        choices=["shared", "per", "both"],
+        default="shared",
+        help="one encoder shared by the cameras, one per camera, or both (multi-camera sets)",
+    )
+    ap.add_argument("--shadows", action="store_true", help="render with the env's shadows=True")
+    ap.add_argument("--cache", default="/tmp/camera_probe_cache")
+    ap.add_argument("--json", default=None, help="write the rows here")
+    args = ap.parse_args()
+    sets = [tuple(s.split(",")) for s in args.sets]
+    all_cams = tuple(c for c in FETCH_CAMERAS if any(c in s for s in sets))
+    torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
+    rows = []
+    for size in args.sizes:
+        cache = Path(args.cache) / f"reach_{size}px_{'-'.join(all_cams)}_{args.train}_{args.test}" \
+            f"{'_shadows' if args.shadows else ''}.npz"  # fmt: skip
+        if cache.exists():
+            data = np.load(cache)
+            tr_x, tr_y, te_x, te_y = data["tr_x"], data["tr_y"], data["te_x"], data["te_y"]
+        else:
+            tr_x, tr_y = render_first_frames(all_cams, size, list(range(args.train)), args.shadows)
+            te_x, te_y = render_first_frames(
+                all_cams, size, list(range(TEST_SEED0, TEST_SEED0 + args.test)), args.shadows
+            )
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            np.savez(cache, tr_x=tr_x, tr_y=tr_y, te_x=te_x, te_y=te_y)
+        for cams in sets:
+            idx = [all_cams.index(c) for c in cams]
+            modes = ["shared"] if len(cams) == 1 else (["shared", "per"] if args.encoders == "both"
+                                                       else [args.encoders])  # fmt: skip
+            for mode in modes:
+                res = train_probe(tr_x[:, idx], tr_y, te_x[:, idx], te_y, shared=mode == "shared",
+                                  epochs=args.epochs)  # fmt: skip
+                row = {"cameras": list(cams), "size": size, "encoder": mode, **res}
+                rows.append(row)
+                mae = res["mae_cm"]
+                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s}: MAE x {mae[0]:.2f} y {mae[1]:.2f} "
+                      f"z {mae[2]:.2f} cm; all axes <= 1 cm on {res['within_1cm_all_axes']:.0%}; "
+                      f"{res['cpu_s']:.0f} CPU-s", flush=True)  # fmt: skip
+    print("\n| cameras | px | encoder | MAE x (cm) | MAE y (cm) | MAE z (cm) | all axes <= 1 cm | CPU-s |")
+    print("|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        m = r["mae_cm"]
+        print(f"| {'+'.join(r['cameras'])} | {r['size']} | {r['encoder']} | {m[0]:.2f} | {m[1]:.2f} | {m[2]:.2f} "
+              f"| {r['within_1cm_all_axes']:.0%} | {r['cpu_s']:.0f} |")  # fmt: skip
+    load = Path("/proc/loadavg").read_text().split()[0]
+    meta = {
+        "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "loadavg_1min": load,
+        "args": vars(args),
+    }
+    print(f"\n{meta}")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
