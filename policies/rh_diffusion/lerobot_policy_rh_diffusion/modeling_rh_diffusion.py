@@ -334,6 +334,201 @@ class ConditionalUnet1d(nn.Module):
         return self.denoise(x, self.film_params(t, obs_cond))
 
 
+def _conv_cl(x: Tensor, conv: tuple[Tensor, Tensor, int, int, int], padded: Tensor | None = None) -> Tensor:
+    """Conv1d on channels-last x (B, H, Cin) -> (B, Ho, Cout) as one `addmm` on an im2col view.
+
+    conv: (weight (k * Cin, Cout) laid out [tap, in-channel], bias (Cout,), k, padding, stride).
+    padded: x with its zero border already around it, (B, H + 2 padding, Cin) (a workspace buffer), or None.
+    """
+    w, b, k, pad, stride = conv
+    B, H, C = x.shape  # noqa: N806
+    if k == 1 and stride == 1:
+        return torch.addmm(b, x.reshape(B * H, C), w).view(B, H, -1)
+    if padded is None:
+        padded = F.pad(x, (0, 0, pad, pad)) if pad else x  # (B, H + 2 pad, C)
+    hp = H + 2 * pad
+    ho = (hp - k) // stride + 1
+    cols = padded.as_strided(
+        (B, ho, k * C), (hp * C, stride * C, 1)
+    )  # output row i: input rows i*s .. i*s + k - 1
+    return torch.addmm(b, cols.reshape(B * ho, k * C), w).view(B, ho, -1)
+
+
+def _group_norm_mish_cl(x: Tensor, gn: tuple[int, Tensor, Tensor, float]) -> Tensor:
+    """Mish(GroupNorm(x)) for channels-last x (B, H, C), without a layout copy (a channels_last 4D view).
+
+    Calls `torch.group_norm` directly: `F.group_norm`'s Python checks cost as much as the kernel at this size.
+    """
+    groups, weight, bias, eps = gn
+    h = torch.group_norm(x.transpose(1, 2).unsqueeze(-1), groups, weight, bias, eps, False)  # (B, C, H, 1)
+    return F.mish(h.squeeze(-1).transpose(1, 2))  # (B, H, C)
+
+
+class _Workspace:
+    """Zero-bordered buffers (B, H + 2 pad, C), one per padded conv input of a U-Net pass, reused by every pass.
+
+    `take` hands them out in call order; a pass calls `start()` first, so the i-th request of every pass gets the
+    same buffer (the pass's shapes are fixed for a batch size). Only interiors are written: borders stay zero.
+    """
+
+    def __init__(self):
+        self.buffers: list[tuple[Tensor, Tensor]] = []  # (interior view, padded buffer)
+        self.n = 0
+
+    def start(self) -> "_Workspace":
+        self.n = 0
+        return self
+
+    def take(self, like: Tensor, pad: int, channels: int | None = None) -> tuple[Tensor, Tensor]:
+        """(interior (B, H, C) to write, its padded buffer (B, H + 2 pad, C)); B, H, dtype, device (and C unless
+        `channels` is given) from `like` (B, H, C)."""
+        B, H, C = like.shape  # noqa: N806
+        C = C if channels is None else channels  # noqa: N806
+        if self.n == len(self.buffers):
+            buf = like.new_zeros(B, H + 2 * pad, C)
+            self.buffers.append((buf[:, pad : pad + H], buf))
+        pair = self.buffers[self.n]
+        self.n += 1
+        return pair
+
+
+class UnetInferencePlan:
+    """`ConditionalUnet1d` at inference with its weights laid out once: the same function, far fewer ops.
+
+    At batch 1 on a CPU one U-Net pass is ~2 M multiply-adds wrapped in a few hundred microseconds of dispatch:
+    `conv1d` on length-8 sequences goes through unsqueeze and `slow_conv2d` (allocations, bias copies); at batch > 1
+    through oneDNN, slower per sample than batch 1. Here activations stay channels-last (B, H, C): every conv is one
+    `addmm` ((B * Ho, k * Cin) @ (k * Cin, Cout)) on a strided im2col view of a zero-bordered workspace buffer that
+    the previous op wrote into (no padding copies, no per-pass allocation of padded inputs), GroupNorm runs on a
+    channels_last view without a copy, and the FiLM parameters of all denoising steps come from one product (the
+    step-embedding half of FiLM's linear layer is cached per timestep tuple: the DDIM timesteps are fixed).
+    `ConditionalUnet1d.denoise` stays the reference (training; tests check the two agree).
+
+    A plan is a snapshot of the weights: `fresh()` is False once any weight changed in place or moved (an
+    optimizer step, an EMA update, a state-dict load, `.to()`), and `RhDiffusionPolicy` then builds a new one. Not
+    thread-safe (the workspaces are shared), like the policy's own observation history.
+    """
+
+    def __init__(self, unet: "ConditionalUnet1d"):
+        self.tensors = [*unet.parameters(), *unet.buffers()]
+        self.key = self._key()
+        self.downs = [self._res(b) for b in unet.downs]
+        self.down_samples = [self._conv(d) if isinstance(d, nn.Conv1d) else None for d in unet.down_samples]
+        self.ups = [self._res(b) for b in unet.ups]
+        self.final_block = self._block(unet.final[0])
+        self.final_conv = self._conv(unet.final[1])
+        # FiLM = Linear(Mish([emb(t), cond])) = Mish(emb(t)) @ We^T + Mish(cond) @ Wc^T + b
+        linear, de = unet.film[1], unet.step_emb.dim
+        self.step_emb = unet.step_emb
+        self.film_w_emb = linear.weight.detach()[:, :de].t().contiguous()  # (De, F)
+        self.film_w_cond = linear.weight.detach()[:, de:].t().contiguous()  # (Dc, F)
+        self.film_b = linear.bias.detach()
+        self.film_sizes = unet.film_sizes
+        self.film_scale = [b.film_scale for b in (*unet.downs, *unet.ups)]
+        one = torch.zeros(sum(self.film_sizes), dtype=linear.weight.dtype, device=linear.weight.device)
+        offset = 0
+        for size, scale in zip(self.film_sizes, self.film_scale, strict=True):
+            if scale:
+                one[offset : offset + size // 2] = 1.0  # FiLM multiplies by 1 + scale
+            offset += size
+        self.scale_one = one  # (F,)
+        self._emb: dict[tuple[int, ...], Tensor] = {}
+        self._workspaces: dict[tuple, _Workspace] = {}
+
+    def _key(self) -> list[tuple[int, int]]:
+        return [(t.data_ptr(), t._version) for t in self.tensors]
+
+    def fresh(self) -> bool:
+        """True while every weight is the one the plan was built from (same storage, no in-place change since)."""
+        return self._key() == self.key
+
+    @staticmethod
+    def _conv(conv: nn.Conv1d) -> tuple[Tensor, Tensor, int, int, int]:
+        w = conv.weight.detach()  # (Cout, Cin, k)
+        w_cols = w.permute(2, 1, 0).reshape(-1, w.shape[0]).contiguous()  # (k * Cin, Cout)
+        return w_cols, conv.bias.detach(), w.shape[2], conv.padding[0], conv.stride[0]
+
+    @classmethod
+    def _block(cls, block: "Conv1dBlock"):
+        conv, gn = block[0], block[1]
+        return cls._conv(conv), (gn.num_groups, gn.weight.detach(), gn.bias.detach(), gn.eps)
+
+    @classmethod
+    def _res(cls, res: "FiLMResBlock1d"):
+        skip = cls._conv(res.skip) if isinstance(res.skip, nn.Conv1d) else None
+        return cls._block(res.block1), cls._block(res.block2), skip
+
+    def films(self, timesteps: tuple[int, ...], cond: Tensor) -> list[list[tuple[Tensor | None, Tensor]]]:
+        """FiLM (1 + scale, bias) per denoising step and block, each (B, 1, C), from cond (B, Dc)."""
+        emb = self._emb.get(timesteps)
+        if emb is None:
+            t = torch.tensor(timesteps, device=cond.device)
+            emb = self._emb[timesteps] = F.mish(self.step_emb(t)) @ self.film_w_emb  # (S, F)
+        f = torch.addmm(self.film_b, F.mish(cond), self.film_w_cond)  # (B, F)
+        f = (emb[:, None] + f[None] + self.scale_one)[:, :, None]  # (S, B, 1, F)
+        per_block = []
+        for part, scale in zip(f.split(self.film_sizes, dim=-1), self.film_scale, strict=True):
+            if scale:
+                s1p, bias = part.chunk(2, dim=-1)
+                per_block.append(list(zip(s1p.unbind(0), bias.unbind(0), strict=True)))
+            else:
+                per_block.append([(None, b) for b in part.unbind(0)])
+        return [list(step) for step in zip(*per_block, strict=True)]  # [S][blocks]
+
+    @staticmethod
+    def _run_res(x, x_padded, film, res, ws: _Workspace, out_pad: int | None):
+        """One FiLM residual block; the result goes into a workspace buffer bordered by `out_pad` (None: fresh)."""
+        (c1, gn1), (c2, gn2), skip = res
+        h = _group_norm_mish_cl(_conv_cl(x, c1, x_padded), gn1)  # (B, H, C)
+        mid, mid_padded = ws.take(h, c2[3])
+        s1p, bias = film
+        if s1p is not None:
+            torch.addcmul(bias, h, s1p, out=mid)
+        else:
+            torch.add(h, bias, out=mid)
+        h = _group_norm_mish_cl(_conv_cl(mid, c2, mid_padded), gn2)
+        residual = _conv_cl(x, skip) if skip is not None else x
+        if out_pad is None:
+            return h + residual, None
+        out, out_padded = ws.take(h, out_pad)
+        torch.add(h, residual, out=out)
+        return out, out_padded
+
+    def denoise(self, x: Tensor, films: list[tuple[Tensor | None, Tensor]]) -> Tensor:
+        """x (B, H, A), one step's `films` -> (B, H, A), equal to `ConditionalUnet1d.denoise` up to rounding."""
+        key = (x.shape, x.dtype, x.device)
+        ws = self._workspaces.get(key)
+        if ws is None:
+            ws = self._workspaces[key] = _Workspace()
+        ws.start()
+        it = iter(films)
+        final_pad = self.final_block[0][3]
+        h, h_padded = ws.take(x, self.downs[0][0][0][3])
+        h.copy_(x)
+        skips = []
+        for i, (res, down) in enumerate(zip(self.downs, self.down_samples, strict=True)):
+            last = i == len(self.downs) - 1
+            out_pad = down[3] if down is not None else (final_pad if last and not self.ups else None)
+            h, h_padded = self._run_res(h, h_padded, next(it), res, ws, out_pad)
+            skips.append(h)
+            if down is not None:
+                low = _conv_cl(h, down, h_padded)  # (B, H / 2, C)
+                h, h_padded = ws.take(low, self.downs[i + 1][0][0][3])
+                h.copy_(low)
+        skips.pop()  # the deepest level's output is already h
+        for j, res in enumerate(self.ups):
+            skip = skips.pop()  # (B, 2 h, Cs)
+            B, h_len, c_deep = h.shape  # noqa: N806
+            cat, h_padded = ws.take(skip, res[0][0][3], channels=c_deep + skip.shape[-1])
+            cat[..., :c_deep].view(B, h_len, 2, c_deep).copy_(h[:, :, None])  # nearest-neighbour upsampling
+            cat[..., c_deep:].copy_(skip)  # = cat([h.repeat_interleave(2), skip], channels)
+            out_pad = final_pad if j == len(self.ups) - 1 else None
+            h, h_padded = self._run_res(cat, h_padded, next(it), res, ws, out_pad)
+        conv, gn = self.final_block
+        h = _group_norm_mish_cl(_conv_cl(h, conv, h_padded), gn)
+        return _conv_cl(h, self.final_conv)  # (B, H, A)
+
+
 class TransformerDenoiser(nn.Module):
     """Small pre-norm transformer denoiser: x (B, H, A), t (B,), cond (B, Dc) -> (B, H, A).
 
@@ -396,6 +591,9 @@ class RhDiffusionPolicy(PreTrainedPolicy):
 
     config_class = RhDiffusionConfig
     name = "rh_diffusion"
+    #: Sample with `UnetInferencePlan` and the precomputed DDIM step (True), or with the reference modules
+    #: (`ConditionalUnet1d.denoise`, `_ddim_step`); both compute the same chunk up to float rounding (tested).
+    fast_sampling: bool = True
 
     def __init__(self, config: RhDiffusionConfig, **kwargs):
         """`kwargs` (`dataset_stats`, `dataset_meta` from `make_policy`) are unused: normalization is in the processors."""
@@ -426,6 +624,8 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             )
         else:
             self.sample_scheduler = DDPMScheduler(**common, **clip, timestep_spacing="trailing")
+        self._unet_plans: dict[int, UnetInferencePlan] = {}  # id(denoiser) -> plan (see `_unet_plan`)
+        self._ddim_cache = None  # (num_inference_steps, timesteps, coefficients), see `_ddim_table`
         self.reset()
 
     # -- LeRobot hooks ---------------------------------------------------------------------------------------
@@ -479,6 +679,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         self._pos = 0  # index in _chunk of the next action to run
         self._end = 0  # index in _chunk where this plan's executed actions end
         self._ensembler = TemporalEnsembler(self.config.horizon, self.config.temporal_ensemble_coeff)
+        self._unet_plans.clear()  # rebuilt from the current weights at the first sample (cheap, once an episode)
 
     def planned_actions(self) -> Tensor | None:
         """The current plan's actions from the next step on, (B, H - executed, A), or None (no plan yet).
@@ -545,7 +746,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         Returns: (B, H, A).
         """
         net = self.inference_model
-        cond = net.encoder(obs)  # (B, Dc)
+        cond = net.encoder(obs)  # (B, Dc): once per chunk, not per denoising step
         B = cond.shape[0]  # noqa: N806
         H, A = self.config.horizon, self.config.action_feature.shape[0]  # noqa: N806
         device, dtype = cond.device, cond.dtype
@@ -553,12 +754,21 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             noise = torch.randn((B, H, A), generator=generator)
         x = noise.to(device=device, dtype=dtype)  # (B, H, A)
         sched = self.sample_scheduler
-        sched.set_timesteps(self.config.num_inference_steps)
-        timesteps = [int(t) for t in sched.timesteps]
-        acp = sched.alphas_cumprod
+        ddim = self.config.sampler == "ddim"
+        if ddim and self.fast_sampling:  # timesteps and per-step coefficients computed once per step count
+            timesteps, coeffs = self._ddim_table()
+        else:  # diffusers' multistep / stochastic samplers keep state: reset it every chunk (and the reference)
+            sched.set_timesteps(self.config.num_inference_steps)
+            timesteps = tuple(int(t) for t in sched.timesteps)
+            acp = sched.alphas_cumprod
+            coeffs = [(float(acp[t]) ** 0.5, (1 - float(acp[t])) ** 0.5) for t in timesteps]
         den = net.denoiser
+        fast = self.fast_sampling and isinstance(den, ConditionalUnet1d)
         films = None
-        if isinstance(den, ConditionalUnet1d):  # FiLM does not depend on x: one call for all steps
+        if fast:
+            plan = self._unet_plan(den)
+            films = plan.films(timesteps, cond)  # [S][blocks] FiLM parameters, all steps in one product
+        elif isinstance(den, ConditionalUnet1d):  # reference; FiLM is independent of x: one call, all steps
             t_all = torch.tensor(timesteps, device=device).repeat_interleave(B)  # (S * B,)
             films = den.film_params(t_all, cond.repeat(len(timesteps), 1)).view(len(timesteps), B, -1)
         if known is not None:
@@ -566,15 +776,17 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             w = weights.to(device=device, dtype=dtype)[None, :, None]  # (1, H, 1)
         for k, t in enumerate(timesteps):
             if known is not None:  # RePaint-style replacement at the current noise level
-                a_t = float(acp[t])
+                sa_t, sb_t = coeffs[k][:2]  # sqrt(alpha_bar_t), sqrt(1 - alpha_bar_t)
                 eps = torch.randn((B, H, A), generator=generator).to(x)
-                x = torch.lerp(x, a_t**0.5 * known + (1 - a_t) ** 0.5 * eps, w)
-            if films is not None:
+                x = torch.lerp(x, sa_t * known + sb_t * eps, w)
+            if fast:
+                out = plan.denoise(x, films[k])  # (B, H, A)
+            elif films is not None:
                 out = den.denoise(x, films[k])  # (B, H, A)
             else:
                 out = den(x, torch.full((B,), t, dtype=torch.long, device=device), cond)  # (B, H, A)
-            if self.config.sampler == "ddim":
-                x = self._ddim_step(out, t, x)
+            if ddim:
+                x = self._ddim_fast(out, x, *coeffs[k]) if self.fast_sampling else self._ddim_step(out, t, x)
             else:
                 x = sched.step(out, t, x, generator=generator).prev_sample
         if self.config.clip_sample:
@@ -585,6 +797,46 @@ class RhDiffusionPolicy(PreTrainedPolicy):
                 w == 1, known, torch.lerp(x, known, w)
             )  # w == 1 keeps the committed prefix exactly
         return x
+
+    def _unet_plan(self, unet: ConditionalUnet1d) -> UnetInferencePlan:
+        """The cached `UnetInferencePlan` of `unet`, rebuilt when any of its weights changed since it was made."""
+        plan = self._unet_plans.get(id(unet))
+        if plan is None or not plan.fresh():
+            plan = self._unet_plans[id(unet)] = UnetInferencePlan(unet)
+        return plan
+
+    def _ddim_table(self) -> tuple[tuple[int, ...], list[tuple[float, float, float, float]]]:
+        """DDIM timesteps and (sqrt a_t, sqrt(1 - a_t), sqrt a_prev, sqrt(1 - a_prev)) per step, cached per step count.
+
+        a = the sample scheduler's alphas_cumprod; a_prev of the last step is its final_alpha_cumprod. The same
+        floats `_ddim_step` computes per call.
+        """
+        n = self.config.num_inference_steps
+        if self._ddim_cache is None or self._ddim_cache[0] != n:
+            sched = self.sample_scheduler
+            sched.set_timesteps(n)
+            timesteps = tuple(int(t) for t in sched.timesteps)
+            step = sched.config.num_train_timesteps // sched.num_inference_steps
+            acp = sched.alphas_cumprod
+            coeffs = []
+            for t in timesteps:
+                a_t = acp[t].item()
+                a_prev = acp[t - step].item() if t - step >= 0 else float(sched.final_alpha_cumprod)
+                coeffs.append((a_t**0.5, (1 - a_t) ** 0.5, a_prev**0.5, (1 - a_prev) ** 0.5))
+            self._ddim_cache = (n, timesteps, coeffs)
+        return self._ddim_cache[1], self._ddim_cache[2]
+
+    def _ddim_fast(
+        self, out: Tensor, x: Tensor, sa_t: float, sb_t: float, sa_prev: float, sb_prev: float
+    ) -> Tensor:
+        """`_ddim_step` with its coefficients precomputed (`_ddim_table`) and in-place arithmetic on fresh tensors."""
+        if self.config.prediction_type == "epsilon":
+            eps, x0 = out, torch.add(x, out, alpha=-sb_t).div_(sa_t)
+        else:
+            x0, eps = out, torch.add(x, out, alpha=-sa_t).div_(sb_t)
+        if self.config.clip_sample:
+            x0 = x0.clamp(-self.config.clip_sample_range, self.config.clip_sample_range)
+        return eps.mul(sb_prev).add_(x0, alpha=sa_prev)
 
     def _ddim_step(self, out: Tensor, t: int, x: Tensor) -> Tensor:
         """Deterministic DDIM update (eta = 0), the same arithmetic as `DDIMScheduler.step` without its overhead.
@@ -734,12 +986,11 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         elif self._end - self._pos == d:
             left = self._chunk[:, self._pos :]  # (B, H - pos, A): unexecuted tail, first d committed
             overlap = left.shape[1] if c.execution_mode == "inpainting" else d
-            known = F.pad(left, (0, 0, 0, c.horizon - left.shape[1]))  # (B, H, A)
-            w = inpaint_weights(c.horizon, d, overlap, c.inpaint_weight, c.inpaint_decay)
-            use_known = overlap > 0
-            self._chunk = self.sample(
-                obs, g, known=known if use_known else None, weights=w if use_known else None
-            )
+            known = w = None  # receding horizon with d = 0 (the default, Ta = 1 included): nothing to keep
+            if overlap > 0:
+                known = F.pad(left, (0, 0, 0, c.horizon - left.shape[1]))  # (B, H, A)
+                w = inpaint_weights(c.horizon, d, overlap, c.inpaint_weight, c.inpaint_decay)
+            self._chunk = self.sample(obs, g, known=known, weights=w)
             self._pos, self._end = 0, d + ta
         action = self._chunk[:, self._pos]  # (B, A)
         self._pos += 1
