@@ -7,6 +7,13 @@ with Wilson intervals and compared with the harness (paired by seed: McNemar exa
 
     python bench/rh_diffusion_success.py [--budget 150] [--episodes 100] [--eval-episodes 50] [--write-results]
         [--json PATH]
+
+`--steps` instead measures what fewer denoising steps cost: one rh_diffusion trained at its defaults (or
+`--checkpoint`), evaluated at each sampler setting of `--samplers` on the same seeds, each against the first
+setting (today's default, DDIM-10) paired by seed (McNemar exact, Newcombe's paired interval):
+
+    python bench/rh_diffusion_success.py --steps [--checkpoint DIR] [--episodes 100] [--train-steps 5000]
+        [--eval-episodes 100] [--samplers ddim:10,ddim:6,ddim:4,dpmsolver++:4] [--write-results] [--json PATH]
 """
 
 from __future__ import annotations
@@ -37,8 +44,85 @@ def _step_seconds(log: str) -> float:
     return float(upd[-1]) + float(data[-1])
 
 
+def _sampler_flags(spec: str) -> list[str]:
+    """``"ddim:6"`` -> the ``lerobot eval`` overrides of that sampler and step count."""
+    name, _, steps = spec.partition(":")
+    if not steps.isdigit():
+        raise ValueError(f"--samplers entries are SAMPLER:STEPS (e.g. ddim:6, dpmsolver++:4); got {spec!r}.")
+    return [f"policy.sampler={name}", f"policy.num_inference_steps={steps}"]
+
+
+def steps_sweep(args) -> None:
+    """One checkpoint, several samplers / step counts, the same seeds; each paired against the first setting."""
+    import time
+
+    from lerobot_embodied_eval.intervals import proportion_ci
+    from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact, paired_difference_ci
+    from lerobot_env_embodied import FetchEnv, do_nothing_floor
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    work = Path(tempfile.mkdtemp(prefix="bench_rh_steps_"))
+    ckpt = Path(args.checkpoint) if args.checkpoint else None
+    if ckpt is None:
+        root, _ = record_demos(RecordDemosConfig(env=FetchEnv(task="FetchPush-v4"), episodes=args.episodes,
+                                                 repo_id="local/bench_push", root=str(work / "push"), seed=0))  # fmt: skip
+        train(
+            ["policy=rh_diffusion"],
+            root,
+            "local/bench_push",
+            work / "train",
+            args.train_steps,
+            threads=args.threads,
+        )
+        ckpt = work / "train" / "checkpoints" / "last" / "pretrained_model"
+    specs = args.samplers.split(",")
+    rows = {}
+    for spec in specs:
+        t0 = time.time()
+        rows[spec] = evaluate(ckpt, ENV + _sampler_flags(spec), work / f"eval_{spec.replace(':', '_')}",
+                              args.eval_episodes, threads=args.threads)  # fmt: skip
+        ci = proportion_ci(sum(rows[spec]), len(rows[spec]))
+        print(f"{spec}: {sum(rows[spec])}/{len(rows[spec])} [{ci.low:.2f}, {ci.high:.2f}] "
+              f"({time.time() - t0:.0f} s eval, load {os.getloadavg()[0]:.1f})", flush=True)  # fmt: skip
+    floor = do_nothing_floor(FetchEnv(task="FetchPush-v4"), range(1000, 1000 + args.eval_episodes))
+    base = specs[0]
+    lines = [
+        "## rh_diffusion: FetchPush success against the number of denoising steps\n",
+        f"Command: `python bench/rh_diffusion_success.py --steps --episodes {args.episodes} --train-steps "
+        f"{args.train_steps} --eval-episodes {args.eval_episodes} --samplers {args.samplers} --write-results` "
+        f"({os.cpu_count()} visible cores, {args.threads} torch thread(s), 1-min load {os.getloadavg()[0]:.1f} at the "
+        f"end, {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC). One rh_diffusion trained at its defaults "
+        f"(`lerobot train`, {args.train_steps} steps, {args.episodes} scripted demos, seed 0"
+        + (f"; checkpoint `{args.checkpoint}`" if args.checkpoint else "")
+        + f"), evaluated by `lerobot eval` at each sampler setting on the same seeds 1000..{999 + args.eval_episodes}; "
+        f"do-nothing floor {sum(floor)}/{len(floor)}. Paired against {base} by seed.\n",
+        f"| sampler:steps | success | 95% Wilson | beyond the floor | minus {base} (95% paired) | McNemar p |",
+        "|---|---|---|---|---|---|",
+    ]
+    doc = {"checkpoint": str(ckpt), "floor": sum(floor), "rows": {}}
+    for spec, succ in rows.items():
+        ci = proportion_ci(sum(succ), len(succ))
+        beyond = sum(1 for s, z in zip(succ, floor, strict=True) if s and not z)
+        pc = PairedCounts.from_outcomes(succ, rows[base])
+        diff, p = paired_difference_ci(pc), mcnemar_exact(pc).pvalue
+        lines.append(f"| {spec} | {sum(succ)}/{len(succ)} | [{ci.low:.2f}, {ci.high:.2f}] | "
+                     f"{beyond}/{len(succ) - sum(floor)} | {diff.estimate:+.2f} [{diff.low:+.2f}, {diff.high:+.2f}] | "
+                     f"{p:.3g} |")  # fmt: skip
+        doc["rows"][spec] = {"successes": sum(succ), "trials": len(succ), "beyond_floor": beyond,
+                             "diff": diff.to_dict(), "mcnemar_p": p, "per_seed": [int(x) for x in succ]}  # fmt: skip
+    text = "\n".join(lines) + "\n"
+    print("\n" + text)
+    if args.json:
+        Path(args.json).write_text(json.dumps(doc, indent=2))
+    if args.write_results:
+        write_results_block(
+            "rh_diffusion_steps", "python bench/rh_diffusion_success.py --steps --write-results", text
+        )
+
+
 def main() -> None:
-    """Calibrate, train both policies for the same wall-clock budget, evaluate, compare."""
+    """Calibrate, train both policies for the same wall-clock budget, evaluate, compare (or `--steps`)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument(
         "--budget", type=float, default=150.0, help="training seconds per policy (after start-up)"
@@ -48,7 +132,18 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--write-results", action="store_true")
     ap.add_argument("--json", help="also write the results to this JSON file (for bench/run_all.py)")
+    ap.add_argument("--steps", action="store_true", help="success against denoising steps (one checkpoint)")
+    ap.add_argument(
+        "--checkpoint", help="--steps: evaluate this pretrained_model folder instead of training one"
+    )
+    ap.add_argument("--train-steps", type=int, default=5000, help="--steps: training steps of the checkpoint")
+    ap.add_argument(
+        "--samplers", default="ddim:10,ddim:6,ddim:4,dpmsolver++:4", help="--steps: SAMPLER:STEPS list"
+    )
     args = ap.parse_args()
+    if args.steps:
+        steps_sweep(args)
+        return
 
     from lerobot_embodied_eval.intervals import proportion_ci
     from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact
