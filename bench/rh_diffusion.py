@@ -1,17 +1,22 @@
 """Benchmark `rh_diffusion` against LeRobot's `diffusion` on a recorded FetchPush dataset, on CPU.
 
 Measures, in one run and on the same data:
+  - per-step latency of `select_action` at batch 1 and batched (default 10), one torch thread, in interleaved
+    rounds of whole episodes: rh_diffusion at its defaults (Ta = 1: every step samples a chunk) with the fast
+    sampler and with the reference modules (`fast_sampling = False`), the fast sampler inside LeRobot's processor
+    pipeline, and LeRobot diffusion with down_dims=[64,128,256], DDIM-10 and its own n_action_steps (8): median,
+    p90 and CPU time per step, the planning step, the amortized control rate;
+  - `lerobot eval` episodes/s with 10 vector envs against 10 serial episodes (LeRobot's own eval time);
   - training throughput (samples/s), end to end (LeRobotDataset + DataLoader, preprocessor, forward, backward,
     optimizer, EMA update) and model-only (same, batches prefetched), for rh_diffusion at its defaults,
     LeRobot diffusion with down_dims=[64,128,256], and LeRobot diffusion at its defaults (smaller batch:
-    it takes ~19 s per step at batch 64 on 2 cores), printed as ratios;
-  - chunk latency at batch 1 (reset + select_action = one full chunk, all denoising steps) and the amortized
-    control rate (select_action calls per second over whole chunks), for rh_diffusion and for LeRobot
-    diffusion with down_dims=[64,128,256] and DDIM-10.
+    it takes ~19 s per step at batch 64 on 2 cores), printed as ratios; parameters counted once (trainable
+    weights, EMA copy separately).
 
-Usage (default run is short, ~2-3 min on 2 cores):
+Usage (default run ~3-5 min on 2 cores):
     python bench/rh_diffusion.py                      # print
     python bench/rh_diffusion.py --write-results      # also rewrite RESULTS.md's `rh_diffusion` block
+    python bench/rh_diffusion.py --latency-only       # only the latency table (print)
     python bench/rh_diffusion.py --act --json r.json  # also LeRobot's act at its defaults; numbers as JSON
 """
 
@@ -32,6 +37,8 @@ from _common import write_results_block  # the bench folder (not a package)
 
 RESULTS = Path(__file__).with_name("RESULTS.md")
 SECTION = "## rh_diffusion"
+#: Executed steps per chunk in the seam-jump report (at least this; the defaults re-plan every step).
+SEAM_TA = 4
 
 
 def record_fetch_push(root: Path, episodes: int, seed: int) -> Path:
@@ -108,32 +115,110 @@ def train_throughput(policy, pre, ds, batch_size: int, steps: int, seed: int = 0
     return {"params": params, "batch": batch_size, "steps": steps, "e2e": n / total, "model": n / model_time}
 
 
-def latency(policy, pre, ds, reps: int) -> dict:
-    """Batch-1 chunk latency (reset + select_action, ms, median) and amortized control rate (Hz)."""
-    policy.eval()
+def one_step_obs(policy, pre, ds, batch: int = 1) -> dict:
+    """A normalized one-step observation (B, D) of the dataset's first frame, repeated `batch` times."""
     frame = ds[0]
     # one step, (1, D) after batching; frames of a policy without an observation window (act) are already (D,)
     obs = pre({k: frame[k] if frame[k].ndim == 1 else frame[k][-1] for k in policy.config.input_features})
-    obs = {k: v for k, v in obs.items() if k in policy.config.input_features}
-    n_exec = policy.config.n_action_steps
-    times = []
-    with torch.no_grad():
-        for _ in range(3):
-            policy.reset()
-            policy.select_action(dict(obs))
-        for _ in range(reps):
-            policy.reset()
-            t0 = time.perf_counter()
-            policy.select_action(dict(obs))
-            times.append(time.perf_counter() - t0)
-        policy.reset()
-        n_steps = max(1, reps // 2) * n_exec
-        t0 = time.perf_counter()
+    return {
+        k: v.expand(batch, *v.shape[1:]).contiguous()
+        for k, v in obs.items()
+        if k in policy.config.input_features
+    }
+
+
+def raw_step_obs(policy, ds) -> dict:
+    """The dataset's first frame as one raw observation step (D,), the input of LeRobot's preprocessor."""
+    frame = ds[0]
+    return {k: frame[k] if frame[k].ndim == 1 else frame[k][-1] for k in policy.config.input_features}
+
+
+def control_loop(policy, obs: dict, n_steps: int, seed: int, pre=None, post=None) -> tuple[list, list]:
+    """Wall and CPU (thread) seconds of each `select_action` of one episode of `n_steps` steps from `reset()`.
+
+    With `pre`/`post` (LeRobot's processors) `obs` is raw and each step is pre -> select_action -> post, as
+    `lerobot eval` runs it. CPU time is the one thread's own time: it does not grow when other processes take
+    the core, so it separates this code's cost from the machine's load.
+    """
+    torch.manual_seed(seed)  # rh_diffusion seeds its sampler from the global RNG at reset
+    policy.reset()
+    wall, cpu = [], []
+    with torch.inference_mode():
         for _ in range(n_steps):
-            policy.select_action(dict(obs))
-        rate = n_steps / (time.perf_counter() - t0)
-    return {"chunk_ms": 1e3 * statistics.median(times), "chunk_ms_p90": 1e3 * sorted(times)[int(0.9 * reps)],
-            "rate_hz": rate, "n_action_steps": n_exec}  # fmt: skip
+            t0, c0 = time.perf_counter(), time.thread_time()
+            if pre is None:
+                policy.select_action(dict(obs))
+            else:
+                post(policy.select_action(pre(dict(obs))))
+            wall.append(time.perf_counter() - t0)
+            cpu.append(time.thread_time() - c0)
+    return wall, cpu
+
+
+def step_latency(variants: list[dict], n_steps: int, rounds: int) -> dict[str, dict]:
+    """Per-step latency of each variant, measured in interleaved rounds (one episode of each per round).
+
+    variants: {"label", "policy", "obs", "batch", optional "fast" (rh_diffusion's fast_sampling), "pre", "post"}.
+    Returns per label: step_ms / step_cpu_ms (medians over all steps), mean_ms (= 1 / control rate), plan_ms
+    (median over the steps that sample a new chunk: every Ta-th), p90_ms, rate_hz (env-steps/s: batch / mean),
+    chunk_ms (median first step after reset: a full chunk), n_action_steps, batch.
+    """
+    acc = {v["label"]: ([], [], []) for v in variants}
+    for v in variants:  # warm-up (workspaces, oneDNN primitives, caches)
+        if "fast" in v:
+            v["policy"].fast_sampling = v["fast"]
+        control_loop(v["policy"], v["obs"], 3, 0, v.get("pre"), v.get("post"))
+    for r in range(rounds):
+        for v in variants:
+            if "fast" in v:
+                v["policy"].fast_sampling = v["fast"]
+            wall, cpu = control_loop(v["policy"], v["obs"], n_steps, r, v.get("pre"), v.get("post"))
+            acc[v["label"]][0].append(wall)
+            acc[v["label"]][1].append(cpu)
+    out = {}
+    for v in variants:
+        walls, cpus, _ = acc[v["label"]]
+        ta = v["policy"].config.n_action_steps
+        flat = [t for w in walls for t in w]
+        plan = [t for w in walls for i, t in enumerate(w) if i % ta == 0]
+        mean = statistics.mean(flat)
+        out[v["label"]] = {
+            "batch": v["batch"], "n_action_steps": ta, "step_ms": 1e3 * statistics.median(flat),
+            "step_cpu_ms": 1e3 * statistics.median([t for c in cpus for t in c]), "mean_ms": 1e3 * mean,
+            "plan_ms": 1e3 * statistics.median(plan), "p90_ms": 1e3 * sorted(flat)[int(0.9 * len(flat))],
+            "rate_hz": v["batch"] / mean, "chunk_ms": 1e3 * statistics.median([w[0] for w in walls]),
+        }  # fmt: skip
+        if "fast" in v:
+            v["policy"].fast_sampling = True
+    return out
+
+
+def eval_episodes_per_s(ckpt: Path, batch_sizes: tuple[int, ...], n: int, work: Path) -> dict[int, dict]:
+    """`lerobot eval` of `ckpt` on FetchPush, `n` episodes (seeds 1000..) at each vector-env batch size, 1 thread.
+
+    Returns {batch: {"eval_s": LeRobot's own eval time (rollouts, no start-up), "episodes_per_s", "successes"}}.
+    """
+    import subprocess
+
+    from _common import BIN, subprocess_env
+
+    out = {}
+    for b in batch_sizes:
+        d = work / f"eval_b{b}"
+        cmd = [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
+               f"eval.n_episodes={n}", f"eval.batch_size={b}", "seed=1000", f"output_dir={d}"]  # fmt: skip
+        proc = subprocess.run(cmd, env=subprocess_env(1), capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
+        info = json.loads((d / "eval_info.json").read_text())
+        s = float(info["overall"]["eval_s"])
+        succ = [bool(x) for x in info["per_task"][0]["metrics"]["successes"]]
+        out[b] = {"eval_s": s, "episodes_per_s": n / s, "successes": sum(succ)}
+        print(
+            f"[eval] batch {b}: {n} episodes in {s:.1f} s ({n / s:.2f} episodes/s), {sum(succ)}/{n} success",
+            flush=True,
+        )
+    return out
 
 
 def seam_report(policy, pre, ds, train_steps: int, batch_size: int, episodes: int, seed: int = 0) -> dict:
@@ -160,6 +245,8 @@ def seam_report(policy, pre, ds, train_steps: int, batch_size: int, episodes: in
     policy.eval()
     ep = full["episode_index"]
     cfg, out = policy.config, {}
+    ta0 = cfg.n_action_steps
+    cfg.n_action_steps = max(ta0, SEAM_TA)  # at Ta = 1 every step is a seam: nothing to compare with
     variants = [("receding_horizon", 0), ("inpainting", 0), ("receding_horizon", 2), ("inpainting", 2)]
     for mode, delay in variants:
         cfg.execution_mode, cfg.inference_delay = mode, delay
@@ -180,7 +267,7 @@ def seam_report(policy, pre, ds, train_steps: int, batch_size: int, episodes: in
         print(
             f"[seam] {mode} d={delay}: seam {out[f'{mode}, d={delay}'][0]:.3f} inner {out[f'{mode}, d={delay}'][1]:.3f}"
         )
-    cfg.execution_mode, cfg.inference_delay = "receding_horizon", 0
+    cfg.execution_mode, cfg.inference_delay, cfg.n_action_steps = "receding_horizon", 0, ta0
     return out
 
 
@@ -199,9 +286,25 @@ def obstacle_report() -> str:
     return f"{lines[-1] if lines else 'no report line'} -> test {status}"
 
 
+def save_checkpoint(policy, pre, post, out: Path) -> Path:
+    """A `pretrained_model` folder `lerobot eval` loads: config + weights + both processors."""
+    out.mkdir(parents=True, exist_ok=True)
+    policy.save_pretrained(out)
+    pre.save_pretrained(out)
+    post.save_pretrained(out)
+    return out
+
+
+def param_counts(policy) -> tuple[int, int]:
+    """(trainable weights, EMA copy) parameter counts, each counted once."""
+    trainable = sum(p.numel() for p in policy.parameters() if p.requires_grad)
+    ema = getattr(policy, "ema_model", None)
+    return trainable, (sum(p.numel() for p in ema.parameters()) if ema is not None else 0)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads for training (latency: always 1)")
     ap.add_argument(
         "--root", type=Path, default=Path("/tmp/rh_bench/fetch_push"), help="dataset folder (recorded once)"
     )
@@ -211,15 +314,27 @@ def main(argv=None) -> int:
     ap.add_argument("--small-steps", type=int, default=5)
     ap.add_argument("--default-batch-size", type=int, default=8)
     ap.add_argument("--default-steps", type=int, default=2)
-    ap.add_argument("--latency-reps", type=int, default=50)
+    ap.add_argument(
+        "--latency-reps", type=int, default=5, help="rounds of one 48-step episode per latency variant"
+    )
+    ap.add_argument("--latency-batch", type=int, default=10, help="the batched latency's batch size")
     ap.add_argument("--seam-train-steps", type=int, default=300, help="0 skips the seam-jump report")
     ap.add_argument("--seam-episodes", type=int, default=5)
+    ap.add_argument(
+        "--eval-checkpoint", type=Path, help="batched vs serial `lerobot eval` of this checkpoint (default: the"
+        " bench's own briefly trained rh_diffusion)"
+    )  # fmt: skip
+    ap.add_argument(
+        "--eval-episodes", type=int, default=10, help="episodes of the batched / serial eval; 0 skips"
+    )
     ap.add_argument(
         "--obstacle", action="store_true", help="also run the slow obstacle learning test (~5 min)"
     )
     ap.add_argument("--skip-default", action="store_true", help="skip LeRobot diffusion at its defaults")
     ap.add_argument(
-        "--latency-only", action="store_true", help="only rh_diffusion batch-1 latency; print, never write"
+        "--latency-only",
+        action="store_true",
+        help="only the rh_diffusion / diffusion latency table; print, never write",
     )
     ap.add_argument(
         "--act", action="store_true", help="also LeRobot's act at its defaults (train and latency)"
@@ -229,18 +344,12 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
+    import tempfile
+
     import lerobot_policy_rh_diffusion  # noqa: F401  (registers the type)
 
     root = record_fetch_push(args.root, args.episodes, seed=0)
-    if args.latency_only:
-        policy, pre, ds = build("rh_diffusion", root)
-        for threads in (args.threads, 1):
-            torch.set_num_threads(threads)
-            r = latency(policy, pre, ds, args.latency_reps)
-            print(
-                f"[latency] rh_diffusion, {threads} thread(s), load {os.getloadavg()[0]:.1f}: {r}", flush=True
-            )
-        return 0
+    work = Path(tempfile.mkdtemp(prefix="bench_rh_"))
     runs = [
         ("rh_diffusion (defaults)", "rh_diffusion", {}, args.batch_size, args.rh_steps),
         ("diffusion down_dims=[64,128,256]", "diffusion", {"down_dims": (64, 128, 256)}, args.batch_size,
@@ -250,67 +359,150 @@ def main(argv=None) -> int:
         runs.append(("diffusion (defaults)", "diffusion", {}, args.default_batch_size, args.default_steps))
     if args.act:
         runs.append(("act (defaults)", "act", {}, args.batch_size, args.small_steps))
-    train, lat, seams = {}, {}, {}
+    if args.latency_only:
+        runs = runs[:2]
+    train, variants, seams, params, keep = {}, [], {}, {}, []
+    bl = args.latency_batch
     for label, ptype, kw, bs, steps in runs:
         policy, pre, ds = build(ptype, root, **kw)
-        train[label] = train_throughput(policy, pre, ds, bs, steps)
-        print(f"[train] {label}: {train[label]}", flush=True)
+        params[label] = param_counts(policy)
+        if not args.latency_only:
+            train[label] = train_throughput(policy, pre, ds, bs, steps)
+            train[label]["params"], train[label]["ema_params"] = params[label]
+            print(f"[train] {label}: {train[label]}", flush=True)
+        elif ptype == "rh_diffusion":
+            policy.update()  # inference on the EMA copy, as a trained checkpoint
         if ptype == "rh_diffusion":
-            lat[label] = latency(policy, pre, ds, args.latency_reps)
-            torch.set_num_threads(1)  # tiny ops: one thread avoids contention on shared cores
-            lat[label + ", 1 thread"] = latency(policy, pre, ds, args.latency_reps)
-            torch.set_num_threads(args.threads)
-            if args.seam_train_steps > 0:
+            from lerobot.policies.factory import make_pre_post_processors
+
+            pre_raw, post = make_pre_post_processors(policy.config, dataset_stats=ds.meta.stats)
+            policy.eval()
+            rh = {"policy": policy}
+            keep.append((policy, pre_raw, post, ds))
+            variants += [
+                {**rh, "label": "rh_diffusion, fast sampler", "fast": True, "batch": 1, "obs": one_step_obs(policy, pre, ds)},
+                {**rh, "label": "rh_diffusion, reference sampler", "fast": False, "batch": 1, "obs": one_step_obs(policy, pre, ds)},
+                {**rh, "label": "rh_diffusion, fast sampler + LeRobot processors", "fast": True, "batch": 1,
+                 "obs": raw_step_obs(policy, ds), "pre": pre_raw, "post": post},
+                {**rh, "label": f"rh_diffusion, fast sampler, batch {bl}", "fast": True, "batch": bl,
+                 "obs": one_step_obs(policy, pre, ds, bl)},
+                {**rh, "label": f"rh_diffusion, reference sampler, batch {bl}", "fast": False, "batch": bl,
+                 "obs": one_step_obs(policy, pre, ds, bl)},
+            ]  # fmt: skip
+            if args.seam_train_steps > 0 and not args.latency_only:
                 seams = seam_report(
                     policy, pre, ds, args.seam_train_steps, args.batch_size, args.seam_episodes
                 )
-        elif kw:
+        elif kw:  # LeRobot diffusion at a laptop size, DDIM-10 and its own n_action_steps
             policy, pre, ds = build(ptype, root, noise_scheduler_type="DDIM", num_inference_steps=10, **kw)
-            lat[label + ", DDIM-10"] = latency(policy, pre, ds, max(5, args.latency_reps // 5))
+            policy.eval()
+            keep.append((policy, None, None, ds))
+            name = f"{label}, DDIM-10"
+            variants += [
+                {"policy": policy, "label": name, "batch": 1, "obs": one_step_obs(policy, pre, ds)},
+                {"policy": policy, "label": f"{name}, batch {bl}", "batch": bl, "obs": one_step_obs(policy, pre, ds, bl)},
+            ]  # fmt: skip
         elif ptype == "act":
-            lat[label] = latency(policy, pre, ds, args.latency_reps)
-        for k in lat:
-            if k.startswith(label):
-                print(f"[latency] {k}: {lat[k]}", flush=True)
-        del policy
+            policy.eval()
+            keep.append((policy, None, None, ds))
+            variants.append(
+                {"policy": policy, "label": label, "batch": 1, "obs": one_step_obs(policy, pre, ds)}
+            )
+
+    torch.set_num_threads(1)  # tiny ops: the latency target is one thread
+    n_steps = 48  # a FetchPush-length episode, whole chunks for Ta = 8
+    load0 = os.getloadavg()[0]
+    lat = step_latency(variants, n_steps, args.latency_reps)
+    load1 = os.getloadavg()[0]
+    for k, r in lat.items():
+        print(f"[latency] {k}: {r}", flush=True)
+    lat["rh_diffusion (defaults)"] = lat["rh_diffusion, fast sampler"]  # the name bench/run_all.py reads
+    torch.set_num_threads(args.threads)
+    evals = {}
+    if args.eval_episodes > 0 and not args.latency_only:
+        policy, pre_raw, post, ds = keep[0]
+        ckpt = args.eval_checkpoint or save_checkpoint(policy, pre_raw, post, work / "rh_ckpt")
+        evals = eval_episodes_per_s(ckpt, (args.latency_batch, 1), args.eval_episodes, work)
 
     load = os.getloadavg()[0]
-    rh = train["rh_diffusion (defaults)"]
     cmd = "python bench/rh_diffusion.py " + " ".join(argv if argv is not None else sys.argv[1:])
+    fast, ref = lat["rh_diffusion, fast sampler"], lat["rh_diffusion, reference sampler"]
     rows = [
         f"{SECTION}",
         "",
-        f"Command: `{cmd.strip()}` ({args.threads} torch threads, CPU: {os.cpu_count()} visible cores, shared;"
-        f" 1-min load average {load:.1f} at the end; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}). Dataset: {args.episodes} scripted FetchPush-v4"
+        f"Command: `{cmd.strip()}` (training {args.threads} torch thread(s), latency 1; CPU: {os.cpu_count()} visible"
+        f" cores, shared; 1-min load average {load0:.1f} / {load1:.1f} before / after the latency rounds, {load:.1f}"
+        f" at the end; {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}). Dataset: {args.episodes} scripted FetchPush-v4"
         " episodes (state observations) recorded with `lerobot_embodied.record.record_demos`, seed 0.",
-        "Train samples/s: forward + backward + Adam step (+ EMA update for rh_diffusion) after one warm-up step;"
-        " *e2e* includes LeRobotDataset + DataLoader (num_workers=0) + preprocessor, *model* excludes data loading.",
         "",
-        "| policy | params (trainable) | batch | steps | samples/s e2e | samples/s model | rh / this (e2e) |"
-        " rh / this (model) |",
-        "|---|---|---|---|---|---|---|---|",
+        f"Per-step latency at today's defaults (Ta = {fast['n_action_steps']}: every control step samples a chunk,"
+        f" DDIM-{keep[0][0].config.num_inference_steps}): **{fast['step_ms']:.2f} ms** at batch 1, one thread, with the"
+        f" fast sampler against {ref['step_ms']:.2f} ms with the reference modules in the same run"
+        f" ({ref['step_ms'] / fast['step_ms']:.1f}x; CPU time {fast['step_cpu_ms']:.2f} vs {ref['step_cpu_ms']:.2f} ms).",
+        "",
+        "| policy (1 thread) | batch | per-step median (p90) | CPU median | mean = 1 / rate | planning step | Ta |"
+        " control rate (env-steps/s) | chunk after reset |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for label, r in train.items():
+    for label, r in lat.items():
+        if label == "rh_diffusion (defaults)":
+            continue
         rows.append(
-            f"| {label} | {r['params'] / 1e6:.2f} M | {r['batch']} | {r['steps']} | {r['e2e']:.1f} | {r['model']:.1f}"
-            f" | {rh['e2e'] / r['e2e']:.1f}x | {rh['model'] / r['model']:.1f}x |"
+            f"| {label} | {r['batch']} | {r['step_ms']:.2f} ms ({r['p90_ms']:.2f}) | {r['step_cpu_ms']:.2f} ms |"
+            f" {r['mean_ms']:.2f} ms | {r['plan_ms']:.2f} ms | {r['n_action_steps']} | {r['rate_hz']:.0f} |"
+            f" {r['chunk_ms']:.2f} ms |"
         )
     rows += [
         "",
-        "| policy (batch 1) | chunk latency median (p90) | Ta | amortized control rate |",
-        "|---|---|---|---|",
+        f"Interleaved rounds: {args.latency_reps} episodes of {n_steps} `select_action` steps per row from `reset()`"
+        " (after 3 warm-up steps), same observation; *planning step* = the median of the steps that sample a chunk"
+        " (every Ta-th), *mean* = the amortized cost. Batch-1 ratios (per-step mean):",
+        "",
     ]
     for label, r in lat.items():
-        rows.append(
-            f"| {label} | {r['chunk_ms']:.2f} ms ({r['chunk_ms_p90']:.2f}) | {r['n_action_steps']} |"
-            f" {r['rate_hz']:.0f} Hz |"
-        )
+        if r["batch"] == 1 and label.startswith("diffusion"):
+            rows.append(
+                f"- {label} (Ta {r['n_action_steps']}) / rh_diffusion fast sampler (Ta {fast['n_action_steps']}):"
+                f" {r['mean_ms'] / fast['mean_ms']:.2f}x the mean step, {r['plan_ms'] / fast['plan_ms']:.2f}x the"
+                " planning step."
+            )
+    if evals:
+        b, s = evals[args.latency_batch], evals[1]
+        what = args.eval_checkpoint or "the bench's rh_diffusion after its training steps"
+        rows += [
+            "",
+            f"Batched evaluation: `lerobot eval` of {what} on FetchPush-v4, {args.eval_episodes} episodes (seeds"
+            f" 1000..), one torch thread: eval.batch_size={args.latency_batch} {b['eval_s']:.1f} s"
+            f" ({b['episodes_per_s']:.2f} episodes/s, {b['successes']} successes) vs eval.batch_size=1"
+            f" {s['eval_s']:.1f} s ({s['episodes_per_s']:.2f} episodes/s, {s['successes']} successes):"
+            f" **{b['episodes_per_s'] / s['episodes_per_s']:.1f}x** (LeRobot's own `eval_s`, process start-up excluded).",
+        ]
+    if train:
+        rh = train["rh_diffusion (defaults)"]
+        rows += [
+            "",
+            "Train samples/s: forward + backward + Adam step (+ EMA update for rh_diffusion) after one warm-up step;"
+            " *e2e* includes LeRobotDataset + DataLoader (num_workers=0) + preprocessor, *model* excludes data loading."
+            " Parameters counted once: the trained weights, and rh_diffusion's EMA copy (same size, not trained,"
+            " used at inference) separately.",
+            "",
+            "| policy | params (trainable) | EMA copy | batch | steps | samples/s e2e | samples/s model |"
+            " rh / this (e2e) | rh / this (model) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for label, r in train.items():
+            ema = f"{r['ema_params'] / 1e6:.3f} M" if r["ema_params"] else "-"
+            rows.append(
+                f"| {label} | {r['params'] / 1e6:.3f} M | {ema} | {r['batch']} | {r['steps']} | {r['e2e']:.1f} |"
+                f" {r['model']:.1f} | {rh['e2e'] / r['e2e']:.1f}x | {rh['model'] / r['model']:.1f}x |"
+            )
     if seams:
         rows += [
             "",
             f"Seam jump: rh_diffusion trained {args.seam_train_steps} steps (batch {args.batch_size}, in-memory batches),"
             f" then select_action replayed on the recorded observations of {args.seam_episodes} episodes (open loop);"
-            " mean L2 jump between consecutive actions, normalized units, at chunk boundaries vs inside chunks.",
+            " mean L2 jump between consecutive actions, normalized units, at chunk boundaries vs inside chunks"
+            f" (Ta = max(default, {SEAM_TA}) for this report: at Ta = 1 every step is a boundary).",
             "",
             "| execution mode | seam jump | jump inside chunks |",
             "|---|---|---|",
@@ -328,10 +520,11 @@ def main(argv=None) -> int:
     text = "\n".join(rows) + "\n"
     print("\n" + text)
     if args.json:
-        doc = {"threads": args.threads, "episodes": args.episodes, "train": train, "latency": lat,
+        doc = {"threads": args.threads, "episodes": args.episodes, "train": train, "latency": lat, "eval": evals,
+               "params": {k: {"trainable": v[0], "ema": v[1]} for k, v in params.items()},
                "seams": {k: {"seam": v[0], "inner": v[1]} for k, v in seams.items()}}  # fmt: skip
         Path(args.json).write_text(json.dumps(doc, indent=2))
-    if args.write_results:
+    if args.write_results and not args.latency_only:
         write_results_block(
             "rh_diffusion", "python bench/rh_diffusion.py --write-results", text, path=RESULTS
         )
