@@ -394,14 +394,19 @@ def main(argv=None) -> int:
                     policy, pre, ds, args.seam_train_steps, args.batch_size, args.seam_episodes
                 )
         elif kw:  # LeRobot diffusion at a laptop size, DDIM-10 and its own n_action_steps
-            policy, pre, ds = build(ptype, root, noise_scheduler_type="DDIM", num_inference_steps=10, **kw)
-            policy.eval()
-            keep.append((policy, None, None, ds))
-            name = f"{label}, DDIM-10"
-            variants += [
-                {"policy": policy, "label": name, "batch": 1, "obs": one_step_obs(policy, pre, ds)},
-                {"policy": policy, "label": f"{name}, batch {bl}", "batch": bl, "obs": one_step_obs(policy, pre, ds, bl)},
-            ]  # fmt: skip
+            # LeRobot's horizon 64 / Ta 32, and the suite's H 16 / Ta 8 (bench/learning.py's diffusion row)
+            for extra, tag in (({}, ""), ({"horizon": 16, "n_action_steps": 8}, ", horizon 16")):
+                policy, pre, ds = build(
+                    ptype, root, noise_scheduler_type="DDIM", num_inference_steps=10, **kw, **extra
+                )
+                policy.eval()
+                keep.append((policy, None, None, ds))
+                name = f"{label}{tag}, DDIM-10"
+                variants += [
+                    {"policy": policy, "label": name, "batch": 1, "obs": one_step_obs(policy, pre, ds)},
+                    {"policy": policy, "label": f"{name}, batch {bl}", "batch": bl,
+                     "obs": one_step_obs(policy, pre, ds, bl)},
+                ]  # fmt: skip
         elif ptype == "act":
             policy.eval()
             keep.append((policy, None, None, ds))
