@@ -334,62 +334,159 @@ class ConditionalUnet1d(nn.Module):
         return self.denoise(x, self.film_params(t, obs_cond))
 
 
-def _conv_cl(x: Tensor, conv: tuple[Tensor, Tensor, int, int, int], padded: Tensor | None = None) -> Tensor:
-    """Conv1d on channels-last x (B, H, Cin) -> (B, Ho, Cout) as one `addmm` on an im2col view.
-
-    conv: (weight (k * Cin, Cout) laid out [tap, in-channel], bias (Cout,), k, padding, stride).
-    padded: x with its zero border already around it, (B, H + 2 padding, Cin) (a workspace buffer), or None.
-    """
-    w, b, k, pad, stride = conv
-    B, H, C = x.shape  # noqa: N806
-    if k == 1 and stride == 1:
-        return torch.addmm(b, x.reshape(B * H, C), w).view(B, H, -1)
-    if padded is None:
-        padded = F.pad(x, (0, 0, pad, pad)) if pad else x  # (B, H + 2 pad, C)
-    hp = H + 2 * pad
-    ho = (hp - k) // stride + 1
-    cols = padded.as_strided(
-        (B, ho, k * C), (hp * C, stride * C, 1)
-    )  # output row i: input rows i*s .. i*s + k - 1
-    return torch.addmm(b, cols.reshape(B * ho, k * C), w).view(B, ho, -1)
+def _interior4(buf: Tensor, pad: int) -> Tensor:
+    """The interior rows of a zero-bordered buffer (B, H + 2 pad, C) as a channels_last (B, C, H, 1) view."""
+    B, hp, C = buf.shape  # noqa: N806
+    return buf.as_strided((B, C, hp - 2 * pad, 1), (hp * C, 1, C, C), buf.storage_offset() + pad * C)
 
 
-def _group_norm_mish_cl(x: Tensor, gn: tuple[int, Tensor, Tensor, float]) -> Tensor:
-    """Mish(GroupNorm(x)) for channels-last x (B, H, C), without a layout copy (a channels_last 4D view).
+class _ConvRun:
+    """One Conv1d of a fixed pass: im2col copy from a zero-bordered buffer, then one `addmm` into its own output.
 
-    Calls `torch.group_norm` directly: `F.group_norm`'s Python checks cost as much as the kernel at this size.
-    """
-    groups, weight, bias, eps = gn
-    h = torch.group_norm(x.transpose(1, 2).unsqueeze(-1), groups, weight, bias, eps, False)  # (B, C, H, 1)
-    return F.mish(h.squeeze(-1).transpose(1, 2))  # (B, H, C)
-
-
-class _Workspace:
-    """Zero-bordered buffers (B, H + 2 pad, C), one per padded conv input of a U-Net pass, reused by every pass.
-
-    `take` hands them out in call order; a pass calls `start()` first, so the i-th request of every pass gets the
-    same buffer (the pass's shapes are fixed for a batch size). Only interiors are written: borders stay zero.
+    src: the input with its border, (B, H + 2 pad, Cin); conv: (weight (k * Cin, Cout) laid out [tap, in-channel],
+    bias (Cout,), k, pad, stride). `out` (B * Ho, Cout) and `out4` (its channels_last (B, Cout, Ho, 1) view) hold
+    the result; `dst` (B * Ho, Cout), when given, is written instead (the interior of the next buffer).
     """
 
-    def __init__(self):
-        self.buffers: list[tuple[Tensor, Tensor]] = []  # (interior view, padded buffer)
-        self.n = 0
+    def __init__(self, conv: tuple, src: Tensor, dst: Tensor | None = None):
+        w, b, k, pad, stride = conv
+        B, hp, C = src.shape  # noqa: N806
+        ho = (hp - k) // stride + 1
+        self.w, self.b, self.pad = w, b, pad
+        if k == 1 and stride == 1:  # pad is 0: the input is already the (B * H, Cin) matrix
+            self.cols, self.im2col = src.view(B * hp, C), None
+        else:
+            self.cols = src.new_empty(B * ho, k * C)
+            windows = src.as_strided(
+                (B, ho, k * C), (hp * C, stride * C, 1)
+            )  # row i: input rows i*s .. i*s + k - 1
+            self.im2col = (self.cols.view(B, ho, k * C), windows)
+        cout = w.shape[1]
+        self.out = dst if dst is not None else src.new_empty(B * ho, cout)
+        self.out4 = self.out.as_strided((B, cout, ho, 1), (ho * cout, 1, cout, cout))
+        self.copy_to: tuple[Tensor, Tensor] | None = None  # (destination, source) copied after the product
 
-    def start(self) -> "_Workspace":
-        self.n = 0
-        return self
+    def center(self, c_in: int) -> Tensor:
+        """The centre tap of the im2col matrix: the unpadded input (B * H, Cin) (stride-1 convs)."""
+        return self.cols[:, self.pad * c_in : (self.pad + 1) * c_in] if self.im2col is not None else self.cols
 
-    def take(self, like: Tensor, pad: int, channels: int | None = None) -> tuple[Tensor, Tensor]:
-        """(interior (B, H, C) to write, its padded buffer (B, H + 2 pad, C)); B, H, dtype, device (and C unless
-        `channels` is given) from `like` (B, H, C)."""
-        B, H, C = like.shape  # noqa: N806
-        C = C if channels is None else channels  # noqa: N806
-        if self.n == len(self.buffers):
-            buf = like.new_zeros(B, H + 2 * pad, C)
-            self.buffers.append((buf[:, pad : pad + H], buf))
-        pair = self.buffers[self.n]
-        self.n += 1
-        return pair
+    def __call__(self) -> Tensor:
+        if self.im2col is not None:
+            self.im2col[0].copy_(self.im2col[1])
+        torch.addmm(self.b, self.cols, self.w, out=self.out)
+        return self.out4
+
+
+class _ResRun:
+    """A `FiLMResBlock1d` of a fixed pass: reads its zero-bordered input buffer, writes its own output buffer.
+
+    The output (B, H + 2 out_pad, C) is bordered for the conv that reads it next (0: nothing pads it).
+    """
+
+    def __init__(self, res: tuple, src: Tensor, src_pad: int, out_pad: int):
+        (c1, self.gn1), (c2, self.gn2), skip = res
+        B, hp, c_in = src.shape  # noqa: N806
+        H, C = hp - 2 * src_pad, c1[0].shape[1]  # noqa: N806
+        self.conv1 = _ConvRun(c1, src)
+        self.mid = src.new_zeros(B, H + 2 * c2[3], C)
+        self.mid4 = _interior4(self.mid, c2[3])
+        self.conv2 = _ConvRun(c2, self.mid)
+        if skip is not None:  # a 1x1 conv of the block input: the centre tap of conv1's im2col matrix
+            self.skip = (skip[1], self.conv1.center(c_in), skip[0], src.new_empty(B * H, C))
+            self.skip4 = self.skip[3].as_strided((B, C, H, 1), (H * C, 1, C, C))
+        else:
+            self.skip, self.skip4 = None, _interior4(src, src_pad)
+        self.out = src.new_zeros(B, H + 2 * out_pad, C)
+        self.out3 = self.out[:, out_pad : out_pad + H]  # (B, H, C)
+        self.out4 = _interior4(self.out, out_pad)
+
+    def __call__(self, film: tuple[Tensor | None, Tensor]) -> None:
+        groups, weight, bias, eps = self.gn1
+        h = F.mish(
+            torch.group_norm(self.conv1(), groups, weight, bias, eps, False), inplace=True
+        )  # (B, C, H, 1)
+        s1p, shift = film
+        if s1p is not None:
+            torch.addcmul(shift, h, s1p, out=self.mid4)
+        else:
+            torch.add(h, shift, out=self.mid4)
+        groups, weight, bias, eps = self.gn2
+        h = F.mish(torch.group_norm(self.conv2(), groups, weight, bias, eps, False), inplace=True)
+        if self.skip is not None:
+            b, x, w, out = self.skip
+            torch.addmm(b, x, w, out=out)
+        torch.add(h, self.skip4, out=self.out4)
+
+
+class _UnetPass:
+    """The U-Net pass for one (B, H, dtype, device): every buffer and view built once, then a fixed op sequence.
+
+    Activations are channels-last: (B, H, C) buffers with a zero border where a conv reads them, viewed as
+    channels_last (B, C, H, 1) for GroupNorm / FiLM / residual ops that write straight into the next buffer.
+    """
+
+    def __init__(self, plan: "UnetInferencePlan", like: Tensor):
+        B, H, A = like.shape  # noqa: N806
+        p0 = plan.downs[0][0][0][3]
+        self.x_buf = like.new_zeros(B, H + 2 * p0, A)
+        self.x3 = self.x_buf[:, p0 : p0 + H]
+        final_pad = plan.final_block[0][3]
+        src, src_pad, self.downs, levels = self.x_buf, p0, [], []
+        for i, (res, down) in enumerate(zip(plan.downs, plan.down_samples, strict=True)):
+            last = i == len(plan.downs) - 1
+            out_pad = down[3] if down is not None else (final_pad if last and not plan.ups else 0)
+            block = _ResRun(res, src, src_pad, out_pad)
+            levels.append(block)
+            down_run = None
+            if down is not None:
+                src_pad = plan.downs[i + 1][0][0][3]
+                h_low, c = block.out3.shape[1] // 2, block.out3.shape[2]
+                src = like.new_zeros(B, h_low + 2 * src_pad, c)
+                # batch 1: the downsampling conv writes straight into the next block's bordered input
+                dst = src[0, src_pad : src_pad + h_low] if B == 1 else None
+                down_run = _ConvRun(down, block.out, dst)
+                if B > 1:  # (B * Ho, C) rows are not one matrix inside the bordered buffer: copy them in
+                    down_run.copy_to = (src[:, src_pad : src_pad + h_low], down_run.out.view(B, h_low, c))
+            self.downs.append((block, down_run))
+        levels.pop()  # the deepest level's output feeds the first up block directly
+        deep, self.ups = self.downs[-1][0], []
+        for j, res in enumerate(plan.ups):
+            skip = levels.pop()
+            hd, cd = deep.out3.shape[1:]
+            pad = res[0][0][3]
+            cat = like.new_zeros(B, 2 * hd + 2 * pad, cd + skip.out3.shape[2])
+            inner = cat[:, pad : pad + 2 * hd]
+            fills = (
+                (inner[..., :cd].view(B, hd, 2, cd), deep.out3[:, :, None]),
+                (inner[..., cd:], skip.out3),
+            )
+            out_pad = final_pad if j == len(plan.ups) - 1 else 0
+            deep = _ResRun(res, cat, pad, out_pad)
+            self.ups.append((fills, deep))
+        self.final = _ConvRun(plan.final_block[0], deep.out)
+        self.final_gn, (self.out_w, self.out_b) = plan.final_block[1], plan.final_conv[:2]
+        self.shape = (B, H, A)
+
+    def __call__(self, x: Tensor, films: list[tuple[Tensor | None, Tensor]]) -> Tensor:
+        """x (B, H, A), one step's FiLM parameters -> (B, H, A) (a new tensor)."""
+        self.x3.copy_(x)
+        it = iter(films)
+        for block, down in self.downs:
+            block(next(it))
+            if down is not None:
+                down()
+                if down.copy_to is not None:
+                    down.copy_to[0].copy_(down.copy_to[1])
+        for fills, block in self.ups:
+            for dst, src in fills:  # [nearest-neighbour upsampled deeper output, skip] along channels
+                dst.copy_(src)
+            block(next(it))
+        groups, weight, bias, eps = self.final_gn
+        h = F.mish(
+            torch.group_norm(self.final(), groups, weight, bias, eps, False), inplace=True
+        )  # (B, C, H, 1)
+        B, H, A = self.shape  # noqa: N806
+        return torch.addmm(self.out_b, h.permute(0, 2, 3, 1).reshape(B * H, -1), self.out_w).view(B, H, A)
 
 
 class UnetInferencePlan:
@@ -397,16 +494,17 @@ class UnetInferencePlan:
 
     At batch 1 on a CPU one U-Net pass is ~2 M multiply-adds wrapped in a few hundred microseconds of dispatch:
     `conv1d` on length-8 sequences goes through unsqueeze and `slow_conv2d` (allocations, bias copies); at batch > 1
-    through oneDNN, slower per sample than batch 1. Here activations stay channels-last (B, H, C): every conv is one
-    `addmm` ((B * Ho, k * Cin) @ (k * Cin, Cout)) on a strided im2col view of a zero-bordered workspace buffer that
-    the previous op wrote into (no padding copies, no per-pass allocation of padded inputs), GroupNorm runs on a
-    channels_last view without a copy, and the FiLM parameters of all denoising steps come from one product (the
+    through oneDNN, slower per sample than batch 1. Here activations stay channels-last (B, H, C): every conv is an
+    im2col copy plus one `addmm` ((B * Ho, k * Cin) @ (k * Cin, Cout)) into a preallocated buffer, GroupNorm and
+    Mish run on channels_last views of it, and FiLM / residual ops write straight into the zero-bordered buffer the
+    next conv reads (`_UnetPass`: every buffer and view built once per batch shape, no padding copies, no per-pass
+    allocation but GroupNorm's output). The FiLM parameters of all denoising steps come from one product (the
     step-embedding half of FiLM's linear layer is cached per timestep tuple: the DDIM timesteps are fixed).
     `ConditionalUnet1d.denoise` stays the reference (training; tests check the two agree).
 
     A plan is a snapshot of the weights: `fresh()` is False once any weight changed in place or moved (an
-    optimizer step, an EMA update, a state-dict load, `.to()`), and `RhDiffusionPolicy` then builds a new one. Not
-    thread-safe (the workspaces are shared), like the policy's own observation history.
+    optimizer step, an EMA update, a state-dict load, `.to()`), and `RhDiffusionPolicy` then builds a new one
+    (and drops it at `reset()`). Not thread-safe (the buffers are shared), like the policy's observation history.
     """
 
     def __init__(self, unet: "ConditionalUnet1d"):
@@ -433,7 +531,7 @@ class UnetInferencePlan:
             offset += size
         self.scale_one = one  # (F,)
         self._emb: dict[tuple[int, ...], Tensor] = {}
-        self._workspaces: dict[tuple, _Workspace] = {}
+        self._passes: dict[tuple, _UnetPass] = {}  # (x shape, dtype, device) -> its buffers and views
 
     def _key(self) -> list[tuple[int, int]]:
         return [(t.data_ptr(), t._version) for t in self.tensors]
@@ -459,74 +557,29 @@ class UnetInferencePlan:
         return cls._block(res.block1), cls._block(res.block2), skip
 
     def films(self, timesteps: tuple[int, ...], cond: Tensor) -> list[list[tuple[Tensor | None, Tensor]]]:
-        """FiLM (1 + scale, bias) per denoising step and block, each (B, 1, C), from cond (B, Dc)."""
+        """FiLM (1 + scale, bias) per denoising step and block, each (B, C, 1, 1), from cond (B, Dc)."""
         emb = self._emb.get(timesteps)
         if emb is None:
             t = torch.tensor(timesteps, device=cond.device)
             emb = self._emb[timesteps] = F.mish(self.step_emb(t)) @ self.film_w_emb  # (S, F)
         f = torch.addmm(self.film_b, F.mish(cond), self.film_w_cond)  # (B, F)
-        f = (emb[:, None] + f[None] + self.scale_one)[:, :, None]  # (S, B, 1, F)
+        f = (emb[:, None] + f[None] + self.scale_one)[..., None, None]  # (S, B, F, 1, 1)
         per_block = []
-        for part, scale in zip(f.split(self.film_sizes, dim=-1), self.film_scale, strict=True):
+        for part, scale in zip(f.split(self.film_sizes, dim=2), self.film_scale, strict=True):
             if scale:
-                s1p, bias = part.chunk(2, dim=-1)
+                s1p, bias = part.chunk(2, dim=2)
                 per_block.append(list(zip(s1p.unbind(0), bias.unbind(0), strict=True)))
             else:
                 per_block.append([(None, b) for b in part.unbind(0)])
         return [list(step) for step in zip(*per_block, strict=True)]  # [S][blocks]
 
-    @staticmethod
-    def _run_res(x, x_padded, film, res, ws: _Workspace, out_pad: int | None):
-        """One FiLM residual block; the result goes into a workspace buffer bordered by `out_pad` (None: fresh)."""
-        (c1, gn1), (c2, gn2), skip = res
-        h = _group_norm_mish_cl(_conv_cl(x, c1, x_padded), gn1)  # (B, H, C)
-        mid, mid_padded = ws.take(h, c2[3])
-        s1p, bias = film
-        if s1p is not None:
-            torch.addcmul(bias, h, s1p, out=mid)
-        else:
-            torch.add(h, bias, out=mid)
-        h = _group_norm_mish_cl(_conv_cl(mid, c2, mid_padded), gn2)
-        residual = _conv_cl(x, skip) if skip is not None else x
-        if out_pad is None:
-            return h + residual, None
-        out, out_padded = ws.take(h, out_pad)
-        torch.add(h, residual, out=out)
-        return out, out_padded
-
     def denoise(self, x: Tensor, films: list[tuple[Tensor | None, Tensor]]) -> Tensor:
         """x (B, H, A), one step's `films` -> (B, H, A), equal to `ConditionalUnet1d.denoise` up to rounding."""
         key = (x.shape, x.dtype, x.device)
-        ws = self._workspaces.get(key)
-        if ws is None:
-            ws = self._workspaces[key] = _Workspace()
-        ws.start()
-        it = iter(films)
-        final_pad = self.final_block[0][3]
-        h, h_padded = ws.take(x, self.downs[0][0][0][3])
-        h.copy_(x)
-        skips = []
-        for i, (res, down) in enumerate(zip(self.downs, self.down_samples, strict=True)):
-            last = i == len(self.downs) - 1
-            out_pad = down[3] if down is not None else (final_pad if last and not self.ups else None)
-            h, h_padded = self._run_res(h, h_padded, next(it), res, ws, out_pad)
-            skips.append(h)
-            if down is not None:
-                low = _conv_cl(h, down, h_padded)  # (B, H / 2, C)
-                h, h_padded = ws.take(low, self.downs[i + 1][0][0][3])
-                h.copy_(low)
-        skips.pop()  # the deepest level's output is already h
-        for j, res in enumerate(self.ups):
-            skip = skips.pop()  # (B, 2 h, Cs)
-            B, h_len, c_deep = h.shape  # noqa: N806
-            cat, h_padded = ws.take(skip, res[0][0][3], channels=c_deep + skip.shape[-1])
-            cat[..., :c_deep].view(B, h_len, 2, c_deep).copy_(h[:, :, None])  # nearest-neighbour upsampling
-            cat[..., c_deep:].copy_(skip)  # = cat([h.repeat_interleave(2), skip], channels)
-            out_pad = final_pad if j == len(self.ups) - 1 else None
-            h, h_padded = self._run_res(cat, h_padded, next(it), res, ws, out_pad)
-        conv, gn = self.final_block
-        h = _group_norm_mish_cl(_conv_cl(h, conv, h_padded), gn)
-        return _conv_cl(h, self.final_conv)  # (B, H, A)
+        run = self._passes.get(key)
+        if run is None:
+            run = self._passes[key] = _UnetPass(self, x)
+        return run(x, films)
 
 
 class TransformerDenoiser(nn.Module):

@@ -51,9 +51,9 @@ def _rollouts(
         {"use_film_scale_modulation": False, "kernel_size": 3},
         {"down_dims": (16, 32, 64), "horizon": 16, "n_groups": 4},  # three levels
         {"down_dims": (32,)},  # one level: no down/up-sampling
-        {"clip_sample": False},
+        {"clip_sample": False, "kernel_size": 1},
     ],
-    ids=["tiny", "ta1", "inpainting", "ensemble", "bias-film-k3", "3-levels", "1-level", "no-clip"],
+    ids=["tiny", "ta1", "inpainting", "ensemble", "bias-film-k3", "3-levels", "1-level", "no-clip-k1"],
 )
 @pytest.mark.parametrize("batch_size", [1, 3])
 def test_fast_sampler_gives_the_reference_actions(overrides, batch_size):
