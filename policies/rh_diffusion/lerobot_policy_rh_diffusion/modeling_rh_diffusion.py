@@ -368,6 +368,254 @@ class ConditionalUnet1d(nn.Module):
         return self.denoise(x, self.film_params(t, obs_cond))
 
 
+def _interior4(buf: Tensor, pad: int) -> Tensor:
+    """The interior rows of a zero-bordered buffer (B, H + 2 pad, C) as a channels_last (B, C, H, 1) view."""
+    B, hp, C = buf.shape  # noqa: N806
+    return buf.as_strided((B, C, hp - 2 * pad, 1), (hp * C, 1, C, C), buf.storage_offset() + pad * C)
+
+
+class _ConvRun:
+    """One Conv1d of a fixed pass: im2col copy from a zero-bordered buffer, then one `addmm` into its own output.
+
+    src: the input with its border, (B, H + 2 pad, Cin); conv: (weight (k * Cin, Cout) laid out [tap, in-channel],
+    bias (Cout,), k, pad, stride). `out` (B * Ho, Cout) and `out4` (its channels_last (B, Cout, Ho, 1) view) hold
+    the result; `dst` (B * Ho, Cout), when given, is written instead (the interior of the next buffer).
+    """
+
+    def __init__(self, conv: tuple, src: Tensor, dst: Tensor | None = None):
+        w, b, k, pad, stride = conv
+        B, hp, C = src.shape  # noqa: N806
+        ho = (hp - k) // stride + 1
+        self.w, self.b, self.pad = w, b, pad
+        if k == 1 and stride == 1:  # pad is 0: the input is already the (B * H, Cin) matrix
+            self.cols, self.im2col = src.view(B * hp, C), None
+        else:
+            self.cols = src.new_empty(B * ho, k * C)
+            windows = src.as_strided(
+                (B, ho, k * C), (hp * C, stride * C, 1)
+            )  # row i: input rows i*s .. i*s + k - 1
+            self.im2col = (self.cols.view(B, ho, k * C), windows)
+        cout = w.shape[1]
+        self.out = dst if dst is not None else src.new_empty(B * ho, cout)
+        self.out4 = self.out.as_strided((B, cout, ho, 1), (ho * cout, 1, cout, cout))
+        self.copy_to: tuple[Tensor, Tensor] | None = None  # (destination, source) copied after the product
+
+    def center(self, c_in: int) -> Tensor:
+        """The centre tap of the im2col matrix: the unpadded input (B * H, Cin) (stride-1 convs)."""
+        return self.cols[:, self.pad * c_in : (self.pad + 1) * c_in] if self.im2col is not None else self.cols
+
+    def __call__(self) -> Tensor:
+        if self.im2col is not None:
+            self.im2col[0].copy_(self.im2col[1])
+        torch.addmm(self.b, self.cols, self.w, out=self.out)
+        return self.out4
+
+
+class _ResRun:
+    """A `FiLMResBlock1d` of a fixed pass: reads its zero-bordered input buffer, writes its own output buffer.
+
+    The output (B, H + 2 out_pad, C) is bordered for the conv that reads it next (0: nothing pads it).
+    """
+
+    def __init__(self, res: tuple, src: Tensor, src_pad: int, out_pad: int):
+        (c1, self.gn1), (c2, self.gn2), skip = res
+        B, hp, c_in = src.shape  # noqa: N806
+        H, C = hp - 2 * src_pad, c1[0].shape[1]  # noqa: N806
+        self.conv1 = _ConvRun(c1, src)
+        self.mid = src.new_zeros(B, H + 2 * c2[3], C)
+        self.mid4 = _interior4(self.mid, c2[3])
+        self.conv2 = _ConvRun(c2, self.mid)
+        if skip is not None:  # a 1x1 conv of the block input: the centre tap of conv1's im2col matrix
+            self.skip = (skip[1], self.conv1.center(c_in), skip[0], src.new_empty(B * H, C))
+            self.skip4 = self.skip[3].as_strided((B, C, H, 1), (H * C, 1, C, C))
+        else:
+            self.skip, self.skip4 = None, _interior4(src, src_pad)
+        self.out = src.new_zeros(B, H + 2 * out_pad, C)
+        self.out3 = self.out[:, out_pad : out_pad + H]  # (B, H, C)
+        self.out4 = _interior4(self.out, out_pad)
+
+    def __call__(self, film: tuple[Tensor | None, Tensor]) -> None:
+        groups, weight, bias, eps = self.gn1
+        h = F.mish(
+            torch.group_norm(self.conv1(), groups, weight, bias, eps, False), inplace=True
+        )  # (B, C, H, 1)
+        s1p, shift = film
+        if s1p is not None:
+            torch.addcmul(shift, h, s1p, out=self.mid4)
+        else:
+            torch.add(h, shift, out=self.mid4)
+        groups, weight, bias, eps = self.gn2
+        h = F.mish(torch.group_norm(self.conv2(), groups, weight, bias, eps, False), inplace=True)
+        if self.skip is not None:
+            b, x, w, out = self.skip
+            torch.addmm(b, x, w, out=out)
+        torch.add(h, self.skip4, out=self.out4)
+
+
+class _UnetPass:
+    """The U-Net pass for one (B, H, dtype, device): every buffer and view built once, then a fixed op sequence.
+
+    Activations are channels-last: (B, H, C) buffers with a zero border where a conv reads them, viewed as
+    channels_last (B, C, H, 1) for GroupNorm / FiLM / residual ops that write straight into the next buffer.
+    """
+
+    def __init__(self, plan: "UnetInferencePlan", like: Tensor):
+        B, H, A = like.shape  # noqa: N806
+        p0 = plan.downs[0][0][0][3]
+        self.x_buf = like.new_zeros(B, H + 2 * p0, A)
+        self.x3 = self.x_buf[:, p0 : p0 + H]
+        final_pad = plan.final_block[0][3]
+        src, src_pad, self.downs, levels = self.x_buf, p0, [], []
+        for i, (res, down) in enumerate(zip(plan.downs, plan.down_samples, strict=True)):
+            last = i == len(plan.downs) - 1
+            out_pad = down[3] if down is not None else (final_pad if last and not plan.ups else 0)
+            block = _ResRun(res, src, src_pad, out_pad)
+            levels.append(block)
+            down_run = None
+            if down is not None:
+                src_pad = plan.downs[i + 1][0][0][3]
+                h_low, c = block.out3.shape[1] // 2, block.out3.shape[2]
+                src = like.new_zeros(B, h_low + 2 * src_pad, c)
+                # batch 1: the downsampling conv writes straight into the next block's bordered input
+                dst = src[0, src_pad : src_pad + h_low] if B == 1 else None
+                down_run = _ConvRun(down, block.out, dst)
+                if B > 1:  # (B * Ho, C) rows are not one matrix inside the bordered buffer: copy them in
+                    down_run.copy_to = (src[:, src_pad : src_pad + h_low], down_run.out.view(B, h_low, c))
+            self.downs.append((block, down_run))
+        levels.pop()  # the deepest level's output feeds the first up block directly
+        deep, self.ups = self.downs[-1][0], []
+        for j, res in enumerate(plan.ups):
+            skip = levels.pop()
+            hd, cd = deep.out3.shape[1:]
+            pad = res[0][0][3]
+            cat = like.new_zeros(B, 2 * hd + 2 * pad, cd + skip.out3.shape[2])
+            inner = cat[:, pad : pad + 2 * hd]
+            fills = (
+                (inner[..., :cd].view(B, hd, 2, cd), deep.out3[:, :, None]),
+                (inner[..., cd:], skip.out3),
+            )
+            out_pad = final_pad if j == len(plan.ups) - 1 else 0
+            deep = _ResRun(res, cat, pad, out_pad)
+            self.ups.append((fills, deep))
+        self.final = _ConvRun(plan.final_block[0], deep.out)
+        self.final_gn, (self.out_w, self.out_b) = plan.final_block[1], plan.final_conv[:2]
+        self.shape = (B, H, A)
+
+    def __call__(self, x: Tensor, films: list[tuple[Tensor | None, Tensor]]) -> Tensor:
+        """x (B, H, A), one step's FiLM parameters -> (B, H, A) (a new tensor)."""
+        self.x3.copy_(x)
+        it = iter(films)
+        for block, down in self.downs:
+            block(next(it))
+            if down is not None:
+                down()
+                if down.copy_to is not None:
+                    down.copy_to[0].copy_(down.copy_to[1])
+        for fills, block in self.ups:
+            for dst, src in fills:  # [nearest-neighbour upsampled deeper output, skip] along channels
+                dst.copy_(src)
+            block(next(it))
+        groups, weight, bias, eps = self.final_gn
+        h = F.mish(
+            torch.group_norm(self.final(), groups, weight, bias, eps, False), inplace=True
+        )  # (B, C, H, 1)
+        B, H, A = self.shape  # noqa: N806
+        return torch.addmm(self.out_b, h.permute(0, 2, 3, 1).reshape(B * H, -1), self.out_w).view(B, H, A)
+
+
+class UnetInferencePlan:
+    """`ConditionalUnet1d` at inference with its weights laid out once: the same function, far fewer ops.
+
+    At batch 1 on a CPU one U-Net pass is ~2 M multiply-adds wrapped in a few hundred microseconds of dispatch:
+    `conv1d` on length-8 sequences goes through unsqueeze and `slow_conv2d` (allocations, bias copies); at batch > 1
+    through oneDNN, slower per sample than batch 1. Here activations stay channels-last (B, H, C): every conv is an
+    im2col copy plus one `addmm` ((B * Ho, k * Cin) @ (k * Cin, Cout)) into a preallocated buffer, GroupNorm and
+    Mish run on channels_last views of it, and FiLM / residual ops write straight into the zero-bordered buffer the
+    next conv reads (`_UnetPass`: every buffer and view built once per batch shape, no padding copies, no per-pass
+    allocation but GroupNorm's output). The FiLM parameters of all denoising steps come from one product (the
+    step-embedding half of FiLM's linear layer is cached per timestep tuple: the DDIM timesteps are fixed).
+    `ConditionalUnet1d.denoise` stays the reference (training; tests check the two agree).
+
+    A plan is a snapshot of the weights: `fresh()` is False once any weight changed in place or moved (an
+    optimizer step, an EMA update, a state-dict load, `.to()`), and `RhDiffusionPolicy` then builds a new one
+    (and drops it at `reset()`). Not thread-safe (the buffers are shared), like the policy's observation history.
+    """
+
+    def __init__(self, unet: "ConditionalUnet1d"):
+        self.tensors = [*unet.parameters(), *unet.buffers()]
+        self.key = self._key()
+        self.downs = [self._res(b) for b in unet.downs]
+        self.down_samples = [self._conv(d) if isinstance(d, nn.Conv1d) else None for d in unet.down_samples]
+        self.ups = [self._res(b) for b in unet.ups]
+        self.final_block = self._block(unet.final[0])
+        self.final_conv = self._conv(unet.final[1])
+        # FiLM = Linear(Mish([emb(t), cond])) = Mish(emb(t)) @ We^T + Mish(cond) @ Wc^T + b
+        linear, de = unet.film[1], unet.step_emb.dim
+        self.step_emb = unet.step_emb
+        self.film_w_emb = linear.weight.detach()[:, :de].t().contiguous()  # (De, F)
+        self.film_w_cond = linear.weight.detach()[:, de:].t().contiguous()  # (Dc, F)
+        self.film_b = linear.bias.detach()
+        self.film_sizes = unet.film_sizes
+        self.film_scale = [b.film_scale for b in (*unet.downs, *unet.ups)]
+        one = torch.zeros(sum(self.film_sizes), dtype=linear.weight.dtype, device=linear.weight.device)
+        offset = 0
+        for size, scale in zip(self.film_sizes, self.film_scale, strict=True):
+            if scale:
+                one[offset : offset + size // 2] = 1.0  # FiLM multiplies by 1 + scale
+            offset += size
+        self.scale_one = one  # (F,)
+        self._emb: dict[tuple[int, ...], Tensor] = {}
+        self._passes: dict[tuple, _UnetPass] = {}  # (x shape, dtype, device) -> its buffers and views
+
+    def _key(self) -> list[tuple[int, int]]:
+        return [(t.data_ptr(), t._version) for t in self.tensors]
+
+    def fresh(self) -> bool:
+        """True while every weight is the one the plan was built from (same storage, no in-place change since)."""
+        return self._key() == self.key
+
+    @staticmethod
+    def _conv(conv: nn.Conv1d) -> tuple[Tensor, Tensor, int, int, int]:
+        w = conv.weight.detach()  # (Cout, Cin, k)
+        w_cols = w.permute(2, 1, 0).reshape(-1, w.shape[0]).contiguous()  # (k * Cin, Cout)
+        return w_cols, conv.bias.detach(), w.shape[2], conv.padding[0], conv.stride[0]
+
+    @classmethod
+    def _block(cls, block: "Conv1dBlock"):
+        conv, gn = block[0], block[1]
+        return cls._conv(conv), (gn.num_groups, gn.weight.detach(), gn.bias.detach(), gn.eps)
+
+    @classmethod
+    def _res(cls, res: "FiLMResBlock1d"):
+        skip = cls._conv(res.skip) if isinstance(res.skip, nn.Conv1d) else None
+        return cls._block(res.block1), cls._block(res.block2), skip
+
+    def films(self, timesteps: tuple[int, ...], cond: Tensor) -> list[list[tuple[Tensor | None, Tensor]]]:
+        """FiLM (1 + scale, bias) per denoising step and block, each (B, C, 1, 1), from cond (B, Dc)."""
+        emb = self._emb.get(timesteps)
+        if emb is None:
+            t = torch.tensor(timesteps, device=cond.device)
+            emb = self._emb[timesteps] = F.mish(self.step_emb(t)) @ self.film_w_emb  # (S, F)
+        f = torch.addmm(self.film_b, F.mish(cond), self.film_w_cond)  # (B, F)
+        f = (emb[:, None] + f[None] + self.scale_one)[..., None, None]  # (S, B, F, 1, 1)
+        per_block = []
+        for part, scale in zip(f.split(self.film_sizes, dim=2), self.film_scale, strict=True):
+            if scale:
+                s1p, bias = part.chunk(2, dim=2)
+                per_block.append(list(zip(s1p.unbind(0), bias.unbind(0), strict=True)))
+            else:
+                per_block.append([(None, b) for b in part.unbind(0)])
+        return [list(step) for step in zip(*per_block, strict=True)]  # [S][blocks]
+
+    def denoise(self, x: Tensor, films: list[tuple[Tensor | None, Tensor]]) -> Tensor:
+        """x (B, H, A), one step's `films` -> (B, H, A), equal to `ConditionalUnet1d.denoise` up to rounding."""
+        key = (x.shape, x.dtype, x.device)
+        run = self._passes.get(key)
+        if run is None:
+            run = self._passes[key] = _UnetPass(self, x)
+        return run(x, films)
+
+
 class TransformerDenoiser(nn.Module):
     """Small pre-norm transformer denoiser: x (B, H, A), t (B,), cond (B, Dc) -> (B, H, A).
 
@@ -430,6 +678,9 @@ class RhDiffusionPolicy(PreTrainedPolicy):
 
     config_class = RhDiffusionConfig
     name = "rh_diffusion"
+    #: Sample with `UnetInferencePlan` and the precomputed DDIM step (True), or with the reference modules
+    #: (`ConditionalUnet1d.denoise`, `_ddim_step`); both compute the same chunk up to float rounding (tested).
+    fast_sampling: bool = True
 
     def __init__(self, config: RhDiffusionConfig, **kwargs):
         """`kwargs` (`dataset_stats`, `dataset_meta` from `make_policy`) are unused: normalization is in the processors."""
@@ -460,6 +711,8 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             )
         else:
             self.sample_scheduler = DDPMScheduler(**common, **clip, timestep_spacing="trailing")
+        self._unet_plans: dict[int, UnetInferencePlan] = {}  # id(denoiser) -> plan (see `_unet_plan`)
+        self._ddim_cache = None  # (num_inference_steps, timesteps, coefficients), see `_ddim_table`
         self.reset()
 
     # -- LeRobot hooks ---------------------------------------------------------------------------------------
@@ -513,6 +766,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         self._pos = 0  # index in _chunk of the next action to run
         self._end = 0  # index in _chunk where this plan's executed actions end
         self._ensembler = TemporalEnsembler(self.config.horizon, self.config.temporal_ensemble_coeff)
+        self._unet_plans.clear()  # rebuilt from the current weights at the first sample (cheap, once an episode)
 
     def planned_actions(self) -> Tensor | None:
         """The current plan's actions from the next step on, (B, H - executed, A), or None (no plan yet).
@@ -579,7 +833,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         Returns: (B, H, A).
         """
         net = self.inference_model
-        cond = net.encoder(obs)  # (B, Dc)
+        cond = net.encoder(obs)  # (B, Dc): once per chunk, not per denoising step
         B = cond.shape[0]  # noqa: N806
         H, A = self.config.horizon, self.config.action_feature.shape[0]  # noqa: N806
         device, dtype = cond.device, cond.dtype
@@ -587,12 +841,21 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             noise = torch.randn((B, H, A), generator=generator)
         x = noise.to(device=device, dtype=dtype)  # (B, H, A)
         sched = self.sample_scheduler
-        sched.set_timesteps(self.config.num_inference_steps)
-        timesteps = [int(t) for t in sched.timesteps]
-        acp = sched.alphas_cumprod
+        ddim = self.config.sampler == "ddim"
+        if ddim and self.fast_sampling:  # timesteps and per-step coefficients computed once per step count
+            timesteps, coeffs = self._ddim_table()
+        else:  # diffusers' multistep / stochastic samplers keep state: reset it every chunk (and the reference)
+            sched.set_timesteps(self.config.num_inference_steps)
+            timesteps = tuple(int(t) for t in sched.timesteps)
+            acp = sched.alphas_cumprod
+            coeffs = [(float(acp[t]) ** 0.5, (1 - float(acp[t])) ** 0.5) for t in timesteps]
         den = net.denoiser
+        fast = self.fast_sampling and isinstance(den, ConditionalUnet1d)
         films = None
-        if isinstance(den, ConditionalUnet1d):  # FiLM does not depend on x: one call for all steps
+        if fast:
+            plan = self._unet_plan(den)
+            films = plan.films(timesteps, cond)  # [S][blocks] FiLM parameters, all steps in one product
+        elif isinstance(den, ConditionalUnet1d):  # reference; FiLM is independent of x: one call, all steps
             t_all = torch.tensor(timesteps, device=device).repeat_interleave(B)  # (S * B,)
             films = den.film_params(t_all, cond.repeat(len(timesteps), 1)).view(len(timesteps), B, -1)
         if known is not None:
@@ -600,15 +863,17 @@ class RhDiffusionPolicy(PreTrainedPolicy):
             w = weights.to(device=device, dtype=dtype)[None, :, None]  # (1, H, 1)
         for k, t in enumerate(timesteps):
             if known is not None:  # RePaint-style replacement at the current noise level
-                a_t = float(acp[t])
+                sa_t, sb_t = coeffs[k][:2]  # sqrt(alpha_bar_t), sqrt(1 - alpha_bar_t)
                 eps = torch.randn((B, H, A), generator=generator).to(x)
-                x = torch.lerp(x, a_t**0.5 * known + (1 - a_t) ** 0.5 * eps, w)
-            if films is not None:
+                x = torch.lerp(x, sa_t * known + sb_t * eps, w)
+            if fast:
+                out = plan.denoise(x, films[k])  # (B, H, A)
+            elif films is not None:
                 out = den.denoise(x, films[k])  # (B, H, A)
             else:
                 out = den(x, torch.full((B,), t, dtype=torch.long, device=device), cond)  # (B, H, A)
-            if self.config.sampler == "ddim":
-                x = self._ddim_step(out, t, x)
+            if ddim:
+                x = self._ddim_fast(out, x, *coeffs[k]) if self.fast_sampling else self._ddim_step(out, t, x)
             else:
                 x = sched.step(out, t, x, generator=generator).prev_sample
         if self.config.clip_sample:
@@ -619,6 +884,46 @@ class RhDiffusionPolicy(PreTrainedPolicy):
                 w == 1, known, torch.lerp(x, known, w)
             )  # w == 1 keeps the committed prefix exactly
         return x
+
+    def _unet_plan(self, unet: ConditionalUnet1d) -> UnetInferencePlan:
+        """The cached `UnetInferencePlan` of `unet`, rebuilt when any of its weights changed since it was made."""
+        plan = self._unet_plans.get(id(unet))
+        if plan is None or not plan.fresh():
+            plan = self._unet_plans[id(unet)] = UnetInferencePlan(unet)
+        return plan
+
+    def _ddim_table(self) -> tuple[tuple[int, ...], list[tuple[float, float, float, float]]]:
+        """DDIM timesteps and (sqrt a_t, sqrt(1 - a_t), sqrt a_prev, sqrt(1 - a_prev)) per step, cached per step count.
+
+        a = the sample scheduler's alphas_cumprod; a_prev of the last step is its final_alpha_cumprod. The same
+        floats `_ddim_step` computes per call.
+        """
+        n = self.config.num_inference_steps
+        if self._ddim_cache is None or self._ddim_cache[0] != n:
+            sched = self.sample_scheduler
+            sched.set_timesteps(n)
+            timesteps = tuple(int(t) for t in sched.timesteps)
+            step = sched.config.num_train_timesteps // sched.num_inference_steps
+            acp = sched.alphas_cumprod
+            coeffs = []
+            for t in timesteps:
+                a_t = acp[t].item()
+                a_prev = acp[t - step].item() if t - step >= 0 else float(sched.final_alpha_cumprod)
+                coeffs.append((a_t**0.5, (1 - a_t) ** 0.5, a_prev**0.5, (1 - a_prev) ** 0.5))
+            self._ddim_cache = (n, timesteps, coeffs)
+        return self._ddim_cache[1], self._ddim_cache[2]
+
+    def _ddim_fast(
+        self, out: Tensor, x: Tensor, sa_t: float, sb_t: float, sa_prev: float, sb_prev: float
+    ) -> Tensor:
+        """`_ddim_step` with its coefficients precomputed (`_ddim_table`) and in-place arithmetic on fresh tensors."""
+        if self.config.prediction_type == "epsilon":
+            eps, x0 = out, torch.add(x, out, alpha=-sb_t).div_(sa_t)
+        else:
+            x0, eps = out, torch.add(x, out, alpha=-sa_t).div_(sb_t)
+        if self.config.clip_sample:
+            x0 = x0.clamp(-self.config.clip_sample_range, self.config.clip_sample_range)
+        return eps.mul(sb_prev).add_(x0, alpha=sa_prev)
 
     def _ddim_step(self, out: Tensor, t: int, x: Tensor) -> Tensor:
         """Deterministic DDIM update (eta = 0), the same arithmetic as `DDIMScheduler.step` without its overhead.
@@ -769,12 +1074,11 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         elif self._end - self._pos == d:
             left = self._chunk[:, self._pos :]  # (B, H - pos, A): unexecuted tail, first d committed
             overlap = left.shape[1] if c.execution_mode == "inpainting" else d
-            known = F.pad(left, (0, 0, 0, c.horizon - left.shape[1]))  # (B, H, A)
-            w = inpaint_weights(c.horizon, d, overlap, c.inpaint_weight, c.inpaint_decay)
-            use_known = overlap > 0
-            self._chunk = self.sample(
-                obs, g, known=known if use_known else None, weights=w if use_known else None
-            )
+            known = w = None  # receding horizon with d = 0 (the default, Ta = 1 included): nothing to keep
+            if overlap > 0:
+                known = F.pad(left, (0, 0, 0, c.horizon - left.shape[1]))  # (B, H, A)
+                w = inpaint_weights(c.horizon, d, overlap, c.inpaint_weight, c.inpaint_decay)
+            self._chunk = self.sample(obs, g, known=known, weights=w)
             self._pos, self._end = 0, d + ta
         action = self._chunk[:, self._pos]  # (B, A)
         self._pos += 1
