@@ -19,6 +19,7 @@ if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
 
 import gymnasium as gym
 
+from lerobot_env_embodied import metaworld as _metaworld
 from lerobot_env_embodied.configs import (
     PACKAGE_NAME,
     TASK_DIMS,
@@ -35,6 +36,7 @@ from lerobot_env_embodied.fetch import (
     split_fetch_obs,
 )
 from lerobot_env_embodied.floor import do_nothing_floor
+from lerobot_env_embodied.metaworld import EmbodiedMetaworldEnv
 from lerobot_env_embodied.obstacle import (
     OBSTACLE_TASK_DESCRIPTIONS,
     ObstacleTaskEnv,
@@ -65,6 +67,7 @@ def _register_gym_ids() -> None:
 
 
 _register_gym_ids()
+_metaworld.register_gym_ids()
 
 
 def expert_action(env: gym.Env):
@@ -77,6 +80,7 @@ __all__ = [
     "TASKS",
     "TASK_DESCRIPTIONS",
     "TASK_DIMS",
+    "EmbodiedMetaworldEnv",
     "FetchEnv",
     "FetchTaskEnv",
     "ObstacleEnv",
