@@ -12,7 +12,11 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-SUITE_ENV_TYPES = ("fetch", "obstacle")  # env types with a known do-nothing floor (ours)
+SUITE_ENV_TYPES = (
+    "fetch",
+    "obstacle",
+    "embodied_metaworld",
+)  # env types with a known do-nothing floor (ours)
 
 
 def floor_summary(successes: Sequence[bool], floor: Sequence[bool]) -> str:

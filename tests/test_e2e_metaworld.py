@@ -1,0 +1,85 @@
+"""End to end on Meta-World (``env=embodied_metaworld``): record the scripted expert from pixels at a tiny image size,
+train a tiny policy two steps through ``lerobot train``, evaluate one episode through ``lerobot eval`` and through
+LeRobot's own ``lerobot-eval`` (plugin discovery)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BIN = Path(sys.executable).parent
+ENV = ["env=embodied_metaworld", "env.task=push-v3", "env.obs_type=pixels_agent_pos"]
+SIZE = ["env.observation_height=16", "env.observation_width=16"]
+
+
+def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, (
+        f"{' '.join(cmd)}\nSTDOUT\n{proc.stdout[-3000:]}\nSTDERR\n{proc.stderr[-3000:]}"
+    )
+    return proc
+
+
+@pytest.fixture(scope="module")
+def metaworld_run(tmp_path_factory) -> Path:
+    """A folder with ``data`` (2 expert episodes, seeds 0-1) and ``train`` (a tiny mlp trained 2 steps)."""
+    work = tmp_path_factory.mktemp("metaworld")
+    _run(
+        [str(BIN / "lerobot"), "record-demos", *ENV, *SIZE, "episodes=2", "repo_id=local/mw_push",
+         f"root={work / 'data'}", "seed=0"],
+        cwd=work,
+    )  # fmt: skip
+    _run(
+        [str(BIN / "lerobot"), "train", "policy=mlp", "policy.device=cpu", "dataset.repo_id=local/mw_push",
+         f"dataset.root={work / 'data'}", "steps=2", "batch_size=8", "num_workers=0",
+         f"output_dir={work / 'train'}"],
+        cwd=work,
+    )  # fmt: skip
+    return work
+
+
+def test_record_demos_writes_the_expert_with_image_state_and_instruction(metaworld_run):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    ds = LeRobotDataset("local/mw_push", root=metaworld_run / "data")
+    assert ds.num_episodes == 2
+    assert ds.features["observation.image"]["shape"] == (16, 16, 3)
+    assert ds.features["observation.state"]["shape"] == (4,)
+    assert ds.features["observation.environment_state"]["shape"] == (39,)
+    assert ds[0]["task"] == "Push the puck to a goal"
+    success = np.concatenate([np.asarray(s).reshape(-1) for s in ds.hf_dataset["next.success"]])
+    assert success.sum() >= 2  # the expert solved both episodes (an episode ends at success)
+
+
+@pytest.mark.parametrize(
+    "front_door",
+    [
+        True,
+        pytest.param(False, marks=pytest.mark.slow),
+    ],  # LeRobot's own script: the same env, one more start-up
+    ids=["lerobot_eval", "lerobot-eval"],
+)
+def test_eval_scores_the_checkpoint_on_metaworld(metaworld_run, tmp_path, front_door):
+    ckpt = metaworld_run / "train" / "checkpoints" / "last" / "pretrained_model"
+    out = tmp_path / "eval"
+    if front_door:
+        cmd = [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", *ENV, *SIZE, "env.episode_length=10",
+               "eval.n_episodes=1", "eval.batch_size=1", "seed=1000", f"output_dir={out}"]  # fmt: skip
+    else:
+        cmd = [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--env.type=embodied_metaworld",
+               "--env.task=push-v3", "--env.obs_type=pixels_agent_pos", "--env.observation_height=16",
+               "--env.observation_width=16", "--env.episode_length=10", "--eval.n_episodes=1",
+               "--eval.batch_size=1", "--eval.use_async_envs=false", "--seed=1000",
+               f"--output_dir={out}"]  # fmt: skip
+    proc = _run(cmd, cwd=tmp_path)
+    info = json.loads((out / "eval_info.json").read_text())
+    assert len(info["per_task"][0]["metrics"]["successes"]) == 1
+    if front_door:
+        assert "floor" in proc.stdout + proc.stderr
