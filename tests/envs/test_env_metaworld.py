@@ -124,3 +124,28 @@ def test_pixels_at_the_chosen_size_and_render_quality():
         finally:
             env.close()
     assert np.abs(frames["fast"] - frames["lerobot"]).mean() > 0.1  # shadows / anti-aliasing change the frame
+
+
+def test_lerobots_own_metaworld_env_gets_the_same_expert():
+    """``--env.type=metaworld`` (LeRobot's, built only through create_envs) gets an expert through the adapter that
+    rebuilds the 39-dim observation without side effects: equal to our env's, step by step."""
+    from lerobot.envs.configs import MetaworldEnv as LeRobotMetaworldConfig
+    from lerobot_env_embodied.single_env import make_single_env
+
+    theirs = make_single_env(LeRobotMetaworldConfig(task="metaworld-push-v3"))
+    _, ours = _make(task="push-v3")
+    try:
+        assert isinstance(theirs.unwrapped, MetaworldEnv) and not isinstance(
+            theirs.unwrapped, type(ours.unwrapped)
+        )
+        theirs.reset(seed=1000)
+        obs, _ = ours.reset(seed=1000)
+        for _ in range(4):
+            np.testing.assert_allclose(theirs.adapter.observation(), obs["environment_state"], atol=1e-5)
+            action = theirs.expert_action()
+            np.testing.assert_allclose(action, ours.unwrapped.expert_action(), atol=1e-6)
+            theirs.step(action)
+            obs, *_ = ours.step(action)
+    finally:
+        theirs.close()
+        ours.close()

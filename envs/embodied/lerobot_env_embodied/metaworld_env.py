@@ -107,3 +107,42 @@ class MetaworldExpertEnv(MetaworldEnv):
         """Meta-World's scripted policy's action (4,) float32 in [-1, 1] for the current state (no side effect)."""
         action = self.expert_policy.get_action(self.last_observation())
         return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
+
+
+class LeRobotMetaworldExpert:
+    """``expert_action()`` for LeRobot's own ``MetaworldEnv`` (``--env.type=metaworld``), which has none.
+
+    LeRobot's env returns only the image and the 4-dim hand state; Meta-World's scripted policies read the 39-dim
+    observation (current frame, previous frame, goal). This adapter rebuilds it from the raw env without stepping or
+    resetting anything: the current frame from ``_get_curr_obs_combined_no_goal()``, the goal from
+    ``_get_pos_goal()``, and the previous frame as it remembered it before the last step (at reset Meta-World repeats
+    the first frame). Call :meth:`before_step` before every ``env.step`` and :meth:`after_reset` after every reset.
+    """
+
+    def __init__(self, env: MetaworldEnv):
+        self.env = env
+        self._prev: np.ndarray | None = None  # (18,) the frame before the current one
+
+    def _raw(self):
+        self.env._ensure_env()
+        return self.env._env
+
+    def after_reset(self) -> None:
+        """Remember the first frame as its own predecessor (what Meta-World's reset does)."""
+        self._prev = self._raw()._get_curr_obs_combined_no_goal().copy()
+
+    def before_step(self) -> None:
+        """Remember the current frame: after the step it is the previous one."""
+        self._prev = self._raw()._get_curr_obs_combined_no_goal().copy()
+
+    def observation(self) -> np.ndarray:
+        """The 39-dim observation (float64) the raw env returned last."""
+        if self._prev is None:
+            raise RuntimeError("Call after_reset() after the env's reset before asking the expert.")
+        raw = self._raw()
+        return np.hstack((raw._get_curr_obs_combined_no_goal(), self._prev, raw._get_pos_goal()))
+
+    def expert_action(self) -> np.ndarray:
+        """Meta-World's scripted policy's action (4,) float32 in [-1, 1] for the current state."""
+        action = self.env.expert_policy.get_action(self.observation())
+        return np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0)
