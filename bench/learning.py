@@ -53,6 +53,7 @@ from _common import (  # the bench folder (not a package)
     train,
     write_results_block,
 )
+from lerobot_env_embodied.metaworld import BENCHMARK_TASKS as METAWORLD_TASKS  # experts 50/50 on seeds 0-49
 
 BENCH = Path(__file__).resolve().parent
 RESULTS = BENCH / "RESULTS.md"
@@ -80,6 +81,12 @@ TASKS: dict[str, Task] = {
                                   "env.observation_height=64", "env.observation_width=64")),
     "Obstacle-v0": Task(("env=obstacle", "env.task=Obstacle-v0")),
     "FetchReach-v4": Task(("env=fetch", "env.task=FetchReach-v4")),
+    # Meta-World (LeRobot's MetaworldEnv, Meta-World's scripted experts): 50 demos from state (the 39-dim
+    # environment_state), 10 from an 84 px camera + agent_pos (DP3's Diffusion Policy protocol: 10 demos, 84x84).
+    **{f"metaworld-{t}": Task(("env=embodied_metaworld", f"env.task={t}"), demos=50) for t in METAWORLD_TASKS},
+    **{f"metaworld-{t}-pixels": Task(("env=embodied_metaworld", f"env.task={t}", "env.obs_type=pixels_agent_pos",
+                                      "env.observation_height=84", "env.observation_width=84"), demos=10)
+       for t in METAWORLD_TASKS},
 }  # fmt: skip
 DEFAULT_TASKS = ["FetchPush-v4", "FetchPickAndPlace-v4", "FetchReach-v4-pixels", "Obstacle-v0"]
 POLICIES: dict[str, list[str]] = {
