@@ -26,7 +26,7 @@ def tiny_run(out, **overrides):
     from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
 
-    from lerobot_embodied.dagger.loop import DaggerRunConfig
+    from lerobot_embodied.dagger.config import DaggerRunConfig
 
     kwargs = {
         "env": FetchEnv(task="FetchReach-v4"),
@@ -47,7 +47,7 @@ def tiny_run(out, **overrides):
 
 def spawn(args: list[str], pause: str | None = None):
     """Start ``python args...`` in its own process group, stdin/stdout piped (text), 1 torch thread; with ``pause``,
-    the writer's ``LEROBOT_DAGGER_PAUSE`` hook stops it at that stage (see ``aggregate.pause_point``)."""
+    the writer's ``LEROBOT_DAGGER_PAUSE`` hook stops it at that stage (see ``lerobot_embodied.durable.pause_point``)."""
     import os
     import subprocess
     import sys
