@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 from lerobot.envs.configs import EnvConfig
+from lerobot.utils.constants import OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
 from lerobot_embodied.args import CliError
 from lerobot_embodied.durable import check_replaceable, remove_abandoned, swap_in, work_name
@@ -96,6 +97,26 @@ def dataset_features(env_cfg) -> dict[str, dict]:
     return feats
 
 
+#: LeRobot's own names for raw env keys (``envs/utils.py::preprocess_observation``), used where a config's
+#: ``features_map`` does not name the key its env returns.
+LEROBOT_RAW_KEYS: dict[str, str] = {
+    "pixels": OBS_IMAGE,
+    "agent_pos": OBS_STATE,
+    "environment_state": OBS_ENV_STATE,
+}
+
+
+def build_env(env_cfg):
+    """One env of ``env_cfg`` with its expert (:func:`lerobot_env_embodied.single_env.make_single_env`), or a
+    one-line CliError when the env cannot be built here."""
+    from lerobot_env_embodied.single_env import make_single_env
+
+    try:
+        return make_single_env(env_cfg)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+
+
 def frame_from_obs(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
     """Map one raw env observation to dataset keys (numpy arrays; images (Hi, Wi, 3) uint8).
 
@@ -106,7 +127,8 @@ def frame_from_obs(obs: dict, env_cfg, feats: dict[str, dict]) -> dict:
     """
     frame = {}
     for raw_key, value in obs.items():
-        key = env_cfg.features_map.get(raw_key)
+        # an env config that maps only its own names (LeRobot's metaworld: "pixels/top") gets LeRobot's defaults
+        key = env_cfg.features_map.get(raw_key) or LEROBOT_RAW_KEYS.get(raw_key)
         if key is None or key not in feats:
             continue
         frame[key] = np.asarray(value, dtype=np.uint8 if feats[key]["dtype"] == "image" else np.float32)
@@ -136,7 +158,6 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         CliError: on bad options (an invalid ``repo_id``, episodes < 1, negative noise, an existing root without
             overwrite=true, overwrite=true on a root that is not a dataset, an env without ``expert_action()``).
     """
-    import gymnasium as gym
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from lerobot.utils.constants import ACTION, HF_LEROBOT_HOME
     from tqdm import tqdm
@@ -165,7 +186,7 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
 
     env_cfg = cfg.env
     feats = dataset_features(env_cfg)
-    env = gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs)
+    env = build_env(env_cfg)
     try:
         expert = env.get_wrapper_attr("expert_action")
     except AttributeError as e:

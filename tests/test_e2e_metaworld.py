@@ -1,4 +1,5 @@
-"""End to end on Meta-World (``env=embodied_metaworld``): record the scripted expert from pixels at a tiny image size,
+"""End to end on Meta-World (``env=embodied_metaworld``): record the scripted expert from pixels at a tiny image size
+(record-demos' own writer, in process),
 train a tiny policy two steps through ``lerobot train``, evaluate one episode through ``lerobot eval`` and through
 LeRobot's own ``lerobot-eval`` (plugin discovery)."""
 
@@ -30,12 +31,15 @@ def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
 @pytest.fixture(scope="module")
 def metaworld_run(tmp_path_factory) -> Path:
     """A folder with ``data`` (2 expert episodes, seeds 0-1) and ``train`` (a tiny mlp trained 2 steps)."""
+    from lerobot_env_embodied import EmbodiedMetaworldEnv
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
     work = tmp_path_factory.mktemp("metaworld")
-    _run(
-        [str(BIN / "lerobot"), "record-demos", *ENV, *SIZE, "episodes=2", "repo_id=local/mw_push",
-         f"root={work / 'data'}", "seed=0"],
-        cwd=work,
-    )  # fmt: skip
+    env_cfg = EmbodiedMetaworldEnv(
+        task="push-v3", obs_type="pixels_agent_pos", observation_height=16, observation_width=16
+    )
+    record_demos(RecordDemosConfig(env=env_cfg, episodes=2, repo_id="local/mw_push", root=str(work / "data")))
     _run(
         [str(BIN / "lerobot"), "train", "policy=mlp", "policy.device=cpu", "dataset.repo_id=local/mw_push",
          f"dataset.root={work / 'data'}", "steps=2", "batch_size=8", "num_workers=0",
@@ -83,3 +87,34 @@ def test_eval_scores_the_checkpoint_on_metaworld(metaworld_run, tmp_path, front_
     assert len(info["per_task"][0]["metrics"]["successes"]) == 1
     if front_door:
         assert "floor" in proc.stdout + proc.stderr
+
+
+def test_lerobots_metaworld_config_maps_the_image_it_returns():
+    """LeRobot's ``metaworld`` config names ``pixels/top`` while its env returns ``pixels``: record-demos maps the
+    returned key with LeRobot's own default name (``observation.image``)."""
+    from lerobot.envs.configs import MetaworldEnv as LeRobotMetaworldConfig
+
+    from lerobot_embodied.record import dataset_features, frame_from_obs
+
+    cfg = LeRobotMetaworldConfig(task="metaworld-push-v3")
+    feats = dataset_features(cfg)
+    assert feats["observation.image"]["shape"] == (480, 480, 3)
+    obs = {"pixels": np.zeros((480, 480, 3), np.uint8), "agent_pos": np.arange(4, dtype=np.float64)}
+    frame = frame_from_obs(obs, cfg, feats)
+    assert set(frame) == {"observation.image", "observation.state"}
+    assert frame["observation.image"].dtype == np.uint8 and frame["observation.state"].dtype == np.float32
+
+
+@pytest.mark.slow  # LeRobot's env renders 480x480 with shadows: ~45 s an episode on 2 cores
+def test_record_demos_through_lerobots_own_metaworld_env(tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    proc = _run(
+        [str(BIN / "lerobot"), "record-demos", "env=metaworld", "env.task=metaworld-push-v3", "episodes=1",
+         "repo_id=local/lr_push", f"root={tmp_path / 'data'}", "seed=0"],
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert "expert success rate 1/1" in proc.stdout
+    ds = LeRobotDataset("local/lr_push", root=tmp_path / "data")
+    assert ds.features["observation.image"]["shape"] == (480, 480, 3)
+    assert ds[0]["task"] == "Push the puck to a goal"

@@ -88,9 +88,9 @@ def student_view(cfg: DaggerRunConfig, rngs: list[np.random.Generator]) -> Stude
 
 def make_envs(env_cfg, n: int, need_expert: bool = True, need_plan: bool = False) -> list:
     """``n`` gym envs of ``env_cfg``, checked for the expert DAgger queries (``expert_action``, ``expert_plan``)."""
-    import gymnasium as gym
+    from lerobot_embodied.record import build_env
 
-    envs = [gym.make(env_cfg.gym_id, disable_env_checker=True, **env_cfg.gym_kwargs) for _ in range(n)]
+    envs = [build_env(env_cfg) for _ in range(n)]
     if not need_expert:
         return envs
     for attr, why in (

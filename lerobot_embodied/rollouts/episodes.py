@@ -143,13 +143,12 @@ class RolloutWorker:
 
     def gym_envs(self, n: int = 1) -> list:
         """``n`` plain gym envs of the worker's config (built once; DAgger's mixture rollouts step these)."""
-        import gymnasium as gym
+        from lerobot_env_embodied.single_env import make_single_env
 
         if self._gym_envs is None:
             self._gym_envs = []
         while len(self._gym_envs) < n:
-            cfg = self.env_cfg
-            self._gym_envs.append(gym.make(cfg.gym_id, disable_env_checker=True, **cfg.gym_kwargs))
+            self._gym_envs.append(make_single_env(self.env_cfg))
         return self._gym_envs[:n]
 
     def policy(self, spec: str, files: dict[str, bytes] | None = None):
