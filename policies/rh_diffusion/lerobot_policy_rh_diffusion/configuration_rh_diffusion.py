@@ -113,8 +113,9 @@ class RhDiffusionConfig(PreTrainedConfig):
     clip_sample_range: float = 1.0
     # Inference sampler: "ddim", "dpmsolver++" (diffusers DPM-Solver++ multistep) or "ddpm".
     sampler: str = "ddim"
-    # Denoising steps at inference (<= num_train_timesteps).
-    num_inference_steps: int = 10
+    # Denoising steps at inference (<= num_train_timesteps). 4: one FetchPush checkpoint succeeds 100/100 with DDIM-4
+    # against 99/100 with DDIM-10 on the same 100 seeds (bench/RESULTS.md § rh_diffusion_steps), 2.5x fewer passes.
+    num_inference_steps: int = 4
     # Seed of the sampling generator created at `reset()` when no seed is passed; None: drawn from torch's global
     # RNG at `reset()`, so LeRobot's `--seed` / `set_seed(seed)` makes rollouts reproducible.
     inference_seed: int | None = None
