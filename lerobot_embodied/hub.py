@@ -464,11 +464,23 @@ def verify_cache(
     return out
 
 
-def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") -> None:
-    """Delete a repo from the cache, or one revision of it (its blobs stay if another revision uses them)."""
+def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") -> int:
+    """Delete a repo from the cache, or one revision of it (its blobs stay if another revision uses them).
+
+    The same check as :func:`gc_repo`: while a push of the repo is in flight (its staging folder has a live
+    writer), its new blobs are referenced by no record yet, so removing a revision keeps every unused blob (the
+    next ``lerobot hub gc`` collects them) and removing the whole repo is refused. Returns the number of unused
+    blobs kept that way.
+    """
     folder = repo_folder(repo_id, repo_type)
     if not folder.is_dir():
         raise HubError(f"{repo_type} {repo_id!r} is not in the local cache {cache_for(repo_type)}.")
+    pushing = live_writers(folder, ".staging-")
+    if revision is None and pushing:
+        raise HubError(
+            f"a push of {repo_id!r} is in flight; removing the repo now would lose it. Retry `lerobot hub rm "
+            f"{repo_id}` when the push has finished."
+        )
     if revision is None:
         if repo_type == "dataset":
             home = lerobot_home() / repo_id
@@ -477,7 +489,7 @@ def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") 
         trash = folder.parent / f".trash-{folder.name}-{uuid.uuid4().hex[:8]}"
         os.rename(folder, trash)  # disappears atomically, then is deleted
         shutil.rmtree(trash, ignore_errors=True)
-        return
+        return 0
     snap = resolve_revision(repo_id, revision, repo_type)
     commit = snap.name
     for ref in (folder / "refs").iterdir():
@@ -492,9 +504,12 @@ def remove(repo_id: str, revision: str | None = None, repo_type: str = "model") 
     os.rename(snap, trash)
     shutil.rmtree(trash, ignore_errors=True)
     used = {d for r in revisions(repo_id, repo_type) for d in r.files.values()}
-    for blob in (folder / "blobs").iterdir():
-        if blob.name not in used:
-            blob.unlink()
+    unused = [blob for blob in (folder / "blobs").iterdir() if blob.name not in used]
+    if pushing or live_writers(folder, ".staging-"):  # a push began meanwhile: its blobs are in `unused`
+        return len(unused)
+    for blob in unused:
+        blob.unlink(missing_ok=True)
+    return 0
 
 
 def _point_dataset_home(repo_id: str, snapshot: Path) -> None:

@@ -192,8 +192,12 @@ def run(argv: list[str]) -> int:
                 mark = "main" if r.commit == main_commit else ""
                 print(f"{r.commit}  {_human(r.size):>9s}  {len(r.files):3d} files  {mark:4s}  {r.message}")
     elif args.cmd == "rm":
-        hub.remove(args.repo_id, args.revision, args.repo_type)
+        kept = hub.remove(args.repo_id, args.revision, args.repo_type)
         print(f"Removed {args.repo_id}" + (f" revision {args.revision}" if args.revision else ""))
+        if kept:
+            print(
+                f"kept {kept} unused blobs: a push of {args.repo_id} is in flight (`lerobot hub gc` removes them)"
+            )
     elif args.cmd == "verify":
         return _verify(args.repo_id, args.repo_type)
     elif args.cmd == "gc":

@@ -151,6 +151,8 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         )
     if cfg.episodes < 1:
         raise CliError(f"episodes must be >= 1, got {cfg.episodes}.")
+    if cfg.seed < 0:  # numpy's generators and gymnasium's reset take non-negative seeds only
+        raise CliError(f"seed must be >= 0 (episode j is reset with seed + j), got {cfg.seed}. E.g. seed=0.")
     if not cfg.action_noise >= 0:
         raise CliError(f"action_noise must be >= 0 (std of executed-action noise), got {cfg.action_noise}.")
     validate_repo_id(cfg.repo_id)  # also keeps the default root inside $HF_LEROBOT_HOME

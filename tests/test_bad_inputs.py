@@ -146,6 +146,24 @@ class Row:
     phrase: str
     keep: list[str] = field(default_factory=list)  # paths under tmp_path that must still exist afterwards
     absent: list[str] = field(default_factory=list)  # paths under tmp_path that must not exist afterwards
+    # folders under tmp_path left byte-identical afterwards (no file changed, removed or added)
+    untouched: list[str] = field(default_factory=list)
+
+
+def _contents(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes): what a data-loss row compares before and after."""
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
+
+
+def _user_reports(tmp: Path, name: str = "u", *files: str) -> Path:
+    """A user's folder holding their own ``report.md`` and ``report.json`` (and ``files``)."""
+    u = tmp / name
+    u.mkdir()
+    for f in ("report.md", "report.json", *files):
+        (u / f).write_text(f"the user's own {f}\n")
+    return u
 
 
 def _rec(*extra: str) -> list[str]:
@@ -327,6 +345,17 @@ ROWS = [
         absent=[f"hub/models--org--tiny/.staging-{'a' * 8}", f"hub/models--org--tiny/snapshots/{'0' * 40}"]),
     Row("record-demos removes a killed recording's partial copy of the same root", _killed_recording,
         0, "expert success rate", absent=[".demos.partial-abcd1234"]),
+    # 11. Issue 35: every writer refuses a folder it did not write; nothing silently replaced.
+    Row("stats report --out a folder with the user's report.md",
+        lambda t: ["stats", "report", _write(t / "t.csv", "policy,trial,success\na,0,1\na,1,0\n"), "--out",
+                   str(_user_reports(t))],
+        2, "refusing to write into", untouched=["u"]),
+    Row("stats simulate --budget 0 is refused, not replaced by the default",
+        lambda t: ["stats", "simulate", "--p1", "0.8", "--p2", "0.6", "--sims", "10", "--budget", "0"],
+        2, "`--budget` must be a whole number >= 1 (pairs per simulated trial; leave it out for 3x the fixed-n "
+           "design). Got 0."),
+    Row("record seed=-1 names the seed", lambda t: _rec("seed=-1", f"root={t / 'r'}"),
+        2, "seed must be >= 0 (episode j is reset with seed + j), got -1", absent=["r"]),
 ]  # fmt: skip
 
 
@@ -335,6 +364,7 @@ def test_bad_input_row(row: Row, tmp_path, capsys, monkeypatch):
     """The command exits with the row's code, its output names the problem, and no user file is lost."""
     monkeypatch.chdir(tmp_path)
     argv = row.argv(tmp_path)
+    before = {rel: _contents(tmp_path / rel) for rel in row.untouched}
     code = main(argv)
     out, err = capsys.readouterr()
     message = out + err
@@ -348,6 +378,8 @@ def test_bad_input_row(row: Row, tmp_path, capsys, monkeypatch):
         assert (tmp_path / rel).exists(), f"{rel} was deleted"
     for rel in row.absent:
         assert not (tmp_path / rel).exists(), f"{rel} was written"
+    for rel, files in before.items():
+        assert files and _contents(tmp_path / rel) == files, f"{rel}: the user's files changed"
     assert not list(tmp_path.glob("**/.*.partial-*")), "a half-written dataset was left behind"
 
 

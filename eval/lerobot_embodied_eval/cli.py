@@ -20,7 +20,7 @@ import math
 import sys
 import warnings
 
-from . import intervals, planning, report, sequential, two_arm
+from . import intervals, outdir, planning, report, sequential, two_arm
 
 
 class _Parser(argparse.ArgumentParser):
@@ -219,8 +219,13 @@ def _cmd_plan(a) -> int:
 
 
 def _cmd_simulate(a) -> int:
+    if a.budget is not None and a.budget < 1:
+        raise ValueError(
+            f"`--budget` must be a whole number >= 1 (pairs per simulated trial; leave it out for 3x the fixed-n "
+            f"design). Got {a.budget}."
+        )
     plan = planning.plan_sequential(a.p1, a.p2, alpha=a.alpha, power=a.power, p_discordant=a.discordant)
-    budget = a.budget or max(10, math.ceil(3 * plan.fixed_pairs))
+    budget = a.budget if a.budget is not None else max(10, math.ceil(3 * plan.fixed_pairs))
     pbar = (a.p1 + a.p2) / 2.0
     import numpy as np
 
@@ -267,6 +272,8 @@ def _cmd_simulate(a) -> int:
 
 
 def _cmd_report(a) -> int:
+    if a.out:  # before any work: never into a folder of the user's (see outdir)
+        outdir.check_writable(a.out, "stats report", hint="--out NEW_DIR")
     trials = [t for f in a.files for t in report.load_any(f)]
     if not trials:
         raise ValueError(
@@ -279,7 +286,7 @@ def _cmd_report(a) -> int:
                 "episode (was the evaluation interrupted before its first episode?)."
             )
     an = report.analyze(trials, level=a.level, method=a.method, paired=False if a.independent else None)
-    paths = report.write_report(an, a.out) if a.out else {}
+    paths = report.write_report(an, outdir.claim(a.out, "stats report")) if a.out else {}
     if a.json:
         _dump({**an.to_dict(), "files": paths})
         return 0

@@ -180,6 +180,33 @@ def test_two_concurrent_pushes_both_land_as_separate_revisions(cache, tmp_path):
     assert values == {1.0, 2.0}
 
 
+def test_rm_of_a_revision_spares_a_push_in_flight(cache, tmp_path, capsys):
+    """Issue 35: `hub rm ID --revision R` takes gc's live-writer check. A push paused with its new blobs written
+    (no record or ref yet) keeps them through the rm, and then lands as a loadable revision; removing the whole
+    repo meanwhile is refused."""
+    from lerobot_embodied.cli import main
+
+    c1 = hub.push_folder(_make_files(tmp_path / "a", 1.0), "org/model", message="one")
+    c2 = hub.push_folder(_make_files(tmp_path / "b", 2.0), "org/model", message="two")
+    _make_files(tmp_path / "c", 3.0)
+    proc = _push_proc(tmp_path / "c", "org/model", "in flight", pause="blobs")
+    try:
+        assert proc.stdout.readline().strip() == "paused:blobs"
+        assert main(["hub", "rm", "org/model", "--revision", c1]) == 0
+        assert "a push of org/model is in flight" in capsys.readouterr().out
+        assert main(["hub", "rm", "org/model"]) == 2
+        assert "in flight" in capsys.readouterr().err
+        out, err = proc.communicate(input="\n", timeout=120)
+    finally:
+        proc.kill()
+    assert proc.returncode == 0, err
+    c3 = out.strip()
+    assert [r.commit for r in hub.revisions("org/model")] == [c2, c3]
+    assert hub.verify_revision("org/model", c3) == []
+    assert json.loads((_snapshot_download("org/model", c3) / "config.json").read_text())["value"] == 3.0
+    assert hub.resolve_revision("org/model").name == c3
+
+
 def test_cli_pull_ls_rm(cache, tmp_path, capsys):
     from lerobot_embodied.cli import main
 
