@@ -9,6 +9,7 @@ checkpoint's saved pipelines, ``make_env_pre_post_processors``); :func:`load_pol
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 
@@ -37,15 +38,25 @@ def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolic
         env_cfg: the LeRobot ``EnvConfig`` the rollouts run on (features and env processors come from it).
         device: where to run it (``None``: the device the checkpoint's config names).
 
-    Raises whatever ``PreTrainedConfig.from_pretrained`` raises for a missing or malformed checkpoint; callers
-    turn that into their own one-line error.
+    Raises whatever ``PreTrainedConfig.from_pretrained`` raises for a missing or malformed checkpoint (callers
+    turn that into their own one-line error), and a one-line ``CliError`` when the checkpoint's features do not fit
+    ``env_cfg`` (:func:`~lerobot_embodied.obs_layout.check_features_on_env`).
     """
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.factory import make_env_pre_post_processors
     from lerobot.policies.factory import make_policy, make_pre_post_processors
 
+    from lerobot_embodied.obs_layout import check_features_on_env, retrain_fix
+
     cfg = PreTrainedConfig.from_pretrained(path)
     cfg.pretrained_path = path
+    local = path if Path(path).is_dir() else None
+    check_features_on_env(  # before make_policy loads weights of another shape (a size-mismatch traceback)
+        {**cfg.input_features, **cfg.output_features},
+        env_cfg,
+        f"the policy {path}",
+        retrain_fix(local, env_cfg),
+    )
     if device:
         cfg.device = device
     policy = make_policy(cfg=cfg, env_cfg=env_cfg)

@@ -97,16 +97,101 @@ def check_same_observations(
             )
 
 
+def trained_env(policy_dir: str | Path | None) -> dict:
+    """The ``env`` section of a checkpoint's ``train_config.json`` (``{}`` when there is none)."""
+    if policy_dir is None:
+        return {}
+    try:
+        env = json.loads((Path(policy_dir) / "train_config.json").read_text()).get("env")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return env if isinstance(env, dict) else {}
+
+
+def retrain_fix(policy_dir: str | Path | None, env_cfg) -> str:
+    """What to do about a checkpoint that does not fit ``env_cfg``: its own env's arguments when they are known."""
+    env = trained_env(policy_dir)
+    if env.get("type") and env.get("task"):
+        same = f"env={env['type']} env.task={env['task']}"
+        layout = env.get("obs_layout") or (
+            "world" if env["type"] == "fetch" else None
+        )  # see checkpoint_names
+        if layout:
+            same += f" env.obs_layout={layout}"
+        return f"Evaluate it on the env it was trained on ({same}), or train a policy on {env_cfg.type}/{env_cfg.task}."
+    return f"Evaluate it on the env it was trained on, or train a policy on {env_cfg.type}/{env_cfg.task}."
+
+
+def _entries(shape) -> str:
+    shape = [int(s) for s in shape]
+    return f"{shape[0]} entries" if len(shape) == 1 else f"shape {shape}"
+
+
+def check_features_on_env(features: dict, env_cfg, policy: str, fix: str) -> None:
+    """Refuse a policy whose input/output features do not fit the env's, before any weights are loaded.
+
+    Args:
+        features: the policy config's ``{**input_features, **output_features}`` (``PolicyFeature`` or the
+            ``{"type", "shape"}`` dicts of a ``config.json``).
+        env_cfg: the LeRobot ``EnvConfig``; its features become policy keys as ``make_policy`` maps them
+            (``env_to_policy_features``: images channel-first).
+        policy: how to name the policy in the message (e.g. "the policy DIR").
+        fix: the sentence that says what to do.
+
+    Raises:
+        CliError: one line naming every key whose shape differs (``observation.environment_state: 6 entries
+            trained, 15 given``) or that the env does not give at all.
+    """
+    from lerobot.envs.utils import env_to_policy_features
+
+    given = {k: tuple(int(s) for s in ft.shape) for k, ft in env_to_policy_features(env_cfg).items()}
+    problems = []
+    for key in sorted(features):
+        ft = features[key]
+        want = tuple(int(s) for s in (ft["shape"] if isinstance(ft, dict) else ft.shape))
+        if key not in given:
+            problems.append(f"{key}: {_entries(want)} trained, none given")
+        elif given[key] != want:
+            got = _entries(given[key]).removesuffix(" entries") if len(want) == 1 else _entries(given[key])
+            problems.append(f"{key}: {_entries(want)} trained, {got} given")
+    if problems:
+        raise CliError(
+            f"{policy} does not fit the env {env_cfg.type}/{env_cfg.task} ({'; '.join(problems)}). {fix}"
+        )
+
+
+def _config_features(policy_dir: Path) -> dict:
+    """``{**input_features, **output_features}`` of a checkpoint's ``config.json`` (``{}`` when unreadable)."""
+    try:
+        cfg = json.loads((policy_dir / "config.json").read_text())
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(cfg, dict):
+        return {}
+    feats = {**(cfg.get("input_features") or {}), **(cfg.get("output_features") or {})}
+    return {k: v for k, v in feats.items() if isinstance(v, dict) and isinstance(v.get("shape"), list)}
+
+
 def check_policy_on_env(policy_dir: str | Path | None, env_cfg) -> None:
-    """Refuse a local checkpoint whose training observations differ from ``env_cfg``'s (no-op when unknown)."""
+    """Refuse a local checkpoint whose features' shapes, or whose training observations' entry names, differ from
+    ``env_cfg``'s (no-op when unknown): the shapes say another task or env (FetchReach's 6 ``environment_state``
+    entries against FetchPush's 15), the names another layout of the same task."""
     if policy_dir is None or not Path(policy_dir).is_dir():
         return
+    fix = retrain_fix(policy_dir, env_cfg)
+    feats = _config_features(Path(policy_dir))
+    if feats:
+        check_features_on_env(feats, env_cfg, f"the policy {policy_dir}", fix)
     trained, source = checkpoint_names(policy_dir)
     if trained:
+        from lerobot_env_embodied.fetch import fetch_layout_of
+
+        layout = fetch_layout_of(trained.get("observation.environment_state"))
+        if layout is not None:  # same shapes, other entry names: the layout is what differs
+            fix = f"Evaluate it on the layout it was trained on (env.obs_layout={layout}), or retrain on this one."
         check_same_observations(
             trained, f"the policy {policy_dir} (from {source}) expects", env_names(env_cfg),
-            f"the env {env_cfg.type}/{env_cfg.task} gives",
-            "Evaluate it on the layout it was trained on (e.g. env.obs_layout=world), or retrain on this one.",
+            f"the env {env_cfg.type}/{env_cfg.task} gives", fix,
         )  # fmt: skip
 
 

@@ -166,6 +166,22 @@ def _user_reports(tmp: Path, name: str = "u", *files: str) -> Path:
     return u
 
 
+def _reach_checkpoint(tmp: Path) -> Path:
+    """An untrained tiny mlp saved as lerobot-train's ``pretrained_model`` for FetchReach-v4, with the
+    ``train_config.json`` env section lerobot-train writes beside it."""
+    from lerobot_env_embodied import FetchEnv
+    from lerobot_policy_mlp import MlpConfig
+    from tiny import save_untrained
+
+    env_cfg = FetchEnv(task="FetchReach-v4")
+    path = save_untrained(
+        MlpConfig(hidden_dims=(8,), device="cpu", push_to_hub=False), env_cfg, tmp / "reach"
+    )
+    env = {"type": "fetch", "task": "FetchReach-v4", "obs_layout": env_cfg.obs_layout}
+    (path / "train_config.json").write_text(json.dumps({"env": env, "dataset": {"root": None}}))
+    return path
+
+
 def _rec(*extra: str) -> list[str]:
     return ["record-demos", "env=fetch", "env.task=FetchReach-v4", "episodes=1", *extra]
 
@@ -354,6 +370,13 @@ ROWS = [
         lambda t: ["stats", "simulate", "--p1", "0.8", "--p2", "0.6", "--sims", "10", "--budget", "0"],
         2, "`--budget` must be a whole number >= 1 (pairs per simulated trial; leave it out for 3x the fixed-n "
            "design). Got 0."),
+    Row("eval of a FetchReach checkpoint on env=obstacle names the shapes",
+        lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=obstacle", "eval.n_episodes=1"],
+        2, "action: 4 entries trained, 2 given; observation.environment_state: 6 entries trained, 2 given"),
+    Row("eval of a FetchReach checkpoint on FetchPush names the task, not the layout",
+        lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch", "env.task=FetchPush-v4"],
+        2, "(observation.environment_state: 6 entries trained, 15 given). Evaluate it on the env it was trained "
+           "on (env=fetch env.task=FetchReach-v4 env.obs_layout=relative)"),
     Row("record seed=-1 names the seed", lambda t: _rec("seed=-1", f"root={t / 'r'}"),
         2, "seed must be >= 0 (episode j is reset with seed + j), got -1", absent=["r"]),
 ]  # fmt: skip

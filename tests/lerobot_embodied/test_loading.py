@@ -4,7 +4,7 @@ import pytest
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
-from lerobot_env_embodied import FetchEnv
+from lerobot_env_embodied import FetchEnv, ObstacleEnv
 from lerobot_policy_mlp import MlpConfig, make_mlp_pre_post_processors
 from lerobot_policy_mlp.modeling_mlp import MlpPolicy
 
@@ -45,3 +45,23 @@ def test_one_loader_for_compare_dagger_and_the_rerun_recorder(checkpoint):
 def test_compare_names_a_missing_checkpoint(tmp_path):
     with pytest.raises(CliError, match="Cannot load policy"):
         _load_policy(str(tmp_path / "missing"), FetchEnv(task="FetchReach-v4"), None)
+
+
+@pytest.mark.parametrize(
+    ("env_cfg", "phrase"),
+    [
+        (FetchEnv(task="FetchPush-v4"), "(observation.environment_state: 6 entries trained, 15 given)"),
+        (
+            ObstacleEnv(),
+            "(action: 4 entries trained, 2 given; observation.environment_state: 6 entries trained, 2 given; "
+            "observation.state: 10 entries trained, 4 given)",
+        ),
+        (FetchEnv(task="FetchReach-v4", obs_layout="world"), "6 entries trained, 3 given"),
+    ],
+)
+def test_a_checkpoint_of_another_task_is_refused_before_its_weights_load(checkpoint, env_cfg, phrase):
+    """Issue 35: a FetchReach checkpoint on FetchPush or on the obstacle env names the shapes that differ (LeRobot
+    would fail loading the weights with a size-mismatch traceback, or FetchPush would pass a wrong layout fix)."""
+    with pytest.raises(CliError, match="does not fit the env") as err:
+        load_policy(checkpoint, env_cfg, device="cpu")
+    assert phrase in str(err.value) and "\n" not in str(err.value)
