@@ -381,6 +381,26 @@ def _free_port() -> int:
         return int(sock.getsockname()[1])
 
 
+def port_in_use(port: int) -> bool:
+    """Whether another program listens on TCP ``port`` (any address): binding it fails."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.setsockopt(
+            socket.SOL_SOCKET, socket.SO_REUSEADDR, 1
+        )  # a closed connection's TIME_WAIT is not busy
+        try:
+            sock.bind(("0.0.0.0", port))
+        except OSError:
+            return True
+    return False
+
+
+#: What Rerun's own web-viewer page holds (rerun-sdk's bundled index.html): the readiness probe's proof that the
+#: server answering on the port is Rerun's, not another program's.
+RERUN_PAGE_MARK = "<title>Rerun Viewer</title>"
+
+
 @dataclass
 class WebViewer:
     """A running ``rerun --serve-web`` process and the URL that opens its recording."""
@@ -409,10 +429,12 @@ def serve_web(
 ) -> WebViewer:
     """Serve a saved recording in Rerun's web viewer: Rerun's own ``rerun --serve-web PATH`` (rerun-sdk's CLI).
 
-    Returns once the HTTP server answers. A port of 0 picks a free one.
+    Returns once the HTTP server answers with Rerun's own page (:data:`RERUN_PAGE_MARK`). A port of 0 picks a free
+    one; a port another program listens on is refused before anything starts.
 
     Raises:
-        CliError: the file is missing, or the server did not come up within ``timeout`` seconds (its log is named).
+        CliError: the file is missing, a port is in use, or Rerun's server did not come up within ``timeout``
+            seconds (its log is named).
     """
     import subprocess
     import sys
@@ -426,6 +448,11 @@ def serve_web(
         raise CliError(
             f"rrd={rrd} is not a file; give a recording saved by `lerobot eval ... rerun=PATH.rrd`."
         )
+    for key, port in (("web_port", web_port), ("grpc_port", grpc_port)):
+        if port and port_in_use(port):
+            raise CliError(
+                f"{key}={port} is in use by another program; give another {key}=N, or {key}=0 for a free one."
+            )
     web_port, grpc_port = web_port or _free_port(), grpc_port or _free_port()
     log = Path(tempfile.mkstemp(prefix="rerun_web_", suffix=".log")[1])
     cmd = [sys.executable, "-m", "rerun", "--serve-web", str(rrd), "--web-viewer-port", str(web_port),
@@ -435,16 +462,22 @@ def serve_web(
     grpc = urllib.parse.quote(f"rerun+http://127.0.0.1:{grpc_port}/proxy", safe="")
     viewer = WebViewer(proc, f"http://127.0.0.1:{web_port}/?url={grpc}")
     deadline = time.monotonic() + timeout
+    answer = "nothing answers on it"
     while time.monotonic() < deadline:
         if proc.poll() is not None:
             raise CliError(f"`{' '.join(cmd)}` exited with status {proc.returncode}; see {log}.")
         try:
-            urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=2).close()
-            return viewer
+            with urllib.request.urlopen(f"http://127.0.0.1:{web_port}/", timeout=2) as page:
+                if RERUN_PAGE_MARK in page.read().decode("utf-8", "replace"):
+                    return viewer
+            answer = "another program answers on it"  # took the port after the check: rerun will exit
         except OSError:
-            time.sleep(0.25)
+            answer = "nothing answers on it"
+        time.sleep(0.25)
     viewer.stop()
-    raise CliError(f"Rerun's web viewer did not answer on port {web_port} within {timeout:.0f} s; see {log}.")
+    raise CliError(
+        f"Rerun's web viewer did not come up on web_port={web_port} within {timeout:.0f} s ({answer}); see {log}."
+    )
 
 
 def view_main(tokens: list[str]) -> int:

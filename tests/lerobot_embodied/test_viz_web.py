@@ -69,3 +69,46 @@ def test_headless_chromium_shows_camera_and_plots(rollout_rrd, tmp_path):
     right = img[40:680, 430:].reshape(-1, 3).astype(int)
     orange = np.abs(right - np.array([230, 120, 20])).max(axis=1) < 40
     assert orange.sum() > 200, "no executed-action line in the action plots"
+
+
+@pytest.fixture
+def other_server():
+    """Another program's HTTP server on a port (what `lerobot view web=true` must not mistake for Rerun)."""
+    import http.server
+    import threading
+
+    server = http.server.HTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield server.server_address[1]
+    server.shutdown()
+    server.server_close()
+
+
+@pytest.fixture
+def tiny_rrd(tmp_path):
+    import rerun as rr
+
+    rec = rr.RecordingStream("tiny")
+    rec.save(tmp_path / "tiny.rrd")
+    rec.log("x", rr.Scalars([1.0]))
+    rec.flush()
+    rec.disconnect()
+    return tmp_path / "tiny.rrd"
+
+
+def test_a_busy_port_is_refused_and_only_rerun_counts_as_ready(tiny_rrd, other_server, monkeypatch):
+    """Issue 35: with another server on web_port, `view web=true` printed the URL of that server. A busy port is
+    refused before anything starts; and an answer that is not Rerun's page (a program that took the port after the
+    check) never counts as ready."""
+    with pytest.raises(
+        CliError, match=rf"web_port={other_server} is in use by another program; .* web_port=0"
+    ):
+        serve_web(tiny_rrd, web_port=other_server, grpc_port=0)
+    with pytest.raises(CliError, match=f"grpc_port={other_server} is in use"):
+        serve_web(tiny_rrd, web_port=0, grpc_port=other_server)
+    monkeypatch.setattr(
+        "lerobot_embodied.viz.port_in_use", lambda port: False
+    )  # the race: taken after the check
+    with pytest.raises(CliError, match=r"exited with status|another program answers on it"):
+        serve_web(tiny_rrd, web_port=other_server, grpc_port=0, timeout=60)
