@@ -399,7 +399,10 @@ def run_compare(
     ``backend``: a :class:`lerobot_embodied.rollouts.backends.BackendOptions`; ``backend=ray`` runs the episodes on
     Ray workers (None or serial: in this process, in schedule order).
     """
+    from lerobot_embodied.outputs import check_output_folder, claim
+
     out = Path(args.out or f"outputs/compare/{time.strftime('%Y%m%d_%H%M%S')}")
+    check_output_folder(out, "compare", hint="out=NEW_DIR")  # never over a user's report.md
     out.mkdir(parents=True, exist_ok=True)
     cfg_path = out / "compare_config.json"
     identity = {"identity": args.identity(), "sequential": args.sequential}
@@ -444,6 +447,7 @@ def run_compare(
                       if (block, arm) not in done_keys)  # fmt: skip
         try:
             if not cfg_path.exists():  # only now: a typo in env or a policy must not claim the folder
+                claim(out, "compare")
                 _atomic_write_json(cfg_path, identity)
             blocks: dict[int, dict[str, dict]] = {}  # block -> arm -> record, the pairs so far
             for r in records:
@@ -473,6 +477,7 @@ def run_compare(
             stream.close()
             close()
     if not cfg_path.exists():
+        claim(out, "compare")
         _atomic_write_json(cfg_path, identity)
     if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
         test.finish()

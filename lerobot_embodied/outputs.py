@@ -21,10 +21,18 @@ import shutil
 import uuid
 from pathlib import Path
 
+from lerobot_embodied_eval.outdir import RUN_MARKER, claim, refusal, why_not_writable
+
 from lerobot_embodied.args import CliError
 
-#: The marker file a run folder carries (JSON: ``{"command": ...}``).
-RUN_MARKER = ".lerobot_embodied_run.json"
+__all__ = [
+    "RUN_MARKER",
+    "check_output_folder",
+    "check_replaceable",
+    "claim",
+    "mark_run",
+    "safe_remove_output",
+]
 #: What a LeRobotDataset holds at its top level.
 DATASET_ENTRIES = frozenset({"meta", "data", "videos", "images"})
 KINDS = ("dataset", "run")
@@ -79,6 +87,22 @@ def check_replaceable(path: str | Path, kind: str, *, option: str = "overwrite=t
         )
 
 
+def check_output_folder(
+    path: str | Path, command: str, *, hint: str = "out=NEW_DIR", ignore: frozenset[str] = frozenset()
+) -> None:
+    """The suite's one rule for a command's output folder, as a one-line :class:`CliError`.
+
+    ``command`` may write into ``path`` when it is missing, empty, or carries the :data:`RUN_MARKER` of the same
+    command (:func:`lerobot_embodied_eval.outdir.why_not_writable`: the rule lives at the bottom of the suite, in
+    the statistics package, so ``lerobot stats report`` applies it without importing the front door). Call it
+    before any work, and :func:`claim` once the command's inputs are known to be good (a failed start never claims
+    a folder).
+    """
+    reason = why_not_writable(path, command, ignore=ignore)
+    if reason is not None:
+        raise CliError(refusal(path, command, reason, hint=hint))
+
+
 def safe_remove_output(path: str | Path, kind: str) -> None:
     """Delete the output folder ``path`` of ``kind`` after :func:`check_replaceable`; absent is a no-op.
 
@@ -94,9 +118,5 @@ def safe_remove_output(path: str | Path, kind: str) -> None:
 
 
 def mark_run(path: str | Path, command: str) -> None:
-    """Create the run folder ``path`` (if needed) and write its :data:`RUN_MARKER` (atomically)."""
-    path = Path(path)
-    path.mkdir(parents=True, exist_ok=True)
-    tmp = path / f".{RUN_MARKER}.{uuid.uuid4().hex[:8]}.tmp"
-    tmp.write_text(json.dumps({"command": command}))
-    os.replace(tmp, path / RUN_MARKER)
+    """Create the run folder ``path`` (if needed) and write its :data:`RUN_MARKER` (atomically; :func:`claim`)."""
+    claim(path, command)

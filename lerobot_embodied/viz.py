@@ -34,12 +34,41 @@ from lerobot_embodied.args import CliError
 _TIMELINE = "frame"
 
 
+#: The first bytes of a Rerun recording (``.rrd``): a file that starts otherwise is not the suite's to replace.
+RRD_MAGIC = b"RRF2"
+
+
+def check_rrd_target(save: str | Path) -> None:
+    """Refuse to write a recording over anything but a missing file or an earlier Rerun recording.
+
+    Raises:
+        CliError: ``save`` is a folder, a symlink, or a file that is not an ``.rrd`` (one line naming it).
+    """
+    path = Path(save)
+    reason = None
+    if path.is_symlink():
+        reason = "it is a symlink"
+    elif path.is_dir():
+        reason = "it is a folder"
+    elif path.exists():
+        with path.open("rb") as f:
+            if f.read(len(RRD_MAGIC)) != RRD_MAGIC:
+                reason = "it is a file that is not a Rerun recording"
+    if reason is not None:
+        raise CliError(
+            f"refusing to write a recording over {str(path)!r}: {reason}; give a new PATH.rrd (an earlier "
+            "recording at that path is replaced, nothing else is)."
+        )
+
+
 def _stream(app_id: str, save: str | Path | None, spawn: bool):
-    """A rerun RecordingStream writing to ``save`` (an .rrd) or to a spawned viewer."""
+    """A rerun RecordingStream writing to ``save`` (an .rrd, see :func:`check_rrd_target`) or to a spawned viewer."""
     import rerun as rr
 
     if save is None and not spawn:
         raise CliError("Give save=PATH.rrd (no viewer needed) or spawn=true (opens the Rerun viewer).")
+    if save is not None:
+        check_rrd_target(save)
     rec = rr.RecordingStream(app_id)
     if save is not None:
         Path(save).parent.mkdir(parents=True, exist_ok=True)
@@ -237,6 +266,8 @@ def record_rollout(policy_path: str, env_cfg, *, seed: int, save: str | Path | N
 
     from lerobot_embodied.loading import load_policy
 
+    if save is not None:
+        check_rrd_target(save)  # before the rollout, not after it
     loaded = load_policy(policy_path, env_cfg, device="cpu")
     policy, pre, post, env_pre, env_post = (
         loaded.policy,
@@ -495,6 +526,8 @@ def view_main(tokens: list[str]) -> int:
         )
     if args.rrd is not None and args.dataset.repo_id is not None:
         raise CliError("Give either rrd=PATH.rrd or dataset.repo_id=..., not both.")
+    if args.save is not None:
+        check_rrd_target(args.save)  # before the dataset is read
     path: Path | None = Path(args.rrd) if args.rrd else None
     if path is None:
         save = args.save

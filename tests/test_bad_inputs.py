@@ -229,7 +229,7 @@ def _compare(tmp: Path, *extra: str) -> list[str]:
 
 
 def _torn_compare_config(tmp: Path) -> list[str]:
-    (tmp / "c").mkdir()
+    mark_run(tmp / "c", "compare")  # a folder compare claimed, killed while writing its config
     (tmp / "c" / "compare_config.json").write_text('{"identity": {"policy_a": ')
     pol = _policy_folder(tmp)
     return [*_compare(tmp)[:1], f"policy_a={pol}", f"policy_b={pol}", *_compare(tmp)[3:]]
@@ -377,6 +377,18 @@ ROWS = [
         lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch", "env.task=FetchPush-v4"],
         2, "(observation.environment_state: 6 entries trained, 15 given). Evaluate it on the env it was trained "
            "on (env=fetch env.task=FetchReach-v4 env.obs_layout=relative)"),
+    Row("compare out=DIR with the user's report.md and report.json",
+        lambda t: ["compare", f"policy_a={_reach_checkpoint(t)}", f"policy_b={t / 'reach'}", "env=fetch",
+                   "env.task=FetchReach-v4", "trials=2", f"out={_user_reports(t)}"],
+        2, "refusing to write into", untouched=["u"]),
+    Row("eval backend=serial output_dir=DIR with the user's summary.json",
+        lambda t: ["eval", "backend=serial", f"policy.path={_reach_checkpoint(t)}", "env=fetch",
+                   "env.task=FetchReach-v4", "eval.n_episodes=1", f"output_dir={_user_reports(t, 'u', 'summary.json')}"],
+        2, "give another folder (output_dir=NEW_DIR)", untouched=["u"]),
+    Row("view save= over a user's file",
+        lambda t: ["view", "dataset.repo_id=local/x", f"dataset.root={_fake_dataset(t / 'd')}",
+                   f"save={_user_reports(t) / 'report.md'}"],
+        2, "refusing to write a recording over", untouched=["u"]),
     Row("record seed=-1 names the seed", lambda t: _rec("seed=-1", f"root={t / 'r'}"),
         2, "seed must be >= 0 (episode j is reset with seed + j), got -1", absent=["r"]),
 ]  # fmt: skip

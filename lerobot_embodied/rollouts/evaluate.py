@@ -76,7 +76,9 @@ def run_eval(
     from lerobot_embodied_eval.intervals import proportion_ci
 
     from lerobot_embodied import floors
+    from lerobot_embodied.outputs import check_output_folder, claim
 
+    check_output_folder(out, "eval", hint="output_dir=NEW_DIR")  # never over a user's summary.json
     out.mkdir(parents=True, exist_ok=True)
     identity = {"policy": policy, "env": env_flags or [], "seed": seed, "n_episodes": n_episodes}
     cfg_path, ep_path = out / "eval_config.json", out / "episodes.jsonl"
@@ -104,7 +106,8 @@ def run_eval(
         pool = open_backend(backend, env_cfg, device=device)
         try:
             pool.prepare([policy])
-            _atomic_write_json(cfg_path, identity)  # only now: a typo in the policy must not claim the folder
+            claim(out, "eval")  # only now: a typo in the policy must not claim the folder
+            _atomic_write_json(cfg_path, identity)
             startup = time.perf_counter() - t0
             t1 = time.perf_counter()
             with open(ep_path, "a") as f:
