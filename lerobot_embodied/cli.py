@@ -232,6 +232,51 @@ def _dataset_fits_in_memory(flags: list[str]) -> bool:
     return not in_memory_blockers(meta.features, meta.total_frames)
 
 
+def train_output(flags: list[str]) -> list[str]:
+    """Apply the output-folder rule to ``lerobot train output_dir=`` before lerobot-train starts; return the flags.
+
+    lerobot-train writes only into a new folder (any existing ``output_dir`` without ``resume=true`` is its
+    ``FileExistsError``, after the dataset has loaded), and ``resume=true`` needs ``config_path=``. Here: an empty
+    ``output_dir`` is removed (nothing to lose; lerobot-train creates it again); one holding a training run is
+    refused naming ``resume=true``; any other is the user's and is refused; a parent that cannot be written is
+    named before any training step; and ``resume=true`` without ``config_path=`` resumes the run's last checkpoint.
+    """
+    import os
+    from pathlib import Path
+
+    from lerobot_embodied.outputs import check_output_folder
+
+    value = flag_value(flags, "output_dir")
+    if value is None:
+        return flags
+    out = Path(value)
+    last = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    if (flag_value(flags, "resume") or "false").lower() == "true":
+        if has_flag(flags, "config_path"):
+            return flags
+        if not last.is_file():
+            raise CliError(
+                f"resume=true: output_dir={out} holds no checkpoint to resume (no checkpoints/last/pretrained_model/"
+                "train_config.json: the run stopped before its first checkpoint, see save_freq=); start again "
+                "with a new output_dir=NEW_DIR, or remove that folder yourself."
+            )
+        return [*flags, f"--config_path={last}"]
+    if out.is_dir() and not out.is_symlink():
+        if not any(out.iterdir()):
+            out.rmdir()  # an empty folder holds nothing to lose; lerobot-train refuses any existing one
+            return flags
+        if (out / "checkpoints").is_dir():
+            raise CliError(
+                f"output_dir={out} already holds a training run; pass resume=true to continue it from its last "
+                "checkpoint, or give a new output_dir=NEW_DIR."
+            )
+    check_output_folder(out, "train", hint="output_dir=NEW_DIR")
+    parent = next(p for p in out.absolute().parents if p.exists())
+    if not os.access(parent, os.W_OK):
+        raise CliError(f"output_dir={out}: {parent} is not writable; give a path you can write to.")
+    return flags
+
+
 def cmd_train(tokens: list[str]) -> int:
     """``lerobot train ...`` -> LeRobot's training loop.
 
@@ -250,6 +295,7 @@ def cmd_train(tokens: list[str]) -> int:
     if not helping:
         _check_types(flags)
         _check_policy_config(flags)
+        flags = train_output(flags)
         steps = flag_value(flags, "steps")
         if steps is not None and (not steps.isdigit() or int(steps) < 1):
             raise CliError(
@@ -307,6 +353,16 @@ def cmd_eval(tokens: list[str]) -> int:
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
         _check_types(flags)
+        n = flag_value(flags, "eval.n_episodes")
+        if n is not None and (not n.isdigit() or int(n) < 1):
+            raise CliError(f"eval.n_episodes must be a positive integer; got {n!r}. E.g. eval.n_episodes=50.")
+        out = flag_value(flags, "output_dir")
+        if out is not None:
+            from lerobot_embodied.outputs import check_output_folder
+
+            check_output_folder(
+                out, "eval", hint="output_dir=NEW_DIR"
+            )  # lerobot-eval would replace its files
         if flag_value(flags, "env.type") is not None:
             from lerobot_embodied.obs_layout import check_policy_on_env
 
@@ -325,6 +381,10 @@ def cmd_eval(tokens: list[str]) -> int:
             raise CliError(f"backend={backend.kind} needs env=<type>, e.g. env=fetch env.task=FetchPush-v4.")
         code = eval_main(flags, backend, _env_config_from_flags(flags))
     else:
+        if flag_value(flags, "output_dir") is not None:
+            from lerobot_embodied.outputs import claim
+
+            claim(flag_value(flags, "output_dir"), "eval")  # the checks passed: the folder is this command's
         code = _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
     lerobot_eval_ok = backend.kind is None and code == 0
     if lerobot_eval_ok and flag_value(flags, "env.type") in floors.SUITE_ENV_TYPES:  # ours: the floor too
@@ -496,6 +556,15 @@ PATH_KEYS = (
 )
 
 
+#: Keys naming a folder the command writes (absent until it runs: never "the missing path" of a lookup error).
+OUTPUT_KEYS = ("out", "output_dir")
+#: Keys naming a folder the command reads (a file there is the mistake).
+FOLDER_KEYS = ("policy.path", "dataset.root", "policy_a", "policy_b")
+#: LeRobot modules whose ValueError is about the arguments it was given (its configs' validation, env and device
+#: choice), not a bug: shown as one line.
+LEROBOT_INPUT_CHECKS = ("lerobot.configs", "lerobot.envs.factory", "lerobot.utils.device_utils")
+
+
 def _debug_requested(argv: list[str]) -> tuple[list[str], bool]:
     """Take ``--debug`` out of ``argv``; debug is also on with ``LEROBOT_EMBODIED_DEBUG=1``."""
     import os
@@ -602,7 +671,14 @@ def user_error_message(e: BaseException, tokens: list[str]) -> str | None:
     if hub_errors and isinstance(e, hub_errors):
         from pathlib import Path
 
-        missing = [(k, v) for k, v in _typed_paths(tokens) if not Path(v).exists()]
+        typed = [(k, v) for k, v in _typed_paths(tokens) if k not in OUTPUT_KEYS]
+        files = [(k, v) for k, v in typed if k in FOLDER_KEYS and Path(v).is_file()]
+        if files:
+            key, value = files[0]
+            return (
+                f"{key} is a file, not a folder ({value}): give the folder it is in, or the folder you meant"
+            )
+        missing = [(k, v) for k, v in typed if not Path(v).exists()]
         if missing:
             key, value = missing[0]
             return (
@@ -620,6 +696,27 @@ def user_error_message(e: BaseException, tokens: list[str]) -> str | None:
         return f"malformed JSON ({e.msg} at line {e.lineno}, column {e.colno}): the file is truncated or not JSON; rewrite it or give another"
     if type(e).__name__ == "SafetensorError":
         return f"unreadable model.safetensors ({one_line(e)}): the checkpoint is truncated or corrupt; save or push it again"
+    if isinstance(e, FileExistsError) and not getattr(e, "filename", None):  # lerobot-train's own check
+        out = next((v for k, v in _typed_paths(tokens) if k in OUTPUT_KEYS), None)
+        where = f"output_dir {out} already exists" if out else one_line(e)
+        return (
+            f"{where}: pass resume=true to continue the run in it, or give a new output_dir=NEW_DIR "
+            "(lerobot-train writes only into a new folder)"
+        )
+    if isinstance(e, FileNotFoundError) and not getattr(
+        e, "filename", None
+    ):  # LeRobot's "X not found in DIR"
+        import re
+
+        named = re.search(r"[\w.-]+\.(?:json|safetensors)\b", str(e))
+        if named and named.group(0) in ("config.json", "model.safetensors"):
+            return (
+                f"{one_line(e)}: a policy folder holds config.json and model.safetensors (lerobot-train's "
+                "checkpoints/last/pretrained_model); give such a folder, or save the checkpoint again"
+            )
+        return f"{one_line(e)}: check the path" + (
+            f" (the missing file is {named.group(0)})" if named else ""
+        )
     if isinstance(e, OSError) and getattr(e, "filename", None):
         fixes = {
             FileNotFoundError: "check the path",
@@ -632,7 +729,19 @@ def user_error_message(e: BaseException, tokens: list[str]) -> str | None:
         return f"{e.strerror or one_line(e)} ({e.filename}): {fix}"
     if _raised_by_suite(e):  # the suite's own checks (CompareError, DaggerRunError, a config's ValueError)
         return one_line(e)
+    if isinstance(e, ValueError) and _raised_in(e, LEROBOT_INPUT_CHECKS):
+        return f"{one_line(e)} (LeRobot's check of the arguments): change the value it names"
     return None
+
+
+def _raised_in(e: BaseException, prefixes: tuple[str, ...]) -> bool:
+    """Whether the innermost frame of ``e``'s traceback is in a module named ``prefixes*``."""
+    tb = e.__traceback__
+    if tb is None:
+        return False
+    while tb.tb_next is not None:
+        tb = tb.tb_next
+    return str(tb.tb_frame.f_globals.get("__name__", "")).startswith(prefixes)
 
 
 SUITE_PACKAGES = ("lerobot_embodied", "lerobot_policy_", "lerobot_env_")
@@ -642,12 +751,7 @@ def _raised_by_suite(e: BaseException) -> bool:
     """Whether ``e`` is one of the suite's own error types, or a ``ValueError`` the suite's code raised."""
     if type(e).__module__.startswith(SUITE_PACKAGES) and isinstance(e, (ValueError, RuntimeError)):
         return True
-    if not isinstance(e, ValueError) or e.__traceback__ is None:
-        return False
-    tb = e.__traceback__
-    while tb.tb_next is not None:
-        tb = tb.tb_next
-    return str(tb.tb_frame.f_globals.get("__name__", "")).startswith(SUITE_PACKAGES)
+    return isinstance(e, ValueError) and _raised_in(e, SUITE_PACKAGES)
 
 
 def main(argv: list[str] | None = None) -> int:

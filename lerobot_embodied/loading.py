@@ -30,6 +30,26 @@ class LoadedPolicy:
         return getattr(self, key)
 
 
+def _available(device: str) -> str:
+    """``device``, or the device LeRobot picks when it is not available here (warned, as ``PreTrainedConfig`` does
+    for a config's own device: ``lerobot eval policy.device=cuda`` on a CPU machine falls back the same way)."""
+    import logging
+
+    from lerobot.utils.device_utils import auto_select_torch_device, is_torch_device_available
+
+    try:
+        ok = is_torch_device_available(device)
+    except ValueError as e:  # an unknown device name
+        from lerobot_embodied.args import CliError
+
+        raise CliError(f"policy.device={device!r}: {e}") from e
+    if ok:
+        return device
+    auto = auto_select_torch_device().type
+    logging.getLogger(__name__).warning(f"Device {device!r} is not available. Switching to {auto!r}.")
+    return auto
+
+
 def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolicy:
     """Load a pretrained policy (a ``pretrained_model`` folder or a Hub id in the cache) for rollouts on ``env_cfg``.
 
@@ -58,7 +78,7 @@ def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolic
         retrain_fix(local, env_cfg),
     )
     if device:
-        cfg.device = device
+        cfg.device = _available(device)
     policy = make_policy(cfg=cfg, env_cfg=env_cfg)
     policy.eval()
     pre, post = make_pre_post_processors(

@@ -182,6 +182,27 @@ def _reach_checkpoint(tmp: Path) -> Path:
     return path
 
 
+def _train(tmp: Path, *extra: str) -> list[str]:
+    return [
+        "train",
+        "policy=mlp",
+        "dataset.repo_id=local/x",
+        f"dataset.root={tmp / 'nope'}",
+        "steps=2",
+        *extra,
+    ]
+
+
+def _mkdirs(path: Path) -> Path:
+    path.mkdir(parents=True)
+    return path.parent
+
+
+def _without(folder: Path, name: str) -> Path:
+    (folder / name).unlink()
+    return folder
+
+
 def _rec(*extra: str) -> list[str]:
     return ["record-demos", "env=fetch", "env.task=FetchReach-v4", "episodes=1", *extra]
 
@@ -389,6 +410,33 @@ ROWS = [
         lambda t: ["view", "dataset.repo_id=local/x", f"dataset.root={_fake_dataset(t / 'd')}",
                    f"save={_user_reports(t) / 'report.md'}"],
         2, "refusing to write a recording over", untouched=["u"]),
+    Row("train output_dir= a finished run names resume=true",
+        lambda t: _train(t, f"output_dir={_mkdirs(t / 'o' / 'checkpoints')}"),
+        2, "already holds a training run; pass resume=true to continue it", keep=["o/checkpoints"]),
+    Row("train output_dir= a user folder", lambda t: _train(t, f"output_dir={_user_reports(t)}"),
+        2, "refusing to write into", untouched=["u"]),
+    Row("train resume=true where no checkpoint was saved",
+        lambda t: _train(t, f"output_dir={_mkdirs(t / 'o' / 'checkpoints')}", "resume=true"),
+        2, "holds no checkpoint to resume"),
+    Row("train dataset.root= a file names the key",
+        lambda t: ["train", "policy=mlp", "dataset.repo_id=local/x", f"dataset.root={_file(t, 'afile', 'x')}",
+                   "steps=2", f"output_dir={t / 'o'}"],
+        2, "dataset.root is a file, not a folder", keep=["afile"]),
+    Row("eval policy.path= a folder without config.json",
+        lambda t: ["eval", f"policy.path={_without(_policy_folder(t), 'config.json')}", "env=fetch",
+                   "env.task=FetchReach-v4", f"output_dir={t / 'e'}"],
+        2, "config.json not found in"),
+    Row("eval policy.path= a folder without model.safetensors",
+        lambda t: ["eval", f"policy.path={_without(_reach_checkpoint(t), 'model.safetensors')}", "env=fetch",
+                   "env.task=FetchReach-v4", "eval.n_episodes=1", f"output_dir={t / 'e'}"],
+        2, "a policy folder holds config.json and model.safetensors"),
+    Row("eval eval.n_episodes=0", lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch",
+                                             "env.task=FetchReach-v4", "eval.n_episodes=0"],
+        2, "eval.n_episodes must be a positive integer; got '0'"),
+    Row("eval output_dir= a user folder (lerobot-eval would replace its files)",
+        lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch", "env.task=FetchReach-v4",
+                   "eval.n_episodes=1", f"output_dir={_user_reports(t, 'u', 'eval_info.json')}"],
+        2, "give another folder (output_dir=NEW_DIR)", untouched=["u"]),
     Row("record seed=-1 names the seed", lambda t: _rec("seed=-1", f"root={t / 'r'}"),
         2, "seed must be >= 0 (episode j is reset with seed + j), got -1", absent=["r"]),
 ]  # fmt: skip
@@ -573,3 +621,48 @@ def test_exact_unconditional_tests_stop_at_the_documented_size(monkeypatch):
     assert set(above.tests) == {"z", "fisher"} and "10 x 11 trials" in above.to_dict()["tests_skipped"]
     paired = two_arm.compare_paired(two_arm.PairedCounts(3, 4, 1, 3))  # n = 11: 121 > 100
     assert set(paired.tests) == {"mcnemar", "z", "fisher"} and paired.skipped
+
+
+def test_eval_backend_falls_back_from_an_unavailable_device(tmp_path, capsys, caplog):
+    """Issue 35: `lerobot eval backend=serial policy.device=cuda` on a machine without CUDA warns and evaluates on
+    the CPU, as plain `lerobot eval` does (LeRobot's ``PreTrainedConfig``), instead of "Found no NVIDIA driver"."""
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("needs a machine without CUDA")
+    out = tmp_path / "e"
+    argv = ["eval", "backend=serial", f"policy.path={_reach_checkpoint(tmp_path)}", "env=fetch",
+            "env.task=FetchReach-v4", "eval.n_episodes=1", "policy.device=cuda", f"output_dir={out}"]  # fmt: skip
+    with caplog.at_level("WARNING"):
+        assert main(argv) == 0, capsys.readouterr().err
+    assert "Device 'cuda' is not available. Switching to 'cpu'." in caplog.text
+    assert json.loads((out / "summary.json").read_text())["n_episodes"] == 1
+    capsys.readouterr()
+
+
+def test_lerobot_errors_about_user_input_become_one_line_with_the_fix():
+    """The handler's fallback for LeRobot's own errors (the commands check most of them first): lerobot-train's
+    FileExistsError names resume=true, a FileNotFoundError names the missing file, a ValueError from LeRobot's
+    argument checks is one line; a ValueError from anywhere else stays a traceback (a bug)."""
+    from lerobot.utils.device_utils import is_torch_device_available
+
+    from lerobot_embodied.cli import user_error_message
+
+    exists = FileExistsError(
+        "Output directory /r/o already exists and resume is False. Please change your output"
+    )
+    assert user_error_message(exists, ["output_dir=/r/o"]).startswith(
+        "output_dir /r/o already exists: pass resume=true to continue the run in it, or give a new output_dir="
+    )
+    missing = user_error_message(FileNotFoundError("config.json not found in /r/p"), ["policy.path=/r/p"])
+    assert missing.startswith(
+        "config.json not found in /r/p: a policy folder holds config.json and model.safe"
+    )
+    other = user_error_message(FileNotFoundError("No such file: /r/d/meta/tasks.parquet"), [])
+    assert other.endswith("check the path")
+    with pytest.raises(ValueError) as lerobot_check:
+        is_torch_device_available("tpu")
+    assert "change the value it names" in user_error_message(lerobot_check.value, ["policy.device=tpu"])
+    with pytest.raises(ValueError) as elsewhere:
+        int("x")
+    assert user_error_message(elsewhere.value, []) is None
