@@ -437,6 +437,9 @@ ROWS = [
         lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch", "env.task=FetchReach-v4",
                    "eval.n_episodes=1", f"output_dir={_user_reports(t, 'u', 'eval_info.json')}"],
         2, "give another folder (output_dir=NEW_DIR)", untouched=["u"]),
+    Row("dagger out= a user folder",
+        lambda t: ["dagger", *TINY_DAGGER, f"out={_user_reports(t, 'u', 'learning_curve.png')}"],
+        2, "refusing to write into", untouched=["u"]),
     Row("record seed=-1 names the seed", lambda t: _rec("seed=-1", f"root={t / 'r'}"),
         2, "seed must be >= 0 (episode j is reset with seed + j), got -1", absent=["r"]),
 ]  # fmt: skip

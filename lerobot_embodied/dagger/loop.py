@@ -743,6 +743,11 @@ def run_dagger(cfg: DaggerRunConfig, *, on_round=None, teleop=None, backend=None
             f"root {str(p['root'])!r} already exists and no DAgger run in {str(p['out'])!r} wrote it (no rounds.json); "
             "DAgger builds its own aggregate dataset: choose a new root= (or leave it out), or move that folder away."
         )
+    if not started:  # a new run: never into a folder of the user's (a DAgger run is known by its rounds.json)
+        from lerobot_embodied.outputs import check_output_folder, claim
+
+        check_output_folder(p["out"], "dagger", hint="out=NEW_DIR")
+        claim(p["out"], "dagger")
     p["out"].mkdir(parents=True, exist_ok=True)
     run_config = recorded if recorded is not None else _config_summary(cfg)  # round 0's, kept verbatim
     if not p["rounds"].exists():
