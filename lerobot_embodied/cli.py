@@ -754,8 +754,17 @@ def _raised_by_suite(e: BaseException) -> bool:
     return isinstance(e, ValueError) and _raised_in(e, SUITE_PACKAGES)
 
 
+#: What to do after Ctrl-C, for the commands that resume.
+INTERRUPT_HINTS = {
+    "train": "; rerun with resume=true to continue from the last checkpoint (save_freq=)",
+    "dagger": "; rerun with resume=true to continue from the last completed round",
+    "compare": "; rerun the same command to resume (episodes.jsonl keeps the finished episodes)",
+    "eval": "; with backend=, rerun the same command to resume (episodes.jsonl keeps the finished episodes)",
+}
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``lerobot`` command; returns the exit status."""
+    """Entry point of the ``lerobot`` command; returns the exit status (130 after Ctrl-C)."""
     argv, debug = _debug_requested(list(sys.argv[1:] if argv is None else argv))
     quiet_video_backend_warnings()
     if not argv or argv[0] in ("-h", "--help", "help"):
@@ -767,6 +776,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return COMMANDS[command](tokens)
+    except KeyboardInterrupt:  # Ctrl-C: what was written stays (every writer is crash-safe), no traceback
+        if debug:
+            raise
+        hint = INTERRUPT_HINTS.get(command, "")
+        print(f"lerobot {command}: interrupted{hint}", file=sys.stderr)
+        return 130
     except CliError as e:
         if debug:
             raise

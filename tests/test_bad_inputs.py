@@ -669,3 +669,19 @@ def test_lerobot_errors_about_user_input_become_one_line_with_the_fix():
     with pytest.raises(ValueError) as elsewhere:
         int("x")
     assert user_error_message(elsewhere.value, []) is None
+
+
+def test_ctrl_c_is_one_line_naming_how_to_resume(monkeypatch, capsys):
+    """SIGINT of `lerobot train` (a KeyboardInterrupt in the process) ends with one line and exit 130, naming
+    resume=true (a SIGKILLed or interrupted run resumes from its last checkpoint; see docs/commands.md)."""
+    from lerobot_embodied import cli
+
+    def interrupted(tokens):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(cli.COMMANDS, "train", interrupted)
+    assert main(["train", "policy=mlp"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == (
+        "lerobot train: interrupted; rerun with resume=true to continue from the last checkpoint (save_freq=)"
+    )
