@@ -50,6 +50,35 @@ def _available(device: str) -> str:
     return auto
 
 
+def check_policy_config(path: str | None) -> None:
+    """Refuse a local policy folder whose ``config.json`` does not parse as its own ``type`` (a folder mixing two
+    policies' files: lerobot-eval's draccus would print its complaint and exit 1); other paths are left to LeRobot.
+
+    Raises:
+        CliError: one line naming the folder, its type and draccus' reason.
+    """
+    import json
+
+    import draccus.utils
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from lerobot_embodied.args import CliError
+
+    if path is None or not (Path(path) / "config.json").is_file():
+        return
+    try:
+        kind = json.loads((Path(path) / "config.json").read_text()).get("type")
+    except (OSError, ValueError, AttributeError):
+        return  # the front door's handler names malformed JSON itself
+    try:
+        PreTrainedConfig.from_pretrained(path)
+    except draccus.utils.DraccusException as e:
+        raise CliError(
+            f"policy.path={path}: its config.json is not a valid {kind!r} config ({' '.join(str(e).split())}); "
+            "the folder mixes files of two policies: save or push the checkpoint again, or give its own folder."
+        ) from e
+
+
 def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolicy:
     """Load a pretrained policy (a ``pretrained_model`` folder or a Hub id in the cache) for rollouts on ``env_cfg``.
 

@@ -198,6 +198,13 @@ def _mkdirs(path: Path) -> Path:
     return path.parent
 
 
+def _retyped(folder: Path, policy_type: str) -> Path:
+    """``folder`` with its config.json's ``type`` changed (another policy's config over these weights)."""
+    cfg = json.loads((folder / "config.json").read_text())
+    (folder / "config.json").write_text(json.dumps({**cfg, "type": policy_type}))
+    return folder
+
+
 def _without(folder: Path, name: str) -> Path:
     (folder / name).unlink()
     return folder
@@ -430,6 +437,10 @@ ROWS = [
         lambda t: ["eval", f"policy.path={_without(_reach_checkpoint(t), 'model.safetensors')}", "env=fetch",
                    "env.task=FetchReach-v4", "eval.n_episodes=1", f"output_dir={t / 'e'}"],
         2, "a policy folder holds config.json and model.safetensors"),
+    Row("eval policy.path= a folder whose config.json is of another policy type",
+        lambda t: ["eval", f"policy.path={_retyped(_reach_checkpoint(t), 'rh_diffusion')}", "env=fetch",
+                   "env.task=FetchReach-v4", "eval.n_episodes=1"],
+        2, "is not a valid 'rh_diffusion' config (The fields `hidden_dims`"),
     Row("eval eval.n_episodes=0", lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch",
                                              "env.task=FetchReach-v4", "eval.n_episodes=0"],
         2, "eval.n_episodes must be a positive integer; got '0'"),
