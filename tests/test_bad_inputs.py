@@ -696,3 +696,20 @@ def test_ctrl_c_is_one_line_naming_how_to_resume(monkeypatch, capsys):
     assert err.strip() == (
         "lerobot train: interrupted; rerun with resume=true to continue from the last checkpoint (save_freq=)"
     )
+
+
+def test_train_resume_finds_the_last_checkpoint_and_an_empty_output_dir_is_used(tmp_path):
+    """`lerobot train ... output_dir=OUT resume=true` (after a SIGKILL or Ctrl-C) resumes OUT's last checkpoint
+    without config_path=; an empty OUT is fine (lerobot-train alone refuses any existing folder)."""
+    from lerobot_embodied.cli import train_output
+
+    last = tmp_path / "o" / "checkpoints" / "last" / "pretrained_model"
+    last.mkdir(parents=True)
+    (last / "train_config.json").write_text("{}")
+    flags = [f"--output_dir={tmp_path / 'o'}", "--resume=true"]
+    assert train_output(flags) == [*flags, f"--config_path={last / 'train_config.json'}"]
+    given = [*flags, "--config_path=elsewhere.json"]
+    assert train_output(given) == given
+    (tmp_path / "empty").mkdir()
+    assert train_output([f"--output_dir={tmp_path / 'empty'}"]) == [f"--output_dir={tmp_path / 'empty'}"]
+    assert not (tmp_path / "empty").exists()
