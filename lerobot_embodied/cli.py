@@ -356,9 +356,9 @@ def cmd_eval(tokens: list[str]) -> int:
         n = flag_value(flags, "eval.n_episodes")
         if n is not None and (not n.isdigit() or int(n) < 1):
             raise CliError(f"eval.n_episodes must be a positive integer; got {n!r}. E.g. eval.n_episodes=50.")
-        from lerobot_embodied.loading import check_policy_config
+        from lerobot_embodied.loading import check_policy_folder
 
-        check_policy_config(flag_value(flags, "policy.path"))
+        check_policy_folder(flag_value(flags, "policy.path"))
         out = flag_value(flags, "output_dir")
         if out is not None:
             from lerobot_embodied.outputs import check_output_folder

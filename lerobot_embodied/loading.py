@@ -50,7 +50,7 @@ def _available(device: str) -> str:
     return auto
 
 
-def check_policy_config(path: str | None) -> None:
+def check_policy_folder(path: str | None) -> None:
     """Refuse a local policy folder whose ``config.json`` does not parse as its own ``type`` (a folder mixing two
     policies' files: lerobot-eval's draccus would print its complaint and exit 1); other paths are left to LeRobot.
 
