@@ -161,6 +161,9 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         raise CliError(f"root {str(root)!r} already exists; choose another root or pass overwrite=true.")
     if cfg.overwrite:
         check_replaceable(root, "dataset")  # before any work: only a dataset (or an empty folder) is replaced
+    parent = next(p for p in root.absolute().parents if p.exists())
+    if not os.access(parent, os.W_OK):  # before any episode: the dataset is written beside root, then renamed
+        raise CliError(f"root={root}: {parent} is not writable; give a root you can write to.")
     root.parent.mkdir(parents=True, exist_ok=True)
     # What a killed recording of this root left behind: its unfinished copy, and the replaced dataset once the new
     # one is in place (while root is missing, .old-* is the only copy: it stays).

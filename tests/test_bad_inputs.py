@@ -713,3 +713,24 @@ def test_train_resume_finds_the_last_checkpoint_and_an_empty_output_dir_is_used(
     (tmp_path / "empty").mkdir()
     assert train_output([f"--output_dir={tmp_path / 'empty'}"]) == [f"--output_dir={tmp_path / 'empty'}"]
     assert not (tmp_path / "empty").exists()
+
+
+def test_record_and_train_into_a_read_only_parent_name_it_before_any_work(tmp_path, capsys):
+    """A read-only output parent is named before the first episode or training step (lerobot-train alone trained
+    first and failed at its first checkpoint). Root skips this test unless it drops CAP_DAC_OVERRIDE, e.g.
+    ``setpriv --inh-caps=-dac_override --bounding-set=-dac_override python -m pytest ...``."""
+    import os
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("this process may write anywhere (root with CAP_DAC_OVERRIDE)")
+        assert main(_rec(f"root={ro / 'demos'}")) == 2
+        assert f"{ro} is not writable; give a root you can write to" in capsys.readouterr().err
+        assert main(_train(tmp_path, f"output_dir={ro / 'run'}")) == 2
+        assert f"{ro} is not writable; give a path you can write to" in capsys.readouterr().err
+        assert not list(ro.iterdir())
+    finally:
+        ro.chmod(0o755)
