@@ -244,7 +244,7 @@ def train_output(flags: list[str]) -> list[str]:
     import os
     from pathlib import Path
 
-    from lerobot_embodied.outputs import check_output_folder
+    from lerobot_embodied.durable import check_output_folder
 
     value = flag_value(flags, "output_dir")
     if value is None:
@@ -361,7 +361,7 @@ def cmd_eval(tokens: list[str]) -> int:
         check_policy_folder(flag_value(flags, "policy.path"))
         out = flag_value(flags, "output_dir")
         if out is not None:
-            from lerobot_embodied.outputs import check_output_folder
+            from lerobot_embodied.durable import check_output_folder
 
             check_output_folder(
                 out, "eval", hint="output_dir=NEW_DIR"
@@ -385,7 +385,7 @@ def cmd_eval(tokens: list[str]) -> int:
         code = eval_main(flags, backend, _env_config_from_flags(flags))
     else:
         if flag_value(flags, "output_dir") is not None:
-            from lerobot_embodied.outputs import claim
+            from lerobot_embodied.durable import claim
 
             claim(flag_value(flags, "output_dir"), "eval")  # the checks passed: the folder is this command's
         code = _run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)

@@ -30,9 +30,8 @@ import numpy as np
 from lerobot.envs.configs import EnvConfig
 
 from lerobot_embodied.args import CliError, flag_value, translate_args
+from lerobot_embodied.durable import check_replaceable, remove_abandoned, swap_in, work_name
 from lerobot_embodied.hub import validate_repo_id
-from lerobot_embodied.leftovers import remove_abandoned, work_name
-from lerobot_embodied.outputs import check_replaceable
 
 
 @dataclass
@@ -237,12 +236,8 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         except CliError:
             shutil.rmtree(partial, ignore_errors=True)  # our own unfinished copy
             raise
-        old = root.parent / f".{root.name}.{work_name('old')}{uuid.uuid4().hex[:8]}"
-        os.replace(root, old)
-        os.replace(partial, root)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(partial, root)
+    old = root.parent / f".{root.name}.{work_name('old')}{uuid.uuid4().hex[:8]}"
+    swap_in(partial, root, old=old)  # overwrite=true: the complete new dataset replaces the old one at once
     summary = {
         "episodes": cfg.episodes,
         "frames": frames,

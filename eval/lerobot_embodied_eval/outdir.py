@@ -6,15 +6,13 @@ rule lives here and the front door's durable-I/O layer reuses it for every comma
 report --out`` applies it without the front door, and the LeRobot-specific dataset rule (``meta/info.json``) stays
 in the front door. Nothing here deletes anything.
 
-The marker, :data:`RUN_MARKER`, is JSON ``{"command": "<command>"}``, written atomically by :func:`claim` as soon as
+The marker, :data:`RUN_MARKER`, is JSON ``{"command": "<command>"}``, written by :func:`claim` as soon as
 the command knows its inputs are good (a failed start never claims a folder).
 """
 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 #: The marker file an output folder written by the suite carries (JSON: ``{"command": ...}``).
@@ -74,15 +72,13 @@ def check_writable(
 
 
 def claim(path: str | Path, command: str) -> Path:
-    """Create ``path`` (parents too) and write its :data:`RUN_MARKER` for ``command`` atomically; returns it."""
+    """Create ``path`` (parents too) and write its :data:`RUN_MARKER` for ``command``; returns it.
+
+    A plain write, not the front door's atomic one (this package cannot import it, and needs none): a marker torn
+    by a crash is unreadable, and an unreadable marker claims nothing, so the folder is refused, never lost.
+    """
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    if marker_command(path) == command:
-        return path
-    fd, tmp = tempfile.mkstemp(dir=path, prefix=f".{RUN_MARKER}.", suffix=".tmp")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(json.dumps({"command": command}))
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path / RUN_MARKER)
+    if marker_command(path) != command:
+        (path / RUN_MARKER).write_text(json.dumps({"command": command}), encoding="utf-8")
     return path
