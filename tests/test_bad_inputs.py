@@ -106,19 +106,19 @@ def _corrupt(repo_id: str, name: str, *, truncate: bool = False) -> None:
 @functools.cache
 def _tiny_dagger_config():
     """The DaggerRunConfig of :data:`TINY_DAGGER` (draccus builds its parser in seconds: parse once)."""
-    from lerobot_embodied.dagger.cli import parse_config
+    from lerobot_embodied.commands.dagger import dagger_config
 
-    return parse_config([*TINY_DAGGER, "out=unused"])
+    return dagger_config([*TINY_DAGGER, "out=unused"])
 
 
 def _dagger_run_on_disk(tmp: Path) -> Path:
     """``out/rounds.json`` as a run of :data:`TINY_DAGGER` leaves it after round 0 (no training needed)."""
-    from lerobot_embodied.dagger.loop import _config_summary
+    from lerobot_embodied.dagger.runfile import config_summary
 
     out = tmp / "dagger_run"
     out.mkdir()
     record = {"round": 0, "beta": 1.0, "episodes": 2, "success_rate": 0.5}
-    config = _config_summary(_tiny_dagger_config())
+    config = config_summary(_tiny_dagger_config())
     (out / "rounds.json").write_text(json.dumps({"config": config, "rounds": [record]}))
     return out
 
@@ -555,7 +555,8 @@ def _changed(**changes):
     ],
 )
 def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_path):
-    from lerobot_embodied.dagger.loop import DaggerRunError, check_resume
+    from lerobot_embodied.dagger.config import DaggerRunError
+    from lerobot_embodied.dagger.runfile import check_resume
 
     out = _dagger_run_on_disk(tmp_path)
     before = (out / "rounds.json").read_text()
@@ -566,7 +567,8 @@ def test_dagger_resume_with_other_run_arguments_is_refused(changes, phrase, tmp_
 
 
 def test_dagger_resume_identity_accepts_the_same_run_and_more_rounds(tmp_path):
-    from lerobot_embodied.dagger.loop import DaggerRunError, check_resume
+    from lerobot_embodied.dagger.config import DaggerRunError
+    from lerobot_embodied.dagger.runfile import check_resume
 
     out = _dagger_run_on_disk(tmp_path)
     recorded = json.loads((out / "rounds.json").read_text())["config"]
@@ -660,7 +662,7 @@ def test_lerobot_errors_about_user_input_become_one_line_with_the_fix():
     argument checks is one line; a ValueError from anywhere else stays a traceback (a bug)."""
     from lerobot.utils.device_utils import is_torch_device_available
 
-    from lerobot_embodied.cli import user_error_message
+    from lerobot_embodied.errors import user_error_message
 
     exists = FileExistsError(
         "Output directory /r/o already exists and resume is False. Please change your output"
@@ -701,7 +703,7 @@ def test_ctrl_c_is_one_line_naming_how_to_resume(monkeypatch, capsys):
 def test_train_resume_finds_the_last_checkpoint_and_an_empty_output_dir_is_used(tmp_path):
     """`lerobot train ... output_dir=OUT resume=true` (after a SIGKILL or Ctrl-C) resumes OUT's last checkpoint
     without config_path=; an empty OUT is fine (lerobot-train alone refuses any existing folder)."""
-    from lerobot_embodied.cli import train_output
+    from lerobot_embodied.commands.train import train_output
 
     last = tmp_path / "o" / "checkpoints" / "last" / "pretrained_model"
     last.mkdir(parents=True)
