@@ -60,9 +60,8 @@ def main(tokens: list[str]) -> int:
         if out is not None:
             from lerobot_embodied.durable import check_output_folder
 
-            check_output_folder(
-                out, "eval", hint="output_dir=NEW_DIR"
-            )  # lerobot-eval would replace its files
+            # lerobot-eval would replace a user's eval_info.json and videos/
+            check_output_folder(out, "eval", hint="output_dir=NEW_DIR")
         if flag_value(flags, "env.type") is not None:
             from lerobot_embodied.obs_layout import check_policy_on_env
 
