@@ -39,7 +39,7 @@ def test_lerobot_eval_prints_the_floor_line(tmp_path, monkeypatch, capsys):
     out = tmp_path / "eval"
 
     def fake_eval(name, module, flags):  # LeRobot's lerobot-eval: 3 episodes, seeds 1009, 1010, 1011
-        out.mkdir()
+        out.mkdir(exist_ok=True)  # as lerobot-eval does (the front door has claimed the folder already)
         info = {"per_task": [{"metrics": {"successes": [True, True, False]}}]}
         (out / "eval_info.json").write_text(json.dumps(info))
         return 0
