@@ -172,12 +172,39 @@ def _config_features(policy_dir: Path) -> dict:
     return {k: v for k, v in feats.items() if isinstance(v, dict) and isinstance(v.get("shape"), list)}
 
 
+def env_cameras(env_cfg) -> list[str]:
+    """The LeRobot camera keys an env config's observations carry (``observation.image`` / ``.images.<name>``)."""
+    from lerobot.configs import FeatureType
+
+    return sorted(
+        env_cfg.features_map[k] for k, ft in env_cfg.features.items() if ft.type is FeatureType.VISUAL
+    )
+
+
+def checkpoint_cameras(policy_dir: str | Path) -> list[str] | None:
+    """The camera keys a checkpoint's policy reads (its ``config.json`` VISUAL input features), None if unknown."""
+    try:
+        feats = json.loads((Path(policy_dir) / "config.json").read_text())["input_features"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return sorted(k for k, ft in feats.items() if isinstance(ft, dict) and ft.get("type") == "VISUAL")
+
+
 def check_policy_on_env(policy_dir: str | Path | None, env_cfg) -> None:
-    """Refuse a local checkpoint whose features' shapes, or whose training observations' entry names, differ from
-    ``env_cfg``'s (no-op when unknown): the shapes say another task or env (FetchReach's 6 ``environment_state``
-    entries against FetchPush's 15), the names another layout of the same task."""
+    """Refuse a local checkpoint whose cameras, features' shapes or training observations' entry names differ from
+    ``env_cfg``'s (no-op when unknown): a policy that reads cameras runs only on an env that renders exactly those
+    cameras (the message names both sets); the shapes say another task or env (FetchReach's 6
+    ``environment_state`` entries against FetchPush's 15); the names another layout of the same task."""
     if policy_dir is None or not Path(policy_dir).is_dir():
         return
+    cams = checkpoint_cameras(policy_dir)
+    if cams and cams != env_cameras(env_cfg):
+        raise CliError(
+            f"camera mismatch: the policy {policy_dir} reads the cameras {cams}, but the env "
+            f"{env_cfg.type}/{env_cfg.task} gives {env_cameras(env_cfg)}. Evaluate it with the cameras it was "
+            "trained on (env.obs_type=pixels_agent_pos env.cameras=[...], or no env.cameras for "
+            "observation.image), or retrain."
+        )
     fix = retrain_fix(policy_dir, env_cfg)
     feats = _config_features(Path(policy_dir))
     if feats:
