@@ -374,9 +374,12 @@ def run_compare(
     ``backend``: a :class:`lerobot_embodied.rollouts.backends.BackendOptions`; ``backend=ray`` runs the episodes on
     Ray workers (None or serial: in this process, in schedule order).
     """
+    from lerobot_embodied.durable import check_output_folder
+
     out = Path(args.out or f"outputs/compare/{time.strftime('%Y%m%d_%H%M%S')}")
+    check_output_folder(out, "compare", hint="out=NEW_DIR")  # never over a user's report.md
     out.mkdir(parents=True, exist_ok=True)
-    episode_log = EpisodeLog(out, "compare_config.json")
+    episode_log = EpisodeLog(out, "compare_config.json", command="compare")
     identity = {"identity": args.identity(), "sequential": args.sequential}
 
     def refuse(old: dict) -> CliError | None:

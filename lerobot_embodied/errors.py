@@ -19,6 +19,15 @@ PATH_KEYS = (
 )
 
 
+#: Keys naming a folder the command writes (absent until it runs: never "the missing path" of a lookup error).
+OUTPUT_KEYS = ("out", "output_dir")
+#: Keys naming a folder the command reads (a file there is the mistake).
+FOLDER_KEYS = ("policy.path", "dataset.root", "policy_a", "policy_b")
+#: LeRobot modules whose ValueError is about the arguments it was given (its configs' validation, env and device
+#: choice), not a bug: shown as one line.
+LEROBOT_INPUT_CHECKS = ("lerobot.configs", "lerobot.envs.factory", "lerobot.utils.device_utils")
+
+
 def debug_requested(argv: list[str]) -> tuple[list[str], bool]:
     """Take ``--debug`` out of ``argv``; debug is also on with ``LEROBOT_EMBODIED_DEBUG=1``."""
     import os
@@ -125,7 +134,14 @@ def user_error_message(e: BaseException, tokens: list[str]) -> str | None:
     if hub_errors and isinstance(e, hub_errors):
         from pathlib import Path
 
-        missing = [(k, v) for k, v in _typed_paths(tokens) if not Path(v).exists()]
+        typed = [(k, v) for k, v in _typed_paths(tokens) if k not in OUTPUT_KEYS]
+        files = [(k, v) for k, v in typed if k in FOLDER_KEYS and Path(v).is_file()]
+        if files:
+            key, value = files[0]
+            return (
+                f"{key} is a file, not a folder ({value}): give the folder it is in, or the folder you meant"
+            )
+        missing = [(k, v) for k, v in typed if not Path(v).exists()]
         if missing:
             key, value = missing[0]
             return (
@@ -143,6 +159,27 @@ def user_error_message(e: BaseException, tokens: list[str]) -> str | None:
         return f"malformed JSON ({e.msg} at line {e.lineno}, column {e.colno}): the file is truncated or not JSON; rewrite it or give another"
     if type(e).__name__ == "SafetensorError":
         return f"unreadable model.safetensors ({one_line(e)}): the checkpoint is truncated or corrupt; save or push it again"
+    if isinstance(e, FileExistsError) and not getattr(e, "filename", None):  # lerobot-train's own check
+        out = next((v for k, v in _typed_paths(tokens) if k in OUTPUT_KEYS), None)
+        where = f"output_dir {out} already exists" if out else one_line(e)
+        return (
+            f"{where}: pass resume=true to continue the run in it, or give a new output_dir=NEW_DIR "
+            "(lerobot-train writes only into a new folder)"
+        )
+    if isinstance(e, FileNotFoundError) and not getattr(
+        e, "filename", None
+    ):  # LeRobot's "X not found in DIR"
+        import re
+
+        named = re.search(r"[\w.-]+\.(?:json|safetensors)\b", str(e))
+        if named and named.group(0) in ("config.json", "model.safetensors"):
+            return (
+                f"{one_line(e)}: a policy folder holds config.json and model.safetensors (lerobot-train's "
+                "checkpoints/last/pretrained_model); give such a folder, or save the checkpoint again"
+            )
+        return f"{one_line(e)}: check the path" + (
+            f" (the missing file is {named.group(0)})" if named else ""
+        )
     if isinstance(e, OSError) and getattr(e, "filename", None):
         fixes = {
             FileNotFoundError: "check the path",
@@ -155,7 +192,19 @@ def user_error_message(e: BaseException, tokens: list[str]) -> str | None:
         return f"{e.strerror or one_line(e)} ({e.filename}): {fix}"
     if _raised_by_suite(e):  # the suite's own checks (CompareError, DaggerRunError, a config's ValueError)
         return one_line(e)
+    if isinstance(e, ValueError) and _raised_in(e, LEROBOT_INPUT_CHECKS):
+        return f"{one_line(e)} (LeRobot's check of the arguments): change the value it names"
     return None
+
+
+def _raised_in(e: BaseException, prefixes: tuple[str, ...]) -> bool:
+    """Whether the innermost frame of ``e``'s traceback is in a module named ``prefixes*``."""
+    tb = e.__traceback__
+    if tb is None:
+        return False
+    while tb.tb_next is not None:
+        tb = tb.tb_next
+    return str(tb.tb_frame.f_globals.get("__name__", "")).startswith(prefixes)
 
 
 SUITE_PACKAGES = ("lerobot_embodied", "lerobot_policy_", "lerobot_env_")
@@ -165,9 +214,4 @@ def _raised_by_suite(e: BaseException) -> bool:
     """Whether ``e`` is one of the suite's own error types, or a ``ValueError`` the suite's code raised."""
     if type(e).__module__.startswith(SUITE_PACKAGES) and isinstance(e, (ValueError, RuntimeError)):
         return True
-    if not isinstance(e, ValueError) or e.__traceback__ is None:
-        return False
-    tb = e.__traceback__
-    while tb.tb_next is not None:
-        tb = tb.tb_next
-    return str(tb.tb_frame.f_globals.get("__name__", "")).startswith(SUITE_PACKAGES)
+    return isinstance(e, ValueError) and _raised_in(e, SUITE_PACKAGES)

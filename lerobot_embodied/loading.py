@@ -9,6 +9,7 @@ checkpoint's saved pipelines, ``make_env_pre_post_processors``); :func:`load_pol
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 
@@ -29,6 +30,55 @@ class LoadedPolicy:
         return getattr(self, key)
 
 
+def _available(device: str) -> str:
+    """``device``, or the device LeRobot picks when it is not available here (warned, as ``PreTrainedConfig`` does
+    for a config's own device: ``lerobot eval policy.device=cuda`` on a CPU machine falls back the same way)."""
+    import logging
+
+    from lerobot.utils.device_utils import auto_select_torch_device, is_torch_device_available
+
+    try:
+        ok = is_torch_device_available(device)
+    except ValueError as e:  # an unknown device name
+        from lerobot_embodied.args import CliError
+
+        raise CliError(f"policy.device={device!r}: {e}") from e
+    if ok:
+        return device
+    auto = auto_select_torch_device().type
+    logging.getLogger(__name__).warning(f"Device {device!r} is not available. Switching to {auto!r}.")
+    return auto
+
+
+def check_policy_folder(path: str | None) -> None:
+    """Refuse a local policy folder whose ``config.json`` does not parse as its own ``type`` (a folder mixing two
+    policies' files: lerobot-eval's draccus would print its complaint and exit 1); other paths are left to LeRobot.
+
+    Raises:
+        CliError: one line naming the folder, its type and draccus' reason.
+    """
+    import json
+
+    import draccus.utils
+    from lerobot.configs.policies import PreTrainedConfig
+
+    from lerobot_embodied.args import CliError
+
+    if path is None or not (Path(path) / "config.json").is_file():
+        return
+    try:
+        kind = json.loads((Path(path) / "config.json").read_text()).get("type")
+    except (OSError, ValueError, AttributeError):
+        return  # the front door's handler names malformed JSON itself
+    try:
+        PreTrainedConfig.from_pretrained(path)
+    except draccus.utils.DraccusException as e:
+        raise CliError(
+            f"policy.path={path}: its config.json is not a valid {kind!r} config ({' '.join(str(e).split())}); "
+            "the folder mixes files of two policies: save or push the checkpoint again, or give its own folder."
+        ) from e
+
+
 def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolicy:
     """Load a pretrained policy (a ``pretrained_model`` folder or a Hub id in the cache) for rollouts on ``env_cfg``.
 
@@ -37,17 +87,27 @@ def load_policy(path: str, env_cfg, *, device: str | None = None) -> LoadedPolic
         env_cfg: the LeRobot ``EnvConfig`` the rollouts run on (features and env processors come from it).
         device: where to run it (``None``: the device the checkpoint's config names).
 
-    Raises whatever ``PreTrainedConfig.from_pretrained`` raises for a missing or malformed checkpoint; callers
-    turn that into their own one-line error.
+    Raises whatever ``PreTrainedConfig.from_pretrained`` raises for a missing or malformed checkpoint (callers
+    turn that into their own one-line error), and a one-line ``CliError`` when the checkpoint's features do not fit
+    ``env_cfg`` (:func:`~lerobot_embodied.obs_layout.check_features_on_env`).
     """
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs.factory import make_env_pre_post_processors
     from lerobot.policies.factory import make_policy, make_pre_post_processors
 
+    from lerobot_embodied.obs_layout import check_features_on_env, retrain_fix
+
     cfg = PreTrainedConfig.from_pretrained(path)
     cfg.pretrained_path = path
+    local = path if Path(path).is_dir() else None
+    check_features_on_env(  # before make_policy loads weights of another shape (a size-mismatch traceback)
+        {**cfg.input_features, **cfg.output_features},
+        env_cfg,
+        f"the policy {path}",
+        retrain_fix(local, env_cfg),
+    )
     if device:
-        cfg.device = device
+        cfg.device = _available(device)
     policy = make_policy(cfg=cfg, env_cfg=env_cfg)
     policy.eval()
     pre, post = make_pre_post_processors(

@@ -19,6 +19,7 @@ the new one is complete).
 
 from __future__ import annotations
 
+import os
 import shutil
 import uuid
 from dataclasses import dataclass
@@ -177,6 +178,8 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         )
     if cfg.episodes < 1:
         raise CliError(f"episodes must be >= 1, got {cfg.episodes}.")
+    if cfg.seed < 0:  # numpy's generators and gymnasium's reset take non-negative seeds only
+        raise CliError(f"seed must be >= 0 (episode j is reset with seed + j), got {cfg.seed}. E.g. seed=0.")
     if not cfg.action_noise >= 0:
         raise CliError(f"action_noise must be >= 0 (std of executed-action noise), got {cfg.action_noise}.")
     validate_repo_id(cfg.repo_id)  # also keeps the default root inside $HF_LEROBOT_HOME
@@ -185,6 +188,9 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
         raise CliError(f"root {str(root)!r} already exists; choose another root or pass overwrite=true.")
     if cfg.overwrite:
         check_replaceable(root, "dataset")  # before any work: only a dataset (or an empty folder) is replaced
+    parent = next(p for p in root.absolute().parents if p.exists())
+    if not os.access(parent, os.W_OK):  # before any episode: the dataset is written beside root, then renamed
+        raise CliError(f"root={root}: {parent} is not writable; give a root you can write to.")
     root.parent.mkdir(parents=True, exist_ok=True)
     # What a killed recording of this root left behind: its unfinished copy, and the replaced dataset once the new
     # one is in place (while root is missing, .old-* is the only copy: it stays).

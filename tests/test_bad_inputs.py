@@ -146,6 +146,68 @@ class Row:
     phrase: str
     keep: list[str] = field(default_factory=list)  # paths under tmp_path that must still exist afterwards
     absent: list[str] = field(default_factory=list)  # paths under tmp_path that must not exist afterwards
+    # folders under tmp_path left byte-identical afterwards (no file changed, removed or added)
+    untouched: list[str] = field(default_factory=list)
+
+
+def _contents(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (relative path -> bytes): what a data-loss row compares before and after."""
+    return {
+        p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()
+    }
+
+
+def _user_reports(tmp: Path, name: str = "u", *files: str) -> Path:
+    """A user's folder holding their own ``report.md`` and ``report.json`` (and ``files``)."""
+    u = tmp / name
+    u.mkdir()
+    for f in ("report.md", "report.json", *files):
+        (u / f).write_text(f"the user's own {f}\n")
+    return u
+
+
+def _reach_checkpoint(tmp: Path) -> Path:
+    """An untrained tiny mlp saved as lerobot-train's ``pretrained_model`` for FetchReach-v4, with the
+    ``train_config.json`` env section lerobot-train writes beside it."""
+    from lerobot_env_embodied import FetchEnv
+    from lerobot_policy_mlp import MlpConfig
+    from tiny import save_untrained
+
+    env_cfg = FetchEnv(task="FetchReach-v4")
+    path = save_untrained(
+        MlpConfig(hidden_dims=(8,), device="cpu", push_to_hub=False), env_cfg, tmp / "reach"
+    )
+    env = {"type": "fetch", "task": "FetchReach-v4", "obs_layout": env_cfg.obs_layout}
+    (path / "train_config.json").write_text(json.dumps({"env": env, "dataset": {"root": None}}))
+    return path
+
+
+def _train(tmp: Path, *extra: str) -> list[str]:
+    return [
+        "train",
+        "policy=mlp",
+        "dataset.repo_id=local/x",
+        f"dataset.root={tmp / 'nope'}",
+        "steps=2",
+        *extra,
+    ]
+
+
+def _mkdirs(path: Path) -> Path:
+    path.mkdir(parents=True)
+    return path.parent
+
+
+def _retyped(folder: Path, policy_type: str) -> Path:
+    """``folder`` with its config.json's ``type`` changed (another policy's config over these weights)."""
+    cfg = json.loads((folder / "config.json").read_text())
+    (folder / "config.json").write_text(json.dumps({**cfg, "type": policy_type}))
+    return folder
+
+
+def _without(folder: Path, name: str) -> Path:
+    (folder / name).unlink()
+    return folder
 
 
 def _rec(*extra: str) -> list[str]:
@@ -195,7 +257,7 @@ def _compare(tmp: Path, *extra: str) -> list[str]:
 
 
 def _torn_compare_config(tmp: Path) -> list[str]:
-    (tmp / "c").mkdir()
+    mark_run(tmp / "c", "compare")  # a folder compare claimed, killed while writing its config
     (tmp / "c" / "compare_config.json").write_text('{"identity": {"policy_a": ')
     pol = _policy_folder(tmp)
     return [*_compare(tmp)[:1], f"policy_a={pol}", f"policy_b={pol}", *_compare(tmp)[3:]]
@@ -327,6 +389,70 @@ ROWS = [
         absent=[f"hub/models--org--tiny/.staging-{'a' * 8}", f"hub/models--org--tiny/snapshots/{'0' * 40}"]),
     Row("record-demos removes a killed recording's partial copy of the same root", _killed_recording,
         0, "expert success rate", absent=[".demos.partial-abcd1234"]),
+    # 11. Issue 35: every writer refuses a folder it did not write; nothing silently replaced.
+    Row("stats report --out a folder with the user's report.md",
+        lambda t: ["stats", "report", _write(t / "t.csv", "policy,trial,success\na,0,1\na,1,0\n"), "--out",
+                   str(_user_reports(t))],
+        2, "refusing to write into", untouched=["u"]),
+    Row("stats simulate --budget 0 is refused, not replaced by the default",
+        lambda t: ["stats", "simulate", "--p1", "0.8", "--p2", "0.6", "--sims", "10", "--budget", "0"],
+        2, "`--budget` must be a whole number >= 1 (pairs per simulated trial; leave it out for 3x the fixed-n "
+           "design). Got 0."),
+    Row("eval of a FetchReach checkpoint on env=obstacle names the shapes",
+        lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=obstacle", "eval.n_episodes=1"],
+        2, "action: 4 entries trained, 2 given; observation.environment_state: 6 entries trained, 2 given"),
+    Row("eval of a FetchReach checkpoint on FetchPush names the task, not the layout",
+        lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch", "env.task=FetchPush-v4"],
+        2, "(observation.environment_state: 6 entries trained, 15 given). Evaluate it on the env it was trained "
+           "on (env=fetch env.task=FetchReach-v4 env.obs_layout=relative)"),
+    Row("compare out=DIR with the user's report.md and report.json",
+        lambda t: ["compare", f"policy_a={_reach_checkpoint(t)}", f"policy_b={t / 'reach'}", "env=fetch",
+                   "env.task=FetchReach-v4", "trials=2", f"out={_user_reports(t)}"],
+        2, "refusing to write into", untouched=["u"]),
+    Row("eval backend=serial output_dir=DIR with the user's summary.json",
+        lambda t: ["eval", "backend=serial", f"policy.path={_reach_checkpoint(t)}", "env=fetch",
+                   "env.task=FetchReach-v4", "eval.n_episodes=1", f"output_dir={_user_reports(t, 'u', 'summary.json')}"],
+        2, "give another folder (output_dir=NEW_DIR)", untouched=["u"]),
+    Row("view save= over a user's file",
+        lambda t: ["view", "dataset.repo_id=local/x", f"dataset.root={_fake_dataset(t / 'd')}",
+                   f"save={_user_reports(t) / 'report.md'}"],
+        2, "refusing to write a recording over", untouched=["u"]),
+    Row("train output_dir= a finished run names resume=true",
+        lambda t: _train(t, f"output_dir={_mkdirs(t / 'o' / 'checkpoints')}"),
+        2, "already holds a training run; pass resume=true to continue it", keep=["o/checkpoints"]),
+    Row("train output_dir= a user folder", lambda t: _train(t, f"output_dir={_user_reports(t)}"),
+        2, "refusing to write into", untouched=["u"]),
+    Row("train resume=true where no checkpoint was saved",
+        lambda t: _train(t, f"output_dir={_mkdirs(t / 'o' / 'checkpoints')}", "resume=true"),
+        2, "holds no checkpoint to resume"),
+    Row("train dataset.root= a file names the key",
+        lambda t: ["train", "policy=mlp", "dataset.repo_id=local/x", f"dataset.root={_file(t, 'afile', 'x')}",
+                   "steps=2", f"output_dir={t / 'o'}"],
+        2, "dataset.root is a file, not a folder", keep=["afile"]),
+    Row("eval policy.path= a folder without config.json",
+        lambda t: ["eval", f"policy.path={_without(_policy_folder(t), 'config.json')}", "env=fetch",
+                   "env.task=FetchReach-v4", f"output_dir={t / 'e'}"],
+        2, "config.json not found in"),
+    Row("eval policy.path= a folder without model.safetensors",
+        lambda t: ["eval", f"policy.path={_without(_reach_checkpoint(t), 'model.safetensors')}", "env=fetch",
+                   "env.task=FetchReach-v4", "eval.n_episodes=1", f"output_dir={t / 'e'}"],
+        2, "a policy folder holds config.json and model.safetensors"),
+    Row("eval policy.path= a folder whose config.json is of another policy type",
+        lambda t: ["eval", f"policy.path={_retyped(_reach_checkpoint(t), 'rh_diffusion')}", "env=fetch",
+                   "env.task=FetchReach-v4", "eval.n_episodes=1"],
+        2, "is not a valid 'rh_diffusion' config (The fields `hidden_dims`"),
+    Row("eval eval.n_episodes=0", lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch",
+                                             "env.task=FetchReach-v4", "eval.n_episodes=0"],
+        2, "eval.n_episodes must be a positive integer; got '0'"),
+    Row("eval output_dir= a user folder (lerobot-eval would replace its files)",
+        lambda t: ["eval", f"policy.path={_reach_checkpoint(t)}", "env=fetch", "env.task=FetchReach-v4",
+                   "eval.n_episodes=1", f"output_dir={_user_reports(t, 'u', 'eval_info.json')}"],
+        2, "give another folder (output_dir=NEW_DIR)", untouched=["u"]),
+    Row("dagger out= a user folder",
+        lambda t: ["dagger", *TINY_DAGGER, f"out={_user_reports(t, 'u', 'learning_curve.png')}"],
+        2, "refusing to write into", untouched=["u"]),
+    Row("record seed=-1 names the seed", lambda t: _rec("seed=-1", f"root={t / 'r'}"),
+        2, "seed must be >= 0 (episode j is reset with seed + j), got -1", absent=["r"]),
 ]  # fmt: skip
 
 
@@ -335,6 +461,7 @@ def test_bad_input_row(row: Row, tmp_path, capsys, monkeypatch):
     """The command exits with the row's code, its output names the problem, and no user file is lost."""
     monkeypatch.chdir(tmp_path)
     argv = row.argv(tmp_path)
+    before = {rel: _contents(tmp_path / rel) for rel in row.untouched}
     code = main(argv)
     out, err = capsys.readouterr()
     message = out + err
@@ -348,6 +475,8 @@ def test_bad_input_row(row: Row, tmp_path, capsys, monkeypatch):
         assert (tmp_path / rel).exists(), f"{rel} was deleted"
     for rel in row.absent:
         assert not (tmp_path / rel).exists(), f"{rel} was written"
+    for rel, files in before.items():
+        assert files and _contents(tmp_path / rel) == files, f"{rel}: the user's files changed"
     assert not list(tmp_path.glob("**/.*.partial-*")), "a half-written dataset was left behind"
 
 
@@ -508,3 +637,102 @@ def test_exact_unconditional_tests_stop_at_the_documented_size(monkeypatch):
     assert set(above.tests) == {"z", "fisher"} and "10 x 11 trials" in above.to_dict()["tests_skipped"]
     paired = two_arm.compare_paired(two_arm.PairedCounts(3, 4, 1, 3))  # n = 11: 121 > 100
     assert set(paired.tests) == {"mcnemar", "z", "fisher"} and paired.skipped
+
+
+def test_eval_backend_falls_back_from_an_unavailable_device(tmp_path, capsys, caplog):
+    """Issue 35: `lerobot eval backend=serial policy.device=cuda` on a machine without CUDA warns and evaluates on
+    the CPU, as plain `lerobot eval` does (LeRobot's ``PreTrainedConfig``), instead of "Found no NVIDIA driver"."""
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("needs a machine without CUDA")
+    out = tmp_path / "e"
+    argv = ["eval", "backend=serial", f"policy.path={_reach_checkpoint(tmp_path)}", "env=fetch",
+            "env.task=FetchReach-v4", "eval.n_episodes=1", "policy.device=cuda", f"output_dir={out}"]  # fmt: skip
+    with caplog.at_level("WARNING"):
+        assert main(argv) == 0, capsys.readouterr().err
+    assert "Device 'cuda' is not available. Switching to 'cpu'." in caplog.text
+    assert json.loads((out / "summary.json").read_text())["n_episodes"] == 1
+    capsys.readouterr()
+
+
+def test_lerobot_errors_about_user_input_become_one_line_with_the_fix():
+    """The handler's fallback for LeRobot's own errors (the commands check most of them first): lerobot-train's
+    FileExistsError names resume=true, a FileNotFoundError names the missing file, a ValueError from LeRobot's
+    argument checks is one line; a ValueError from anywhere else stays a traceback (a bug)."""
+    from lerobot.utils.device_utils import is_torch_device_available
+
+    from lerobot_embodied.errors import user_error_message
+
+    exists = FileExistsError(
+        "Output directory /r/o already exists and resume is False. Please change your output"
+    )
+    assert user_error_message(exists, ["output_dir=/r/o"]).startswith(
+        "output_dir /r/o already exists: pass resume=true to continue the run in it, or give a new output_dir="
+    )
+    missing = user_error_message(FileNotFoundError("config.json not found in /r/p"), ["policy.path=/r/p"])
+    assert missing.startswith(
+        "config.json not found in /r/p: a policy folder holds config.json and model.safe"
+    )
+    other = user_error_message(FileNotFoundError("No such file: /r/d/meta/tasks.parquet"), [])
+    assert other.endswith("check the path")
+    with pytest.raises(ValueError) as lerobot_check:
+        is_torch_device_available("tpu")
+    assert "change the value it names" in user_error_message(lerobot_check.value, ["policy.device=tpu"])
+    with pytest.raises(ValueError) as elsewhere:
+        int("x")
+    assert user_error_message(elsewhere.value, []) is None
+
+
+def test_ctrl_c_is_one_line_naming_how_to_resume(monkeypatch, capsys):
+    """SIGINT of `lerobot train` (a KeyboardInterrupt in the process) ends with one line and exit 130, naming
+    resume=true (a SIGKILLed or interrupted run resumes from its last checkpoint; see docs/commands.md)."""
+    from lerobot_embodied import cli
+
+    def interrupted(tokens):
+        raise KeyboardInterrupt
+
+    monkeypatch.setitem(cli.COMMANDS, "train", interrupted)
+    assert main(["train", "policy=mlp"]) == 130
+    err = capsys.readouterr().err
+    assert err.strip() == (
+        "lerobot train: interrupted; rerun with resume=true to continue from the last checkpoint (save_freq=)"
+    )
+
+
+def test_train_resume_finds_the_last_checkpoint_and_an_empty_output_dir_is_used(tmp_path):
+    """`lerobot train ... output_dir=OUT resume=true` (after a SIGKILL or Ctrl-C) resumes OUT's last checkpoint
+    without config_path=; an empty OUT is fine (lerobot-train alone refuses any existing folder)."""
+    from lerobot_embodied.commands.train import train_output
+
+    last = tmp_path / "o" / "checkpoints" / "last" / "pretrained_model"
+    last.mkdir(parents=True)
+    (last / "train_config.json").write_text("{}")
+    flags = [f"--output_dir={tmp_path / 'o'}", "--resume=true"]
+    assert train_output(flags) == [*flags, f"--config_path={last / 'train_config.json'}"]
+    given = [*flags, "--config_path=elsewhere.json"]
+    assert train_output(given) == given
+    (tmp_path / "empty").mkdir()
+    assert train_output([f"--output_dir={tmp_path / 'empty'}"]) == [f"--output_dir={tmp_path / 'empty'}"]
+    assert not (tmp_path / "empty").exists()
+
+
+def test_record_and_train_into_a_read_only_parent_name_it_before_any_work(tmp_path, capsys):
+    """A read-only output parent is named before the first episode or training step (lerobot-train alone trained
+    first and failed at its first checkpoint). Root skips this test unless it drops CAP_DAC_OVERRIDE, e.g.
+    ``setpriv --inh-caps=-dac_override --bounding-set=-dac_override python -m pytest ...``."""
+    import os
+
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        if os.access(ro, os.W_OK):
+            pytest.skip("this process may write anywhere (root with CAP_DAC_OVERRIDE)")
+        assert main(_rec(f"root={ro / 'demos'}")) == 2
+        assert f"{ro} is not writable; give a root you can write to" in capsys.readouterr().err
+        assert main(_train(tmp_path, f"output_dir={ro / 'run'}")) == 2
+        assert f"{ro} is not writable; give a path you can write to" in capsys.readouterr().err
+        assert not list(ro.iterdir())
+    finally:
+        ro.chmod(0o755)

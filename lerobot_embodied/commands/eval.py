@@ -50,6 +50,18 @@ def main(tokens: list[str]) -> int:
     register_plugins()
     if not any(f in ("-h", "--help") for f in flags):
         check_types(flags)
+        n = flag_value(flags, "eval.n_episodes")
+        if n is not None and (not n.isdigit() or int(n) < 1):
+            raise CliError(f"eval.n_episodes must be a positive integer; got {n!r}. E.g. eval.n_episodes=50.")
+        from lerobot_embodied.loading import check_policy_folder
+
+        check_policy_folder(flag_value(flags, "policy.path"))
+        out = flag_value(flags, "output_dir")
+        if out is not None:
+            from lerobot_embodied.durable import check_output_folder
+
+            # lerobot-eval would replace a user's eval_info.json and videos/
+            check_output_folder(out, "eval", hint="output_dir=NEW_DIR")
         if flag_value(flags, "env.type") is not None:
             from lerobot_embodied.obs_layout import check_policy_on_env
 
@@ -66,6 +78,10 @@ def main(tokens: list[str]) -> int:
             raise CliError(f"backend={backend.kind} needs env=<type>, e.g. env=fetch env.task=FetchPush-v4.")
         code = eval_main(flags, backend, env_config_from_flags(flags))
     else:
+        if flag_value(flags, "output_dir") is not None:
+            from lerobot_embodied.durable import claim
+
+            claim(flag_value(flags, "output_dir"), "eval")  # the checks passed: the folder is this command's
         code = run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
     lerobot_eval_ok = backend.kind is None and code == 0
     if lerobot_eval_ok and flag_value(flags, "env.type") in floors.SUITE_ENV_TYPES:  # ours: the floor too

@@ -121,6 +121,51 @@ def train_from_command_line() -> None:
     parser.wrap()(_entry)()
 
 
+def train_output(flags: list[str]) -> list[str]:
+    """Apply the output-folder rule to ``lerobot train output_dir=`` before lerobot-train starts; return the flags.
+
+    lerobot-train writes only into a new folder (any existing ``output_dir`` without ``resume=true`` is its
+    ``FileExistsError``, after the dataset has loaded), and ``resume=true`` needs ``config_path=``. Here: an empty
+    ``output_dir`` is removed (nothing to lose; lerobot-train creates it again); one holding a training run is
+    refused naming ``resume=true``; any other is the user's and is refused; a parent that cannot be written is
+    named before any training step; and ``resume=true`` without ``config_path=`` resumes the run's last checkpoint.
+    """
+    import os
+    from pathlib import Path
+
+    from lerobot_embodied.durable import check_output_folder
+
+    value = flag_value(flags, "output_dir")
+    if value is None:
+        return flags
+    out = Path(value)
+    last = out / "checkpoints" / "last" / "pretrained_model" / "train_config.json"
+    if (flag_value(flags, "resume") or "false").lower() == "true":
+        if has_flag(flags, "config_path"):
+            return flags
+        if not last.is_file():
+            raise CliError(
+                f"resume=true: output_dir={out} holds no checkpoint to resume (no checkpoints/last/pretrained_model/"
+                "train_config.json: the run stopped before its first checkpoint, see save_freq=); start again "
+                "with a new output_dir=NEW_DIR, or remove that folder yourself."
+            )
+        return [*flags, f"--config_path={last}"]
+    if out.is_dir() and not out.is_symlink():
+        if not any(out.iterdir()):
+            out.rmdir()  # an empty folder holds nothing to lose; lerobot-train refuses any existing one
+            return flags
+        if (out / "checkpoints").is_dir():
+            raise CliError(
+                f"output_dir={out} already holds a training run; pass resume=true to continue it from its last "
+                "checkpoint, or give a new output_dir=NEW_DIR."
+            )
+    check_output_folder(out, "train", hint="output_dir=NEW_DIR")
+    parent = next(p for p in out.absolute().parents if p.exists())
+    if not os.access(parent, os.W_OK):
+        raise CliError(f"output_dir={out}: {parent} is not writable; give a path you can write to.")
+    return flags
+
+
 def main(tokens: list[str]) -> int:
     """``lerobot train ...`` -> LeRobot's training loop.
 
@@ -139,6 +184,7 @@ def main(tokens: list[str]) -> int:
     if not helping:
         check_types(flags)
         check_policy_config(flags)
+        flags = train_output(flags)
         steps = flag_value(flags, "steps")
         if steps is not None and (not steps.isdigit() or int(steps) < 1):
             raise CliError(

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from lerobot_embodied.args import CliError, parse_config
-from lerobot_embodied.viz import serve_web, view_dataset
+from lerobot_embodied.viz import check_rrd_target, serve_web, view_dataset
 
 
 @dataclass
@@ -54,6 +54,8 @@ def main(tokens: list[str]) -> int:
         )
     if args.rrd is not None and args.dataset.repo_id is not None:
         raise CliError("Give either rrd=PATH.rrd or dataset.repo_id=..., not both.")
+    if args.save is not None:
+        check_rrd_target(args.save)  # before the dataset is read
     path: Path | None = Path(args.rrd) if args.rrd else None
     if path is None:
         save = args.save

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_embodied.durable import atomic_write_json, swap_in
+from lerobot_embodied.durable import atomic_write_json, check_output_folder, claim, swap_in
 
 from .config import DaggerRunConfig, DaggerRunError
 from .schedules import parse_schedule
@@ -105,6 +105,7 @@ def open_run(cfg: DaggerRunConfig, paths: RunPaths) -> tuple[dict, list[dict]]:
     Raises:
         DaggerRunError: ``out`` already holds a run and ``resume`` is false; ``root`` exists and no run wrote it;
             a resume of a different run (:func:`check_resume`).
+        CliError: a new run's ``out`` holds files no DAgger run wrote (the suite's output-folder rule).
     """
     records = read_rounds(paths.out)
     recorded = check_resume(cfg, paths.rounds) if cfg.resume else None
@@ -120,6 +121,9 @@ def open_run(cfg: DaggerRunConfig, paths: RunPaths) -> tuple[dict, list[dict]]:
             "rounds.json); DAgger builds its own aggregate dataset: choose a new root= (or leave it out), or move "
             "that folder away."
         )
+    if not started:  # a new run: never into a folder of the user's (a DAgger run is known by its rounds.json)
+        check_output_folder(paths.out, "dagger", hint="out=NEW_DIR")
+        claim(paths.out, "dagger")
     paths.out.mkdir(parents=True, exist_ok=True)
     config = recorded if recorded is not None else config_summary(cfg)  # round 0's, kept verbatim
     if not paths.rounds.exists():

@@ -5,8 +5,10 @@
 * :mod:`.episode_log`: :class:`EpisodeLog`, the append-only ``episodes.jsonl`` of a resumable run (fsynced
   appends, torn-line repair, the identity check of a rerun), and :func:`read_log`.
 * :mod:`.swap`: :func:`swap_in`, replacing a whole folder by a complete copy built beside it.
-* :mod:`.outputs`: the output-folder rule (which folders a command may replace: :func:`why_not_replaceable`,
-  :func:`check_replaceable`, :func:`safe_remove_output`, the run marker :data:`RUN_MARKER` and :func:`mark_run`).
+* :mod:`.outputs`: the output-folder rules: which folders a command may write into (:func:`check_output_folder`:
+  missing, empty, or carrying the same command's run marker; the marker written by :func:`claim`; the rule itself is
+  ``lerobot_embodied_eval.outdir``'s, stdlib only, so ``lerobot stats report`` applies it too) and which it may
+  replace (:func:`why_not_replaceable`, :func:`check_replaceable`, :func:`safe_remove_output`, :func:`mark_run`).
 * :mod:`.leftovers`: the hidden work folders a killed run leaves, and their cleanup.
 * :mod:`.pause`: :func:`pause_point`, the hook crash tests stop a process with.
 """
@@ -16,7 +18,9 @@ from .files import atomic_write, atomic_write_json, atomic_write_text, finite
 from .leftovers import abandoned, live_writers, remove_abandoned, work_name
 from .outputs import (
     RUN_MARKER,
+    check_output_folder,
     check_replaceable,
+    claim,
     is_dataset,
     mark_run,
     safe_remove_output,
@@ -34,7 +38,9 @@ __all__ = [
     "atomic_write",
     "atomic_write_json",
     "atomic_write_text",
+    "check_output_folder",
     "check_replaceable",
+    "claim",
     "exchange_dirs",
     "finite",
     "is_dataset",

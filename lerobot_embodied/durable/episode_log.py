@@ -41,10 +41,20 @@ class EpisodeLog:
     :meth:`claim` (write the identity once the run is known to start), then ``with log.appender() as append:``.
     """
 
-    def __init__(self, folder: str | Path, identity_name: str, log_name: str = "episodes.jsonl"):
+    def __init__(
+        self,
+        folder: str | Path,
+        identity_name: str,
+        log_name: str = "episodes.jsonl",
+        *,
+        command: str | None = None,
+    ):
         self.folder = Path(folder)
         self.identity_path = self.folder / identity_name
         self.path = self.folder / log_name
+        self.command = (
+            command  # the command whose run marker :meth:`claim` writes (see outputs.check_output_folder)
+        )
 
     def recorded_identity(self) -> dict | None:
         """The identity file's JSON object, or None when the folder holds none yet."""
@@ -60,7 +70,11 @@ class EpisodeLog:
         return recorded
 
     def claim(self, identity: dict) -> None:
-        """Write the identity file (atomically) unless it exists."""
+        """Write the identity file (atomically) unless it exists, after the folder's run marker for ``command``."""
+        if self.command is not None:
+            from .outputs import claim
+
+            claim(self.folder, self.command)
         if not self.identity_path.exists():
             atomic_write_json(self.identity_path, identity)
 

@@ -63,10 +63,12 @@ def run_eval(
     from lerobot_embodied_eval.intervals import proportion_ci
 
     from lerobot_embodied import floors
+    from lerobot_embodied.durable import check_output_folder
 
+    check_output_folder(out, "eval", hint="output_dir=NEW_DIR")  # never over a user's summary.json
     out.mkdir(parents=True, exist_ok=True)
     identity = {"policy": policy, "env": env_flags or [], "seed": seed, "n_episodes": n_episodes}
-    episode_log = EpisodeLog(out, "eval_config.json")
+    episode_log = EpisodeLog(out, "eval_config.json", command="eval")
 
     def refuse(old: dict) -> BackendError | None:
         if old == identity:
