@@ -59,8 +59,13 @@ def _train(ds, policy, pre, steps: int, lr: float) -> list[float]:
 
 @pytest.mark.parametrize(
     ("overrides", "lr", "ratio"),
-    # LoRA adapts a frozen random backbone here (no pretrained features to steer), so it falls more slowly
-    [({"decoding": "autoregressive"}, 3e-3, 0.75), ({}, 3e-3, 0.75), ({"lora_rank": 8}, 1e-2, 0.92)],
+    # LoRA adapts a frozen random backbone here (no pretrained features to steer), so it falls more slowly; it is
+    # judged on one-hot CE, whose floor is 0 (the soft-label loss keeps the targets' entropy, ~2 nats at sigma 2)
+    [
+        ({"decoding": "autoregressive"}, 3e-3, 0.75),
+        ({}, 3e-3, 0.75),
+        ({"lora_rank": 8, "label_sigma": 0.0, "l1_weight": 0.0}, 1e-2, 0.92),
+    ],
     ids=["autoregressive", "parallel", "lora"],
 )
 def test_loss_falls_on_recorded_demos(overrides, lr, ratio):
