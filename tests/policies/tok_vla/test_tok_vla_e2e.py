@@ -155,14 +155,14 @@ def test_instruction_reaches_the_prompt_in_lerobot_rollouts(checkpoint, monkeypa
     env = next(iter(next(iter(envs.values())).values()))
     env_pre, env_post = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy.config)
     seen: list[str] = []
-    real = policy.prompts
+    real = policy._tasks
 
-    def spy(batch, B):  # noqa: N803
-        texts = real(batch, B)
-        seen.extend(texts)
-        return texts
+    def spy(batch, B):  # noqa: N803  (the instructions encode_prefix builds the prompt ids from)
+        tasks = real(batch, B)
+        seen.extend(policy.prompt_text(t) for t in tasks)
+        return tasks
 
-    monkeypatch.setattr(policy, "prompts", spy)
+    monkeypatch.setattr(policy, "_tasks", spy)
     try:
         with torch.no_grad():
             info = eval_policy(env, policy, env_pre, env_post, pre, post, n_episodes=1, start_seed=0)
@@ -170,7 +170,9 @@ def test_instruction_reaches_the_prompt_in_lerobot_rollouts(checkpoint, monkeypa
         env.close()
     assert len(info["per_episode"]) == 1
     assert len(seen) >= 50 // policy.config.n_action_steps  # one prompt per re-plan
-    assert all(t.startswith(f"What action should the robot take to {INSTRUCTION}? State: ") for t in seen)
+    assert all(
+        t == f"What action should the robot take to {INSTRUCTION}?" for t in seen
+    )  # state: vector tokens
 
 
 @pytest.mark.slow  # ~30 s of lerobot-eval start-up; LeRobot's own rollout loop runs on fetch in the default tier above
