@@ -13,6 +13,7 @@ Usage::
         front,side,wrist --sizes 64 96 --train 2000 --test 500 --epochs 20 --json /tmp/probe.json
 
 Rendered frames are cached per size in ``--cache`` (npz), so the sets of one size share one rendering.
+``--fps`` only measures the renderer's frames/s with and without ``shadows`` (docs/notes/cameras.md).
 """
 
 from __future__ import annotations
@@ -56,6 +57,23 @@ def render_first_frames(
     finally:
         env.close()
     return images, goals
+
+
+def render_fps(cameras: tuple[str, ...], size: int, shadows: bool, frames: int = 100) -> float:
+    """Camera frames per second that the env's renderer gives (render only, no physics), after one warm-up."""
+    from lerobot_env_embodied.fetch import FetchTaskEnv
+
+    env = FetchTaskEnv(TASK, obs_type="pixels_agent_pos", observation_height=size, observation_width=size,
+                       cameras=list(cameras), shadows=shadows)  # fmt: skip
+    try:
+        env.reset(seed=3)
+        env.render_cameras()
+        t0 = time.perf_counter()
+        for _ in range(frames):
+            env.render_cameras()
+        return len(cameras) * frames / (time.perf_counter() - t0)
+    finally:
+        env.close()
 
 
 class GoalProbe(nn.Module):
@@ -142,7 +160,15 @@ def main() -> None:
     ap.add_argument("--shadows", action="store_true", help="render with the env's shadows=True")
     ap.add_argument("--cache", default="/tmp/camera_probe_cache")
     ap.add_argument("--json", default=None, help="write the rows here")
+    ap.add_argument("--fps", action="store_true",
+                    help="only measure render frames/s of front,side,wrist per --sizes, shadows off and on")  # fmt: skip
     args = ap.parse_args()
+    if args.fps:
+        for size in args.sizes:
+            off, on = (render_fps(("front", "side", "wrist"), size, s) for s in (False, True))
+            print(f"{size} px: {off:.0f} frames/s without shadows, {on:.0f} with ({off / on:.1f}x); "
+                  f"1-min load {Path('/proc/loadavg').read_text().split()[0]}")  # fmt: skip
+        return
     sets = [tuple(s.split(",")) for s in args.sets]
     all_cams = tuple(c for c in FETCH_CAMERAS if any(c in s for s in sets))
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
