@@ -6,30 +6,18 @@ LeRobot's own ``lerobot-eval`` (plugin discovery)."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_run import BIN, run_ok
 
-BIN = Path(sys.executable).parent
 ENV = ["env=embodied_metaworld", "env.task=push-v3", "env.obs_type=pixels_agent_pos"]
 SIZE = ["env.observation_height=16", "env.observation_width=16"]
 
 
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, (
-        f"{' '.join(cmd)}\nSTDOUT\n{proc.stdout[-3000:]}\nSTDERR\n{proc.stderr[-3000:]}"
-    )
-    return proc
-
-
 @pytest.fixture(scope="module")
-def metaworld_run(tmp_path_factory) -> Path:
+def metaworldrun_ok(tmp_path_factory) -> Path:
     """A folder with ``data`` (2 expert episodes, seeds 0-1) and ``train`` (a tiny mlp trained 2 steps)."""
     from lerobot_env_embodied import EmbodiedMetaworldEnv
 
@@ -40,7 +28,7 @@ def metaworld_run(tmp_path_factory) -> Path:
         task="push-v3", obs_type="pixels_agent_pos", observation_height=16, observation_width=16
     )
     record_demos(RecordDemosConfig(env=env_cfg, episodes=2, repo_id="local/mw_push", root=str(work / "data")))
-    _run(
+    run_ok(
         [str(BIN / "lerobot"), "train", "policy=mlp", "policy.device=cpu", "dataset.repo_id=local/mw_push",
          f"dataset.root={work / 'data'}", "steps=2", "batch_size=8", "num_workers=0",
          f"output_dir={work / 'train'}"],
@@ -82,7 +70,7 @@ def test_eval_scores_the_checkpoint_on_metaworld(metaworld_run, tmp_path, front_
                "--env.observation_width=16", "--env.episode_length=10", "--eval.n_episodes=1",
                "--eval.batch_size=1", "--eval.use_async_envs=false", "--seed=1000",
                f"--output_dir={out}"]  # fmt: skip
-    proc = _run(cmd, cwd=tmp_path)
+    proc = run_ok(cmd, cwd=tmp_path)
     info = json.loads((out / "eval_info.json").read_text())
     assert len(info["per_task"][0]["metrics"]["successes"]) == 1
     if front_door:
@@ -109,7 +97,7 @@ def test_lerobots_metaworld_config_maps_the_image_it_returns():
 def test_record_demos_through_lerobots_own_metaworld_env(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    proc = _run(
+    proc = run_ok(
         [str(BIN / "lerobot"), "record-demos", "env=metaworld", "env.task=metaworld-push-v3", "episodes=1",
          "repo_id=local/lr_push", f"root={tmp_path / 'data'}", "seed=0"],
         cwd=tmp_path,

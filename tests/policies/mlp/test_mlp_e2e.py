@@ -2,13 +2,11 @@
 LeRobot's item layout through the in-memory windows for per-step and chunked configs; a tiny DAgger run."""
 
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 import torch
+from cli_run import BIN, run_ok
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 
@@ -17,18 +15,6 @@ def reach_demos_2(recorded_demos) -> tuple[str, Path]:
     """(repo_id, root) of 2 FetchReach-v4 expert episodes (seeds 0, 1)."""
     d = recorded_demos("FetchReach-v4", 2, 0, repo_id="local/mlp_reach2")
     return d.repo_id, d.root
-
-
-BIN = Path(sys.executable).parent
-
-
-def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1", "WANDB_MODE": "disabled"}
-    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, (
-        f"{' '.join(cmd)}\nSTDOUT\n{proc.stdout[-3000:]}\nSTDERR\n{proc.stderr[-3000:]}"
-    )
-    return proc
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +53,7 @@ def test_lerobot_train_writes_an_mlp_checkpoint_with_lerobot_processors(mlp_chec
 
 def test_lerobot_eval_runs_the_trained_mlp_on_fetch(mlp_checkpoint, tmp_path):
     out = tmp_path / "eval"
-    _run(
+    run_ok(
         [str(BIN / "lerobot"), "eval", f"policy.path={mlp_checkpoint}", "env=fetch", "env.task=FetchReach-v4",
          "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={out}"],
         cwd=tmp_path,
