@@ -8,7 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from lerobot_embodied.args import CliError
-from lerobot_embodied.durable import atomic_write_json, mark_run, safe_remove_output
+from lerobot_embodied.durable import atomic_write_json, check_output_folder, mark_run, safe_remove_output
 
 from .config import DemoConfig
 from .report import (
@@ -33,7 +33,10 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             raise CliError(
                 f"{out} exists and is not empty; pass overwrite=true to replace it or out=NEW_DIR."
             )
-        safe_remove_output(out, "run")  # only a folder an earlier `lerobot demo` marked as its own
+        check_output_folder(
+            out, "demo"
+        )  # the suite's one rule: only a folder an earlier `lerobot demo` wrote
+        safe_remove_output(out, "run")
     mark_run(out, "demo")
     # Wall time counts from here (main: from the command's start).
     t0 = time.perf_counter() if t0 is None else t0

@@ -66,6 +66,19 @@ def test_non_empty_out_is_refused_without_overwrite(tmp_path):
     assert (tmp_path / "keep.txt").read_text() == "mine"
 
 
+@pytest.mark.parametrize("marker_command", [None, "compare"])
+def test_overwrite_replaces_only_a_folder_an_earlier_demo_wrote(tmp_path, marker_command):
+    """The one output-folder rule: overwrite=true refuses a user's folder and another command's run folder."""
+    from lerobot_embodied.durable import mark_run
+
+    if marker_command is not None:
+        mark_run(tmp_path, marker_command)
+    (tmp_path / "keep.txt").write_text("mine")
+    with pytest.raises(CliError, match=str(tmp_path)):
+        run_demo(DemoConfig(out=str(tmp_path), overwrite=True))
+    assert (tmp_path / "keep.txt").read_text() == "mine"
+
+
 def test_front_door_exit_status_2_on_a_bad_option(capsys):
     from lerobot_embodied.cli import main
 
