@@ -98,7 +98,7 @@ def check_task(task: str) -> str:
     return name
 
 
-@EnvConfig.register_subclass(ENV_TYPE)
+@EnvConfig.register_subclass("embodied_metaworld")  # a literal: `lerobot info` reads it from source
 @dataclass
 class EmbodiedMetaworldEnv(EnvConfig):
     """Meta-World v3 on LeRobot's ``MetaworldEnv`` with experts and a state mode (``--env.type=embodied_metaworld``)."""
