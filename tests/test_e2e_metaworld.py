@@ -17,7 +17,7 @@ SIZE = ["env.observation_height=16", "env.observation_width=16"]
 
 
 @pytest.fixture(scope="module")
-def metaworldrun_ok(tmp_path_factory) -> Path:
+def metaworld_run(tmp_path_factory) -> Path:
     """A folder with ``data`` (2 expert episodes, seeds 0-1) and ``train`` (a tiny mlp trained 2 steps)."""
     from lerobot_env_embodied import EmbodiedMetaworldEnv
 
