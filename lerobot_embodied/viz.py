@@ -436,6 +436,7 @@ def serve_web(
         CliError: the file is missing, a port is in use, or Rerun's server did not come up within ``timeout``
             seconds (its log is named).
     """
+    import contextlib
     import subprocess
     import sys
     import tempfile
@@ -473,7 +474,9 @@ def serve_web(
             answer = "another program answers on it"  # took the port after the check: rerun will exit
         except OSError:
             answer = "nothing answers on it"
-        time.sleep(0.25)
+        # wait on rerun's exit, a quarter second at most, before asking the port again
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=0.25)
     viewer.stop()
     raise CliError(
         f"Rerun's web viewer did not come up on web_port={web_port} within {timeout:.0f} s ({answer}); see {log}."
