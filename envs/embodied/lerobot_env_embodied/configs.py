@@ -83,6 +83,17 @@ class RandomizationConfig:
         return any(getattr(self, k) is not None for k in RANDOMIZATION_KEYS)
 
 
+SIZE_FIELDS: tuple[str, ...] = ("observation_height", "observation_width", "episode_length", "fps")
+
+
+def check_sizes(cfg) -> None:
+    """Raise ValueError naming the field unless every one of :data:`SIZE_FIELDS` of ``cfg`` is a positive int."""
+    for name in SIZE_FIELDS:
+        value = getattr(cfg, name)
+        if not isinstance(value, int) or value < 1:
+            raise ValueError(f"`{name}` must be a positive integer. Got {value!r}.")
+
+
 class _EmbodiedEnvMixin:
     """Validation, features and gym plumbing shared by the suite's env configs."""
 
@@ -98,10 +109,7 @@ class _EmbodiedEnvMixin:
                 f"`obs_type` must be one of {list(OBS_TYPES)}. Got {self.obs_type!r}; "
                 "use --env.obs_type=state or --env.obs_type=pixels_agent_pos."
             )
-        for name in ("observation_height", "observation_width", "episode_length", "fps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"`{name}` must be a positive integer. Got {value!r}.")
+        check_sizes(self)
         if self.render_mode != "rgb_array":
             raise ValueError(f"`render_mode` must be 'rgb_array'. Got {self.render_mode!r}.")
         if isinstance(self.randomize, dict):

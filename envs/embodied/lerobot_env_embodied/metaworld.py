@@ -38,6 +38,8 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
+from lerobot_env_embodied.configs import check_sizes
+
 PACKAGE_NAME = "lerobot_env_embodied"
 ENV_TYPE = "embodied_metaworld"
 AGENT_POS_DIM = 4
@@ -139,10 +141,7 @@ class EmbodiedMetaworldEnv(EnvConfig):
                 f"`render_quality` must be one of {list(RENDER_QUALITIES)}. Got {self.render_quality!r}; "
                 "use --env.render_quality=fast."
             )
-        for name in ("observation_height", "observation_width", "episode_length", "fps"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"`{name}` must be a positive integer. Got {value!r}.")
+        check_sizes(self)
         if self.episode_length > MAX_EPISODE_STEPS:
             raise ValueError(
                 f"`episode_length` must be <= {MAX_EPISODE_STEPS} (Meta-World's own limit). "
