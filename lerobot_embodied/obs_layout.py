@@ -63,8 +63,8 @@ def checkpoint_names(policy_dir: str | Path) -> tuple[dict[str, list[str]], str]
         from lerobot_env_embodied.configs import FetchEnv
 
         layout = env.get("obs_layout", "world")  # written before obs_layout existed: the world layout
-        try:
-            cfg = FetchEnv(task=env["task"], obs_layout=layout)
+        try:  # a padded environment_state (env.env_state_dim, a multi-task run) has generic names
+            cfg = FetchEnv(task=env["task"], obs_layout=layout, env_state_dim=env.get("env_state_dim"))
         except ValueError:
             return {}, ""
         return env_names(cfg), f"its train_config.json (env.obs_layout={layout})"
@@ -118,6 +118,8 @@ def retrain_fix(policy_dir: str | Path | None, env_cfg) -> str:
         )  # see checkpoint_names
         if layout:
             same += f" env.obs_layout={layout}"
+        if env.get("env_state_dim"):  # a padded, multi-task environment_state
+            same += f" env.env_state_dim={env['env_state_dim']}"
         return f"Evaluate it on the env it was trained on ({same}), or train a policy on {env_cfg.type}/{env_cfg.task}."
     return f"Evaluate it on the env it was trained on, or train a policy on {env_cfg.type}/{env_cfg.task}."
 

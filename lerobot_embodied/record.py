@@ -58,6 +58,28 @@ class RecordDemosConfig:
     overwrite: bool = False
 
 
+#: Written beside LeRobot's ``meta/info.json``: how the dataset was recorded (env settings the features do not show).
+RECORDING_META = "meta/recording.json"
+
+
+def write_recording_meta(root: Path, cfg: RecordDemosConfig, successes: list[bool]) -> None:
+    """``root/meta/recording.json``: the env config as ``--env.*`` would give it (type, task, obs_type, image size,
+    render settings such as Meta-World's ``render_quality``, randomization), seeds and the expert's success, so a
+    dataset says how its frames were rendered and which seeds made it."""
+    import draccus
+
+    from lerobot_embodied.durable import atomic_write_json
+
+    env = {"type": cfg.env.type, **draccus.encode(cfg.env)}
+    for key in ("features", "features_map"):  # LeRobot's info.json holds the features
+        env.pop(key, None)
+    atomic_write_json(
+        Path(root) / RECORDING_META,
+        {"env": env, "episodes": cfg.episodes, "seed": cfg.seed, "episode_seeds": [cfg.seed, cfg.seed + cfg.episodes - 1],
+         "action_noise": cfg.action_noise, "expert_successes": int(sum(successes))},
+    )  # fmt: skip
+
+
 @dataclass
 class EnvOnly:
     """Just an env choice, for parsing ``--env.*`` flags on their own."""
@@ -252,6 +274,7 @@ def record_demos(cfg: RecordDemosConfig) -> tuple[Path, dict]:
             seeds.append(ep_seed)
             successes.append(success)
         ds.finalize()
+        write_recording_meta(partial, cfg, successes)
     except BaseException:
         env.close()
         shutil.rmtree(partial, ignore_errors=True)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
+import itertools
 import json
 import os
 import time
@@ -101,9 +102,14 @@ class GoalProbe(nn.Module):
 
 def train_probe(
     train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *, shared: bool,
-    epochs: int, batch_size: int = 64, lr: float = 1e-3, seed: int = 0,
+    epochs: int, batch_size: int = 64, lr: float = 1e-3, seed: int = 0, shift: int = 0,
 ) -> dict:  # fmt: skip
-    """Train :class:`GoalProbe` on (N, Ncam, 3, H, W) uint8 -> (N, 3) goals; returns test MAE per axis (cm)."""
+    """Train :class:`GoalProbe` on (N, Ncam, 3, H, W) uint8 -> (N, 3) goals; returns test MAE per axis (cm).
+
+    ``shift`` > 0 trains with the policies' random-shift augmentation (``lerobot_embodied_cameras.random_shift``:
+    pad by ``shift`` px, crop back at a random offset per sample and camera), as ``policy.image_random_shift`` does.
+    """
+    from lerobot_embodied_cameras import random_shift
     from tqdm import tqdm
 
     torch.manual_seed(seed)
@@ -122,7 +128,10 @@ def train_probe(
         perm = torch.randperm(len(xs), generator=gen)
         for k in range(0, len(xs), batch_size):
             idx = perm[k : k + batch_size]
-            loss = nn.functional.smooth_l1_loss(model(xs[idx].float() / 255), ys[idx], beta=0.1)
+            x = xs[idx].float() / 255  # (B, Ncam, 3, H, W)
+            if shift > 0:
+                x = random_shift(x[:, None], shift)[:, 0]  # the time axis random_shift expects, of length 1
+            loss = nn.functional.smooth_l1_loss(model(x), ys[idx], beta=0.1)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -151,6 +160,21 @@ def main() -> None:
     ap.add_argument("--train", type=int, default=2000, help="training episodes (seeds 0..N-1)")
     ap.add_argument("--test", type=int, default=500, help=f"test episodes (seeds {TEST_SEED0}..)")
     ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument(
+        "--subsets",
+        nargs="+",
+        type=int,
+        default=None,
+        help="also train on only the first K training episodes (the demo count a policy gets), one row "
+        "per K; the epochs are scaled by train / K so every row takes the same optimizer steps",
+    )
+    ap.add_argument(
+        "--shifts",
+        nargs="+",
+        type=int,
+        default=[0],
+        help="random-shift pads (px) to train with, one row each (0 = none, 4 = the policies' default)",
+    )
     ap.add_argument(
         "--encoders",
         choices=["shared", "per", "both"],
@@ -190,21 +214,29 @@ def main() -> None:
             idx = [all_cams.index(c) for c in cams]
             modes = ["shared"] if len(cams) == 1 else (["shared", "per"] if args.encoders == "both"
                                                        else [args.encoders])  # fmt: skip
-            for mode in modes:
-                res = train_probe(tr_x[:, idx], tr_y, te_x[:, idx], te_y, shared=mode == "shared",
-                                  epochs=args.epochs)  # fmt: skip
-                row = {"cameras": list(cams), "size": size, "encoder": mode, **res}
+            for mode, k, shift in itertools.product(modes, args.subsets or [args.train], args.shifts):
+                res = train_probe(tr_x[:k, idx], tr_y[:k], te_x[:, idx], te_y, shared=mode == "shared",
+                                  epochs=args.epochs * args.train // k, shift=shift)  # fmt: skip
+                row = {
+                    "cameras": list(cams),
+                    "size": size,
+                    "encoder": mode,
+                    "train": k,
+                    "shift": shift,
+                    **res,
+                }
                 rows.append(row)
                 mae = res["mae_cm"]
-                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s}: MAE x {mae[0]:.2f} y {mae[1]:.2f} "
-                      f"z {mae[2]:.2f} cm; all axes <= 1 cm on {res['within_1cm_all_axes']:.0%}; "
+                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s} {k} goals shift {shift}: MAE x {mae[0]:.2f} "
+                      f"y {mae[1]:.2f} z {mae[2]:.2f} cm; all axes <= 1 cm on {res['within_1cm_all_axes']:.0%}; "
                       f"{res['cpu_s']:.0f} CPU-s", flush=True)  # fmt: skip
-    print("\n| cameras | px | encoder | MAE x (cm) | MAE y (cm) | MAE z (cm) | all axes <= 1 cm | CPU-s |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("\n| cameras | px | encoder | training goals | shift | MAE x (cm) | MAE y (cm) | MAE z (cm) "
+          "| all axes <= 1 cm | CPU-s |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         m = r["mae_cm"]
-        print(f"| {'+'.join(r['cameras'])} | {r['size']} | {r['encoder']} | {m[0]:.2f} | {m[1]:.2f} | {m[2]:.2f} "
-              f"| {r['within_1cm_all_axes']:.0%} | {r['cpu_s']:.0f} |")  # fmt: skip
+        print(f"| {'+'.join(r['cameras'])} | {r['size']} | {r['encoder']} | {r['train']} | {r['shift']} "
+              f"| {m[0]:.2f} | {m[1]:.2f} | {m[2]:.2f} | {r['within_1cm_all_axes']:.0%} | {r['cpu_s']:.0f} |")  # fmt: skip
     load = Path("/proc/loadavg").read_text().split()[0]
     meta = {
         "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),

@@ -5,30 +5,10 @@ from dataclasses import dataclass, field
 from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
 from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
+from lerobot_embodied_cameras import OBSERVATION_MODES, select_observations
 
 ACTIVATIONS = ("relu", "gelu", "mish", "silu")
 LOSSES = ("mse", "l1")
-OBSERVATION_MODES = ("auto", "pixels", "all")
-
-
-def select_observations(input_features: dict, mode: str) -> dict:
-    """The input features a policy reads under ``observation`` (see the config field), in their order.
-
-    ``auto``: with camera images, the images and ``observation.state`` (the privileged
-    ``observation.environment_state`` is left out); without images, every feature. ``pixels``: the same as ``auto``
-    with images, an error without. ``all``: every feature given.
-    """
-    from lerobot.configs import FeatureType
-
-    has_images = any(ft.type is FeatureType.VISUAL for ft in input_features.values())
-    if mode == "pixels" and not has_images:
-        raise ValueError(
-            f"`observation=pixels` needs camera images among the input features; got {list(input_features)}. "
-            "Record with env.obs_type=pixels_agent_pos, or use --policy.observation=auto."
-        )
-    if mode == "all" or not has_images:
-        return dict(input_features)
-    return {k: ft for k, ft in input_features.items() if ft.type is not FeatureType.ENV}
 
 
 @PreTrainedConfig.register_subclass("mlp")

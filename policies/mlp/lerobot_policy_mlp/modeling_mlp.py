@@ -17,6 +17,7 @@ import torch
 import torch.nn.functional as F
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot_embodied_cameras import check_cameras, random_shift
 from torch import Tensor, nn
 
 from .configuration_mlp import MlpConfig
@@ -50,36 +51,6 @@ class SmallConvImageEncoder(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         return self.out(self.convs(x))  # (B, F)
-
-
-def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
-    """DrQ-style random shift: (B, T, N, C, Hi, Wi) -> the same shape, each (sample, camera) shifted at random.
-
-    Every image is padded by ``pad`` pixels (edge replicated) and cropped back to (Hi, Wi) at an offset drawn
-    uniformly from [0, 2 * pad] per axis; one offset per (sample, camera), shared by its T steps (a window of
-    observation steps moves together, so no motion is invented). ``generator`` None draws from torch's global RNG.
-    """
-    if pad <= 0:
-        return images
-    b, t, n, _, h, w = images.shape
-    x = F.pad(einops.rearrange(images, "b t n c h w -> (b n) (t c) h w"), (pad,) * 4, mode="replicate")
-    off = torch.randint(0, 2 * pad + 1, (b * n, 2), generator=generator, device="cpu").to(images.device)
-    rows = off[:, :1] + torch.arange(h, device=images.device)  # (B*N, Hi)
-    cols = off[:, 1:] + torch.arange(w, device=images.device)  # (B*N, Wi)
-    batch_idx = torch.arange(b * n, device=images.device)[:, None, None]
-    out = x[batch_idx, :, rows[:, :, None], cols[:, None, :]]  # (B*N, Hi, Wi, T*C)
-    return einops.rearrange(out, "(b n) h w (t c) -> b t n c h w", b=b, n=n, t=t)
-
-
-def check_cameras(expected: list[str], batch: dict) -> None:
-    """Raise ValueError naming both camera sets when ``batch`` lacks one of the ``expected`` image keys."""
-    missing = [k for k in expected if k not in batch]
-    if missing:
-        given = sorted(k for k in batch if k.startswith("observation.image"))
-        raise ValueError(
-            f"this policy was trained on the cameras {list(expected)}, but the observation has {given} "
-            f"(missing {missing}): evaluate it on an env with the same cameras (env.cameras=[...]), or retrain."
-        )
 
 
 class MlpModel(nn.Module):

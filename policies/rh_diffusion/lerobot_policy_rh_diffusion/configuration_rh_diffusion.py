@@ -4,34 +4,14 @@ from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamConfig, DiffuserSchedulerConfig
+from lerobot_embodied_cameras import OBSERVATION_MODES, select_observations
 
 DENOISERS = ("unet", "transformer")
-IMAGE_POOLS = ("spatial_softmax", "avg")
+IMAGE_POOLS = ("spatial_softmax", "avg", "flatten")
 IMAGE_ENCODERS = ("conv", "resnet18")
 SAMPLERS = ("ddim", "dpmsolver++", "ddpm")
 PREDICTION_TYPES = ("epsilon", "sample")
 EXECUTION_MODES = ("receding_horizon", "temporal_ensemble", "inpainting")
-OBSERVATION_MODES = ("auto", "pixels", "all")
-
-
-def select_observations(input_features: dict, mode: str) -> dict:
-    """The input features a policy reads under ``observation`` (see the config field), in their order.
-
-    ``auto``: with camera images, the images and ``observation.state`` (the privileged
-    ``observation.environment_state`` is left out); without images, every feature. ``pixels``: the same as ``auto``
-    with images, an error without. ``all``: every feature given.
-    """
-    from lerobot.configs import FeatureType
-
-    has_images = any(ft.type is FeatureType.VISUAL for ft in input_features.values())
-    if mode == "pixels" and not has_images:
-        raise ValueError(
-            f"`observation=pixels` needs camera images among the input features; got {list(input_features)}. "
-            "Record with env.obs_type=pixels_agent_pos, or use --policy.observation=auto."
-        )
-    if mode == "all" or not has_images:
-        return dict(input_features)
-    return {k: ft for k, ft in input_features.items() if ft.type is not FeatureType.ENV}
 
 
 @PreTrainedConfig.register_subclass("rh_diffusion")
@@ -100,9 +80,13 @@ class RhDiffusionConfig(PreTrainedConfig):
     # How the conv encoder turns its last feature map into a vector: "spatial_softmax" (LeRobot's SpatialSoftmax:
     # the expected (x, y) of `spatial_softmax_num_keypoints` learned keypoints, so *where* something is survives)
     # or "avg" (global average pooling: what is in view, not where; FetchReach from 64 px after 5000 steps: 14/100
-    # against spatial_softmax's 31/100, bench/RESULTS.md).
+    # against spatial_softmax's 31/100, bench/RESULTS.md) or "flatten" (the last map flattened into the Linear, as
+    # the mlp's encoder: every position keeps its own weights; see docs/notes/cameras.md for the measurement).
     image_pool: str = "spatial_softmax"
     spatial_softmax_num_keypoints: int = 32
+    # One conv encoder per camera (True) or one shared by the cameras (False, default): either way the per-camera
+    # features are concatenated, so which camera saw what is kept.
+    image_encoder_per_camera: bool = False
     # Which observations reach the policy: "auto" (default): with camera images, the images and observation.state
     # only (the privileged observation.environment_state, which holds the goal and the block, is left out); without
     # images, every input feature (the state path). "pixels": images + state, an error without images. "all": every
@@ -172,6 +156,10 @@ class RhDiffusionConfig(PreTrainedConfig):
     # Training.
     # Mask the loss on actions padded past the episode end.
     do_mask_loss_for_padding: bool = False
+    # Weight of an auxiliary regression loss: a Linear head from the observation embedding to the normalized action
+    # chunk, its MSE added to the denoising loss, so the observation encoder also learns from the direct error an
+    # mlp learns from (the head is used in training only). 0 (default): off, no head.
+    aux_regression_weight: float = 0.0
     optimizer_lr: float = 1e-3
     optimizer_betas: tuple[float, float] = (0.95, 0.999)
     optimizer_eps: float = 1e-8
@@ -254,6 +242,10 @@ class RhDiffusionConfig(PreTrainedConfig):
         if not isinstance(self.image_random_shift, int) or self.image_random_shift < 0:
             raise ValueError(
                 f"`image_random_shift` must be an integer >= 0 (pixels; 0 = off). Got {self.image_random_shift!r}."
+            )
+        if not self.aux_regression_weight >= 0:
+            raise ValueError(
+                f"`aux_regression_weight` must be >= 0 (0 = off). Got {self.aux_regression_weight}."
             )
         if self.clip_sample_range <= 0:
             raise ValueError(f"`clip_sample_range` must be > 0. Got {self.clip_sample_range}.")

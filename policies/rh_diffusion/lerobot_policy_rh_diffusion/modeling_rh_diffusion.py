@@ -24,6 +24,7 @@ from diffusers.schedulers.scheduling_ddpm import DDPMScheduler
 from diffusers.schedulers.scheduling_dpmsolver_multistep import DPMSolverMultistepScheduler
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+from lerobot_embodied_cameras import check_cameras, random_shift
 from torch import Tensor, nn
 
 from .configuration_rh_diffusion import RhDiffusionConfig
@@ -128,36 +129,6 @@ class SinusoidalStepEmbedding(nn.Module):
         return self.mlp(x)
 
 
-def random_shift(images: Tensor, pad: int, generator: torch.Generator | None = None) -> Tensor:
-    """DrQ-style random shift: (B, T, N, C, Hi, Wi) -> the same shape, each (sample, camera) shifted at random.
-
-    Every image is padded by ``pad`` pixels (edge replicated) and cropped back to (Hi, Wi) at an offset drawn
-    uniformly from [0, 2 * pad] per axis; one offset per (sample, camera), shared by its T steps (a window of
-    observation steps moves together, so no motion is invented). ``generator`` None draws from torch's global RNG.
-    """
-    if pad <= 0:
-        return images
-    b, t, n, _, h, w = images.shape
-    x = F.pad(einops.rearrange(images, "b t n c h w -> (b n) (t c) h w"), (pad,) * 4, mode="replicate")
-    off = torch.randint(0, 2 * pad + 1, (b * n, 2), generator=generator, device="cpu").to(images.device)
-    rows = off[:, :1] + torch.arange(h, device=images.device)  # (B*N, Hi)
-    cols = off[:, 1:] + torch.arange(w, device=images.device)  # (B*N, Wi)
-    batch_idx = torch.arange(b * n, device=images.device)[:, None, None]
-    out = x[batch_idx, :, rows[:, :, None], cols[:, None, :]]  # (B*N, Hi, Wi, T*C)
-    return einops.rearrange(out, "(b n) h w (t c) -> b t n c h w", b=b, n=n, t=t)
-
-
-def check_cameras(expected: list[str], batch: dict) -> None:
-    """Raise ValueError naming both camera sets when ``batch`` lacks one of the ``expected`` image keys."""
-    missing = [k for k in expected if k not in batch]
-    if missing:
-        given = sorted(k for k in batch if k.startswith("observation.image"))
-        raise ValueError(
-            f"this policy was trained on the cameras {list(expected)}, but the observation has {given} "
-            f"(missing {missing}): evaluate it on an env with the same cameras (env.cameras=[...]), or retrain."
-        )
-
-
 def _mlp(in_dim: int, dim: int) -> nn.Sequential:
     return nn.Sequential(nn.Linear(in_dim, dim), nn.Mish(), nn.Linear(dim, dim))
 
@@ -167,8 +138,9 @@ class SmallConvImageEncoder(nn.Module):
 
     ``pool="spatial_softmax"`` (default): stride 2 in all but the last conv (64 px -> an 8 x 8 map), then LeRobot's
     :class:`SpatialSoftmax` gives the expected (x, y) of ``num_keypoints`` learned keypoints, so the position of a
-    small object (FetchReach's 2-pixel target) reaches the policy. ``pool="avg"``: stride 2 in every conv and a
-    global average pool (position is averaged away).
+    small object (FetchReach's 2-pixel target) reaches the policy. ``pool="flatten"``: the same 8 x 8 map flattened
+    into the Linear (as the mlp's encoder: each position has its own weights). ``pool="avg"``: stride 2 in every
+    conv and a global average pool (position is averaged away).
     """
 
     def __init__(
@@ -183,7 +155,7 @@ class SmallConvImageEncoder(nn.Module):
         super().__init__()
         layers, c = [], in_channels
         for i, w in enumerate(widths):
-            stride = 1 if pool == "spatial_softmax" and i == len(widths) - 1 else 2
+            stride = 1 if pool in ("spatial_softmax", "flatten") and i == len(widths) - 1 else 2
             layers += [nn.Conv2d(c, w, 3, stride=stride, padding=1), nn.GroupNorm(min(8, w), w), nn.ReLU()]
             c = w
         self.convs = nn.Sequential(*layers)
@@ -194,6 +166,11 @@ class SmallConvImageEncoder(nn.Module):
                 fmap = self.convs(torch.zeros(1, in_channels, *image_hw)).shape[1:]  # (C, h, w)
             self.pool = nn.Sequential(SpatialSoftmax(fmap, num_kp=num_keypoints), nn.Flatten())  # (B, K * 2)
             self.proj = nn.Linear(num_keypoints * 2, out_dim)
+        elif pool == "flatten":
+            with torch.no_grad():
+                flat = self.convs(torch.zeros(1, in_channels, *image_hw)).numel()  # C * h * w
+            self.pool = nn.Flatten()  # (B, C * h * w)
+            self.proj = nn.Linear(flat, out_dim)
         else:
             self.pool = nn.Sequential(nn.AdaptiveAvgPool2d(1), nn.Flatten())  # (B, C)
             self.proj = nn.Linear(c, out_dim)
@@ -225,21 +202,32 @@ class ResNet18ImageEncoder(nn.Module):
         return self.proj(self.backbone(x))
 
 
+def _image_encoder(config: RhDiffusionConfig) -> nn.Module:
+    """One camera's image encoder (B, C, Hi, Wi) -> (B, image_feature_dim), as the config describes it."""
+    if config.image_encoder == "resnet18":
+        return ResNet18ImageEncoder(config.image_encoder_weights_path, config.image_feature_dim)
+    shape = next(iter(config.image_features.values())).shape  # (C, Hi, Wi)
+    return SmallConvImageEncoder(shape[0], config.image_feature_dim, image_hw=tuple(shape[1:]),
+                                 pool=config.image_pool, num_keypoints=config.spatial_softmax_num_keypoints)  # fmt: skip
+
+
 class ObservationEncoder(nn.Module):
     """Observation history -> global conditioning vector.
 
     Input dict: `observation.state` (B, To, Ds), `observation.environment_state` (B, To, De),
     `observation.images` (B, To, N, C, Hi, Wi), each optional per the config.
     Output: (B, To * F) with F the concatenated per-step feature width (`self.out_dim`).
-    One conv encoder is shared by the N cameras (its features are concatenated per camera, so which camera saw
-    what is kept); in training mode the images are randomly shifted first (`image_random_shift`).
+    One conv encoder is shared by the N cameras (`image_encoder`), or one per camera with
+    `image_encoder_per_camera` (`image_encoders`, in `config.image_features` order); either way the per-camera
+    features are concatenated, so which camera saw what is kept. In training mode the images are randomly shifted
+    first (`image_random_shift`).
     """
 
     def __init__(self, config: RhDiffusionConfig):
         super().__init__()
         self.config = config
         per_step = 0
-        self.state_mlp = self.env_mlp = self.image_encoder = None
+        self.state_mlp = self.env_mlp = self.image_encoder = self.image_encoders = None
         if config.robot_state_feature is not None:
             self.state_mlp = _mlp(config.robot_state_feature.shape[0], config.state_encoder_dim)
             per_step += config.state_encoder_dim
@@ -247,17 +235,10 @@ class ObservationEncoder(nn.Module):
             self.env_mlp = _mlp(config.env_state_feature.shape[0], config.state_encoder_dim)
             per_step += config.state_encoder_dim
         if config.image_features:
-            channels = next(iter(config.image_features.values())).shape[0]
-            if config.image_encoder == "resnet18":
-                self.image_encoder = ResNet18ImageEncoder(
-                    config.image_encoder_weights_path, config.image_feature_dim
-                )
+            if config.image_encoder_per_camera:
+                self.image_encoders = nn.ModuleList(_image_encoder(config) for _ in config.image_features)
             else:
-                shape = next(iter(config.image_features.values())).shape  # (C, Hi, Wi)
-                self.image_encoder = SmallConvImageEncoder(
-                    channels, config.image_feature_dim, image_hw=tuple(shape[1:]), pool=config.image_pool,
-                    num_keypoints=config.spatial_softmax_num_keypoints,
-                )  # fmt: skip
+                self.image_encoder = _image_encoder(config)
             per_step += len(config.image_features) * config.image_feature_dim
         self.out_dim = config.n_obs_steps * per_step
 
@@ -267,13 +248,23 @@ class ObservationEncoder(nn.Module):
             feats.append(self.state_mlp(obs[OBS_STATE]))  # (B, To, Fs)
         if self.env_mlp is not None:
             feats.append(self.env_mlp(obs[OBS_ENV_STATE]))  # (B, To, Fs)
-        if self.image_encoder is not None:
+        if self.image_encoder is not None or self.image_encoders is not None:
             img = obs[OBS_IMAGES]  # (B, To, N, C, Hi, Wi)
             if self.training:
                 img = random_shift(img, self.config.image_random_shift)
             b, to, n = img.shape[:3]
-            f = self.image_encoder(einops.rearrange(img, "b t n c h w -> (b t n) c h w"))
-            feats.append(einops.rearrange(f, "(b t n) f -> b t (n f)", b=b, t=to, n=n))
+            if self.image_encoders is not None:  # one encoder per camera
+                f = torch.cat(
+                    [
+                        enc(einops.rearrange(img[:, :, i], "b t c h w -> (b t) c h w"))
+                        for i, enc in enumerate(self.image_encoders)
+                    ],
+                    dim=-1,
+                )  # (B * To, N * F)
+                feats.append(einops.rearrange(f, "(b t) f -> b t f", b=b, t=to))
+            else:
+                f = self.image_encoder(einops.rearrange(img, "b t n c h w -> (b t n) c h w"))
+                feats.append(einops.rearrange(f, "(b t n) f -> b t (n f)", b=b, t=to, n=n))
         return einops.rearrange(torch.cat(feats, dim=-1), "b t f -> b (t f)")  # (B, To * F)
 
 
@@ -368,6 +359,30 @@ class ConditionalUnet1d(nn.Module):
         return self.denoise(x, self.film_params(t, obs_cond))
 
 
+#: Fewest rows of every matrix product of the fast sampler (smaller ones are zero-padded). On a CPU BLAS a product
+#: with 1-3 rows takes other kernels (gemv-like) than one with more, so row i of a batch would round differently
+#: from the same row at batch 1; from 4 rows on each row's result is the same whatever the batch
+#: (tests/policies/rh_diffusion/test_rh_fast_sampling.py), which makes batched rollouts exactly the serial ones.
+GEMM_MIN_ROWS = 4
+
+
+def _pad_rows(x: Tensor, rows: int) -> Tensor:
+    """x (M, ...) with zero rows appended up to ``rows`` (x itself when it has that many)."""
+    return x if x.shape[0] >= rows else torch.cat([x, x.new_zeros(rows - x.shape[0], *x.shape[1:])])
+
+
+def _randn(shape: tuple[int, ...], generator) -> Tensor:
+    """Standard normal noise `shape` (B, ...) from `generator`, or row b from `generator[b]` (a list: one per row)."""
+    if isinstance(generator, (list, tuple)):
+        if len(generator) != shape[0]:
+            raise ValueError(
+                f"one sampling generator per batch row: got {len(generator)} for a batch of {shape[0]}; call "
+                "reset(seed=[...]) with one seed per row (or reset() for one generator)."
+            )
+        return torch.cat([torch.randn((1, *shape[1:]), generator=g) for g in generator])
+    return torch.randn(shape, generator=generator)
+
+
 def _interior4(buf: Tensor, pad: int) -> Tensor:
     """The interior rows of a zero-bordered buffer (B, H + 2 pad, C) as a channels_last (B, C, H, 1) view."""
     B, hp, C = buf.shape  # noqa: N806
@@ -387,21 +402,27 @@ class _ConvRun:
         B, hp, C = src.shape  # noqa: N806
         ho = (hp - k) // stride + 1
         self.w, self.b, self.pad = w, b, pad
-        if k == 1 and stride == 1:  # pad is 0: the input is already the (B * H, Cin) matrix
+        rows = B * ho
+        padded = rows < GEMM_MIN_ROWS  # zero rows below the real ones (see GEMM_MIN_ROWS)
+        if k == 1 and stride == 1 and not padded:  # pad is 0: the input is already the (B * H, Cin) matrix
             self.cols, self.im2col = src.view(B * hp, C), None
         else:
-            self.cols = src.new_empty(B * ho, k * C)
+            self.cols = src.new_zeros(max(rows, GEMM_MIN_ROWS), k * C)
             windows = src.as_strided(
                 (B, ho, k * C), (hp * C, stride * C, 1)
             )  # row i: input rows i*s .. i*s + k - 1
-            self.im2col = (self.cols.view(B, ho, k * C), windows)
+            self.im2col = (self.cols[:rows].view(B, ho, k * C), windows)
         cout = w.shape[1]
-        self.out = dst if dst is not None else src.new_empty(B * ho, cout)
+        self.out = dst if dst is not None and not padded else src.new_empty(max(rows, GEMM_MIN_ROWS), cout)
         self.out4 = self.out.as_strided((B, cout, ho, 1), (ho * cout, 1, cout, cout))
-        self.copy_to: tuple[Tensor, Tensor] | None = None  # (destination, source) copied after the product
+        #: (destination, source) copied after the product: `dst` when the padded product could not write into it
+        self.copy_to: tuple[Tensor, Tensor] | None = (
+            (dst, self.out[:rows]) if dst is not None and padded else None
+        )
 
     def center(self, c_in: int) -> Tensor:
-        """The centre tap of the im2col matrix: the unpadded input (B * H, Cin) (stride-1 convs)."""
+        """The centre tap of the im2col matrix: the unpadded input (B * H, Cin) (stride-1 convs; with the zero rows of
+        a padded product below it)."""
         return self.cols[:, self.pad * c_in : (self.pad + 1) * c_in] if self.im2col is not None else self.cols
 
     def __call__(self) -> Tensor:
@@ -426,7 +447,8 @@ class _ResRun:
         self.mid4 = _interior4(self.mid, c2[3])
         self.conv2 = _ConvRun(c2, self.mid)
         if skip is not None:  # a 1x1 conv of the block input: the centre tap of conv1's im2col matrix
-            self.skip = (skip[1], self.conv1.center(c_in), skip[0], src.new_empty(B * H, C))
+            center = self.conv1.center(c_in)  # (max(B * H, GEMM_MIN_ROWS), Cin)
+            self.skip = (skip[1], center, skip[0], src.new_empty(center.shape[0], C))
             self.skip4 = self.skip[3].as_strided((B, C, H, 1), (H * C, 1, C, C))
         else:
             self.skip, self.skip4 = None, _interior4(src, src_pad)
@@ -520,7 +542,8 @@ class _UnetPass:
             torch.group_norm(self.final(), groups, weight, bias, eps, False), inplace=True
         )  # (B, C, H, 1)
         B, H, A = self.shape  # noqa: N806
-        return torch.addmm(self.out_b, h.permute(0, 2, 3, 1).reshape(B * H, -1), self.out_w).view(B, H, A)
+        rows = _pad_rows(h.permute(0, 2, 3, 1).reshape(B * H, -1), GEMM_MIN_ROWS)
+        return torch.addmm(self.out_b, rows, self.out_w)[: B * H].view(B, H, A)
 
 
 class UnetInferencePlan:
@@ -565,6 +588,8 @@ class UnetInferencePlan:
             offset += size
         self.scale_one = one  # (F,)
         self._emb: dict[tuple[int, ...], Tensor] = {}
+        #: (timesteps, B, dtype, device) -> ((S, B, F) buffer, its per-step per-block views), see `films`
+        self._film_views: dict[tuple, tuple[Tensor, list]] = {}
         self._passes: dict[tuple, _UnetPass] = {}  # (x shape, dtype, device) -> its buffers and views
 
     def _key(self) -> list[tuple[int, int]]:
@@ -596,16 +621,24 @@ class UnetInferencePlan:
         if emb is None:
             t = torch.tensor(timesteps, device=cond.device)
             emb = self._emb[timesteps] = F.mish(self.step_emb(t)) @ self.film_w_emb  # (S, F)
-        f = torch.addmm(self.film_b, F.mish(cond), self.film_w_cond)  # (B, F)
-        f = (emb[:, None] + f[None] + self.scale_one)[..., None, None]  # (S, B, F, 1, 1)
-        per_block = []
-        for part, scale in zip(f.split(self.film_sizes, dim=2), self.film_scale, strict=True):
-            if scale:
-                s1p, bias = part.chunk(2, dim=2)
-                per_block.append(list(zip(s1p.unbind(0), bias.unbind(0), strict=True)))
-            else:
-                per_block.append([(None, b) for b in part.unbind(0)])
-        return [list(step) for step in zip(*per_block, strict=True)]  # [S][blocks]
+        B = cond.shape[0]  # noqa: N806
+        f = torch.addmm(self.film_b, _pad_rows(F.mish(cond), GEMM_MIN_ROWS), self.film_w_cond)[:B]  # (B, F)
+        key = (timesteps, B, cond.dtype, cond.device)
+        if key not in self._film_views:  # the split into steps and blocks: views of one buffer, made once
+            buf = cond.new_empty(len(timesteps), B, emb.shape[1])  # (S, B, F)
+            per_block = []
+            for part, scale in zip(
+                buf[..., None, None].split(self.film_sizes, dim=2), self.film_scale, strict=True
+            ):
+                if scale:
+                    s1p, bias = part.chunk(2, dim=2)
+                    per_block.append(list(zip(s1p.unbind(0), bias.unbind(0), strict=True)))
+                else:
+                    per_block.append([(None, b) for b in part.unbind(0)])
+            self._film_views[key] = (buf, [list(step) for step in zip(*per_block, strict=True)])
+        buf, views = self._film_views[key]
+        torch.add(emb[:, None], f[None], out=buf).add_(self.scale_one)  # (S, B, F), read through `views`
+        return views  # [S][blocks], valid until the next call
 
     def denoise(self, x: Tensor, films: list[tuple[Tensor | None, Tensor]]) -> Tensor:
         """x (B, H, A), one step's `films` -> (B, H, A), equal to `ConditionalUnet1d.denoise` up to rounding."""
@@ -653,7 +686,8 @@ class TransformerDenoiser(nn.Module):
 
 
 class RhDiffusionModel(nn.Module):
-    """Observation encoder + denoiser. The EMA copy in `RhDiffusionPolicy` is another instance of this."""
+    """Observation encoder + denoiser (+ the training-only regression head `aux_head`, (B, Dc) -> (B, H * A), when
+    `aux_regression_weight` > 0). The EMA copy in `RhDiffusionPolicy` is another instance of this."""
 
     def __init__(self, config: RhDiffusionConfig):
         super().__init__()
@@ -661,6 +695,9 @@ class RhDiffusionModel(nn.Module):
         action_dim = config.action_feature.shape[0]
         net = ConditionalUnet1d if config.denoiser == "unet" else TransformerDenoiser
         self.denoiser = net(config, action_dim, self.encoder.out_dim)
+        self.aux_head = None
+        if config.aux_regression_weight > 0:
+            self.aux_head = nn.Linear(self.encoder.out_dim, config.horizon * action_dim)
 
 
 # ----------------------------------------------------------------------------------------------------------
@@ -747,20 +784,33 @@ class RhDiffusionPolicy(PreTrainedPolicy):
     def supports_rtc(self) -> bool:
         return True
 
-    def reset(self, seed: int | None = None) -> None:
+    #: Batched rollouts can reproduce batch-1 episodes exactly: `reset(seed=[...])` gives every batch row its own
+    #: generator, and with the fast sampler on state observations row b's chunk is bitwise the one a batch-1
+    #: episode reset with `seed[b]` samples (`GEMM_MIN_ROWS`; `lerobot compare batch_size=N` relies on it).
+    supports_row_seeds: bool = True
+
+    def episode_seed(self) -> int:
+        """The sampling seed `reset()` uses when given none: `config.inference_seed`, else one draw from torch's
+        global RNG (the only use of global state: it reads LeRobot's `set_seed`)."""
+        if self.config.inference_seed is not None:
+            return self.config.inference_seed
+        return int(torch.randint(2**62, ()))
+
+    def reset(self, seed: int | list[int] | None = None) -> None:
         """Start an episode: clear the observation history and plans, reseed the sampling generator.
 
         The same seed gives the same rollout. LeRobot's `set_seed(seed)` before the episode (lerobot-eval,
         `lerobot compare`, DAgger's evaluation) fixes it when no seed is configured.
 
         Args:
-            seed: seed of the sampling generator; defaults to `config.inference_seed`; when both are None, one
-                draw from torch's global RNG (the only use of global state: it reads LeRobot's seed).
+            seed: seed of the sampling generator; defaults to `episode_seed()`. A list: one generator per batch
+                row (B seeds for a batch of B episodes), row b drawing what a batch-1 episode with `seed[b]` draws.
         """
-        seed = self.config.inference_seed if seed is None else seed
-        if seed is None:
-            seed = int(torch.randint(2**62, ()))  # from torch's global RNG, i.e. LeRobot's set_seed
-        self._generator = torch.Generator().manual_seed(seed)
+        seed = self.episode_seed() if seed is None else seed
+        if isinstance(seed, (list, tuple)):
+            self._generator = [torch.Generator().manual_seed(int(s)) for s in seed]
+        else:
+            self._generator = torch.Generator().manual_seed(seed)
         self._history: dict[str, deque[Tensor]] = {}
         self._chunk: Tensor | None = None  # (B, H, A) current plan
         self._pos = 0  # index in _chunk of the next action to run
@@ -803,13 +853,20 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         pred = self.model.denoiser(noisy, t, cond)  # (B, H, A)
         target = noise if self.config.prediction_type == "epsilon" else actions
         loss = F.mse_loss(pred, target, reduction="none")  # (B, H, A)
+        info = {}
+        if self.model.aux_head is not None:  # the regression head's error on the clean chunk, same mask
+            aux = F.mse_loss(
+                self.model.aux_head(cond).view_as(actions), actions, reduction="none"
+            )  # (B, H, A)
+            info["aux_loss"] = aux.mean().item()
+            loss = loss + self.config.aux_regression_weight * aux
         if self.config.do_mask_loss_for_padding and "action_is_pad" in batch:
             loss = loss * (~batch["action_is_pad"])[..., None]
         per_sample = loss.mean(dim=(1, 2))  # (B,)
         if reduction == "none":
-            return per_sample, {"loss": per_sample.mean().item()}
+            return per_sample, {"loss": per_sample.mean().item(), **info}
         out = per_sample.mean()
-        return out, {"loss": out.item()}
+        return out, {"loss": out.item(), **info}
 
     # -- Sampling --------------------------------------------------------------------------------------------
 
@@ -826,19 +883,20 @@ class RhDiffusionPolicy(PreTrainedPolicy):
 
         Args:
             obs: stacked observations (B, To, ...) as for `forward`.
-            generator: CPU torch.Generator for the initial and inpainting noise (and DDPM noise).
+            generator: CPU torch.Generator for the initial and inpainting noise (and DDPM noise), or a list of
+                one per batch row (`reset(seed=[...])`).
             noise: optional initial noise (B, H, A) instead of drawing it.
             known: (B, H, A) previous plan aligned with the new chunk (RePaint-style inpainting), or None.
             weights: (H,) blend weight of `known` per step (1 = replaced exactly); required with `known`.
         Returns: (B, H, A).
         """
         net = self.inference_model
-        cond = net.encoder(obs)  # (B, Dc): once per chunk, not per denoising step
+        cond = self._encode(net, obs)  # (B, Dc): once per chunk, not per denoising step
         B = cond.shape[0]  # noqa: N806
         H, A = self.config.horizon, self.config.action_feature.shape[0]  # noqa: N806
         device, dtype = cond.device, cond.dtype
         if noise is None:
-            noise = torch.randn((B, H, A), generator=generator)
+            noise = _randn((B, H, A), generator)
         x = noise.to(device=device, dtype=dtype)  # (B, H, A)
         sched = self.sample_scheduler
         ddim = self.config.sampler == "ddim"
@@ -864,7 +922,7 @@ class RhDiffusionPolicy(PreTrainedPolicy):
         for k, t in enumerate(timesteps):
             if known is not None:  # RePaint-style replacement at the current noise level
                 sa_t, sb_t = coeffs[k][:2]  # sqrt(alpha_bar_t), sqrt(1 - alpha_bar_t)
-                eps = torch.randn((B, H, A), generator=generator).to(x)
+                eps = _randn((B, H, A), generator).to(x)
                 x = torch.lerp(x, sa_t * known + sb_t * eps, w)
             if fast:
                 out = plan.denoise(x, films[k])  # (B, H, A)
@@ -884,6 +942,15 @@ class RhDiffusionPolicy(PreTrainedPolicy):
                 w == 1, known, torch.lerp(x, known, w)
             )  # w == 1 keeps the committed prefix exactly
         return x
+
+    def _encode(self, net: RhDiffusionModel, obs: dict[str, Tensor]) -> Tensor:
+        """`net.encoder(obs)` (B, Dc); state-only batches whose MLP products have fewer than `GEMM_MIN_ROWS` rows
+        (B * To) run zero-padded, so each row's embedding does not depend on the batch size."""
+        B, to = next(iter(obs.values())).shape[:2]  # noqa: N806
+        if self.config.image_features or B * to >= GEMM_MIN_ROWS:
+            return net.encoder(obs)
+        rows = -(-GEMM_MIN_ROWS // to)
+        return net.encoder({k: _pad_rows(v, rows) for k, v in obs.items()})[:B]
 
     def _unet_plan(self, unet: ConditionalUnet1d) -> UnetInferencePlan:
         """The cached `UnetInferencePlan` of `unet`, rebuilt when any of its weights changed since it was made."""

@@ -1,5 +1,6 @@
 """mlp with several cameras: one encoder per camera, random-shift augmentation, the pixels-only default, and a
-refusal naming both camera sets when an observation lacks a camera the policy was trained on."""
+refusal naming both camera sets when an observation lacks a camera the policy was trained on (the helpers
+themselves: tests/policies/cameras/test_camera_helpers.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from lerobot_policy_mlp import MlpConfig
-from lerobot_policy_mlp.modeling_mlp import MlpPolicy, random_shift
+from lerobot_policy_mlp.modeling_mlp import MlpPolicy
 
 CAMS = ("observation.images.front", "observation.images.side")
 HW = 16
@@ -32,15 +33,6 @@ def _batch(b: int = 3, seed: int = 0) -> dict:
     out |= {k: torch.rand(b, 3, HW, HW, generator=g) for k in CAMS}
     out[ACTION] = torch.rand(b, 2, generator=g) * 2 - 1
     return out
-
-
-def test_random_shift_is_seeded_and_keeps_the_shape():
-    imgs = torch.rand(4, 1, 2, 3, 8, 8)  # (B, T, N, C, H, W)
-    a = random_shift(imgs, 3, torch.Generator().manual_seed(0))
-    assert a.shape == imgs.shape
-    assert torch.equal(a, random_shift(imgs, 3, torch.Generator().manual_seed(0)))
-    assert not torch.equal(a, random_shift(imgs, 3, torch.Generator().manual_seed(1)))
-    assert random_shift(imgs, 0) is imgs
 
 
 def test_with_images_the_environment_state_is_left_out_unless_asked():

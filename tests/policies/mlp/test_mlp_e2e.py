@@ -52,14 +52,28 @@ def test_lerobot_train_writes_an_mlp_checkpoint_with_lerobot_processors(mlp_chec
 
 
 def test_lerobot_eval_runs_the_trained_mlp_on_fetch(mlp_checkpoint, tmp_path):
+    """The eval's outcomes are the env's (sparse reward agrees with success), on seeds 1000 and 1001, and the
+    deterministic mlp replayed in this process on those seeds gives the same successes and rewards; the floor line
+    counts the same episodes."""
+    from eval_checks import check_fetch_metrics, metrics, replay
+    from lerobot_env_embodied import FetchEnv, do_nothing_floor
+
+    from lerobot_embodied.floors import floor_summary
+
     out = tmp_path / "eval"
-    run_ok(
+    proc = run_ok(
         [str(BIN / "lerobot"), "eval", f"policy.path={mlp_checkpoint}", "env=fetch", "env.task=FetchReach-v4",
-         "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={out}"],
+         "eval.n_episodes=2", "eval.batch_size=2", f"output_dir={out}"],
         cwd=tmp_path,
     )  # fmt: skip
-    info = json.loads((out / "eval_info.json").read_text())
-    assert len(info["per_task"][0]["metrics"]["successes"]) == 1
+    m = metrics(out)
+    check_fetch_metrics(m, n=2)
+    env_cfg = FetchEnv(task="FetchReach-v4")
+    again = replay(mlp_checkpoint, env_cfg, [1000, 1001])
+    assert [r["success"] for r in again] == [bool(s) for s in m["successes"]]
+    assert [r["return"] for r in again] == pytest.approx(m["sum_rewards"])
+    floor = do_nothing_floor(env_cfg, [1000, 1001])
+    assert proc.stdout.strip().splitlines()[-1] == floor_summary(m["successes"], floor)
 
 
 @pytest.mark.parametrize(("to", "h", "ta"), [(1, 1, 1), (2, 4, 2)])

@@ -1,5 +1,6 @@
 """rh_diffusion with several cameras: one shared encoder, random-shift augmentation, the pixels-only default, and a
-refusal naming both camera sets when an observation lacks a camera the policy was trained on."""
+refusal naming both camera sets when an observation lacks a camera the policy was trained on (the helpers
+themselves: tests/policies/cameras/test_camera_helpers.py)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
-from lerobot_policy_rh_diffusion.modeling_rh_diffusion import RhDiffusionPolicy, random_shift
+from lerobot_policy_rh_diffusion.modeling_rh_diffusion import RhDiffusionPolicy
 from tiny import TINY_RH_DIFFUSION
 
 CAMS = ("observation.images.front", "observation.images.wrist")
@@ -35,24 +36,6 @@ def _batch(cfg: RhDiffusionConfig, b: int = 3, seed: int = 0) -> dict:
     out[ACTION] = torch.rand(b, cfg.horizon, 2, generator=g) * 2 - 1
     out["action_is_pad"] = torch.zeros(b, cfg.horizon, dtype=torch.bool)
     return out
-
-
-def test_random_shift_is_a_seeded_pad_and_crop_shared_over_time():
-    imgs = torch.rand(4, 2, 3, 3, 8, 8)  # (B, T, N, C, H, W)
-    assert random_shift(imgs, 0) is imgs
-    a = random_shift(imgs, 2, torch.Generator().manual_seed(7))
-    b = random_shift(imgs, 2, torch.Generator().manual_seed(7))
-    c = random_shift(imgs, 2, torch.Generator().manual_seed(8))
-    assert a.shape == imgs.shape and torch.equal(a, b) and not torch.equal(a, c)
-    off = torch.randint(0, 5, (4 * 3, 2), generator=torch.Generator().manual_seed(7))  # the same draws
-    padded = torch.nn.functional.pad(imgs.flatten(0, 3), (2, 2, 2, 2), mode="replicate").view(
-        4, 2, 3, 3, 12, 12
-    )
-    for bi in range(4):
-        for n in range(3):
-            dy, dx = off[bi * 3 + n].tolist()
-            for t in range(2):  # one offset for both steps of a sample
-                torch.testing.assert_close(a[bi, t, n], padded[bi, t, n, :, dy : dy + 8, dx : dx + 8])
 
 
 def test_with_images_the_environment_state_is_left_out_unless_asked():

@@ -3,7 +3,6 @@
 Needs `lerobot_env_embodied` (env types fetch/obstacle) and `lerobot_embodied.record`; skipped without them.
 """
 
-import json
 import os
 import subprocess
 import sys
@@ -61,12 +60,21 @@ def test_lerobot_eval_on_fetch(fetch_checkpoint, tmp_path, overrides):
             *overrides,
             "--env.type=fetch",
             "--env.task=FetchPush-v4",
-            "--eval.n_episodes=1",
-            "--eval.batch_size=1",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
             "--eval.use_async_envs=false",
+            "--seed=1008",
             f"--output_dir={out}",
         ],
         cwd=tmp_path,
     )
-    info = json.loads((out / "eval_info.json").read_text())
-    assert len(info["per_task"][0]["metrics"]["successes"]) == 1
+    # The outcomes are the env's (sparse reward agrees with success, full 50-step episodes), on the seeds asked:
+    # FetchPush seed 1009 starts solved (the suite's floor), so episode 1 succeeds whatever an untrained policy
+    # does, and 1008 does not start solved.
+    from eval_checks import check_fetch_metrics, metrics
+    from lerobot_env_embodied import FetchEnv, do_nothing_floor
+
+    m = metrics(out)
+    check_fetch_metrics(m, n=2)
+    assert do_nothing_floor(FetchEnv(task="FetchPush-v4"), [1008, 1009]) == [False, True]
+    assert m["successes"][1] is True

@@ -131,3 +131,30 @@ def test_precomputed_ddim_step_matches_the_reference_step(prediction_type):
     for t, c in zip(timesteps, coeffs, strict=True):
         ref = policy._ddim_step(out, t, x)
         torch.testing.assert_close(policy._ddim_fast(out.clone(), x, *c), ref)
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {"n_action_steps": 1, "num_inference_steps": 4},  # the defaults' re-planning
+        {"down_dims": (16, 32, 64), "horizon": 16, "n_groups": 4},  # three levels: 2-row products at batch 1
+        {"sampler": "ddpm", "num_inference_steps": 4},  # noise drawn every step
+        {"execution_mode": "inpainting", "inference_delay": 1, "n_action_steps": 2},  # inpainting noise too
+    ],
+    ids=["ta1", "3-levels", "ddpm", "inpainting"],
+)
+def test_row_seeded_batch_is_bitwise_the_batch_1_episodes(overrides):
+    """reset(seed=[...]) + one batched rollout gives, row by row, exactly the batch-1 episodes reset with each seed
+    (what `lerobot compare batch_size=N` relies on for per-seed records equal to the serial run's)."""
+    policy = _trained_a_little(tiny_config(**overrides))
+    seeds, steps = [11, 12, 13, 14, 15], 5
+    obs = [observation(len(seeds), seed=200 + s) for s in range(steps)]
+    policy.reset(seed=seeds)
+    batched = torch.stack([policy.select_action(o) for o in obs])  # (steps, B, A)
+    for b, seed in enumerate(seeds):
+        policy.reset(seed=seed)
+        alone = torch.stack([policy.select_action({k: v[b : b + 1] for k, v in o.items()}) for o in obs])
+        assert torch.equal(batched[:, b : b + 1], alone), (b, (batched[:, b : b + 1] - alone).abs().max())
+    with pytest.raises(ValueError, match="one sampling generator per batch row"):
+        policy.reset(seed=seeds[:2])
+        policy.select_action(obs[0])
