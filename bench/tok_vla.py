@@ -21,8 +21,20 @@ first-action MAE of the greedy chunk on demos of other seeds, every --eval-every
     python bench/tok_vla.py --ablate --data DIR --heldout DIR2 --steps 1500 \
         --variant base: --variant sigma2:label_sigma=2 --variant text:state_mode=text [--save OUT --json r.json]
 
+By success (each variant one `lerobot train policy=tok_vla [flags]` run on bench/learning.py's demos, then `lerobot
+eval` on its 100 unseen seeds: success, Wilson interval, floor, McNemar against the first variant, training CPU-s,
+per-step latency at batch 1, tokens per chunk):
+    python bench/tok_vla.py --success --work DIR --steps 2000 --variant default: \
+        --variant ce:label_sigma=0,l1_weight=0 --variant rvq:action_tokenizer=rvq [--train-seed 1 --json r.json]
+
+Offline gate of a checkpoint (first-action MAE per dim and per 10 frames; token and expected-bin readouts):
+    python bench/tok_vla.py --gate CKPT --heldout HELDOUT [--train DATA --train-repo-id local/learning_fetchpush_v4]
+
 Step speed (tok_vla vs rh_diffusion defaults, FetchPush state shapes, batch 64, CPU-s, round-robin):
     python bench/tok_vla.py --step-speed
+
+Per-step latency and tokens per chunk of saved checkpoints (batch 1, 1 thread, round-robin over the checkpoints):
+    python bench/tok_vla.py --latency uniform=CKPT1 rvq=CKPT2 --data DEMOS [--repo-id local/learning_fetchpush_v4]
 
 The multi-task study (one policy on FetchReach + FetchPush with their instructions, a goal head, an early-frame
 sampler) that lived here until 28f2a33 is recorded, with its commands and numbers, in docs/notes/tok_vla-multitask.md.
@@ -211,20 +223,72 @@ def build_variant(ds, seed: int, **overrides):
     return policy, pre, post, opt
 
 
-def heldout_gate(policy, pre, post, windows, batch_size: int = 250) -> dict:
-    """Offline gate: greedy first action vs the recorded action on every held-out frame (per dim and mean)."""
+def heldout_gate(policy, pre, post, windows, batch_size: int = 250, limit: int | None = None) -> dict:
+    """Offline gate: greedy first action vs the recorded action on every frame (per dim, per 10 frames, mean).
+
+    `windows`: `InMemoryWindows` of demos (held-out ones: other seeds); `limit`: only the first `limit` frames.
+    With ordered codes also the expected-bin readout's error (`gate_mae_expected`), whatever the policy's readout.
+    """
     policy.eval()
-    errs = []
+    n = len(windows) if limit is None else min(limit, len(windows))
+    errs, errs_ev, frame = [], [], []
     with torch.no_grad():
-        for s in range(0, len(windows), batch_size):
-            b = windows.batch(list(range(s, min(s + batch_size, len(windows)))))
+        for s in range(0, n, batch_size):
+            b = windows.batch(list(range(s, min(s + batch_size, n))))
             target = b["action"][:, 0]  # (B, A) the recorded action of the frame
+            frame.append(b["frame_index"].long())
             obs = pre({k: v for k, v in b.items() if k != "action"})
             policy.reset()
             errs.append((post(policy.predict_action_chunk(obs)[:, 0]) - target).abs())
+            if policy.code_values is not None:  # the expected bin value (softmax . centres), for comparison
+                ev = policy.expected_actions(policy.action_logits(obs))[:, 0]  # (B, A)
+                errs_ev.append((ev - target).abs())
     policy.train()
-    e = torch.cat(errs)  # (N, A)
-    return {"gate_mae": float(e.mean()), "gate_mae_per_dim": [round(float(x), 4) for x in e.mean(0)]}
+    e, f = torch.cat(errs), torch.cat(frame)  # (N, A), (N,)
+    by_frame = {f"{lo}-{lo + 9}": round(float(e[(f >= lo) & (f < lo + 10)].mean()), 4)
+                for lo in range(0, int(f.max()) + 1, 10)}  # fmt: skip
+    out = {"gate_mae": float(e.mean()), "gate_mae_per_dim": [round(float(x), 4) for x in e.mean(0)],
+           "gate_mae_by_frame": by_frame}  # fmt: skip
+    if errs_ev:
+        out["gate_mae_expected"] = round(float(torch.cat(errs_ev).mean()), 4)
+    return out
+
+
+def gate_main(args) -> int:
+    """The offline gate of a saved checkpoint on held-out demos (and, with --train, on its first training frames)."""
+    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
+
+    from lerobot_embodied.fast_data import InMemoryWindows
+    from lerobot_embodied.plugins import register_plugins
+
+    register_plugins()
+    torch.set_num_threads(1)
+    policy = TokVLAPolicy.from_pretrained(args.gate)
+    pre, post = make_pre_post_processors(policy.config, pretrained_path=str(args.gate))
+    chunk = policy.config.chunk_size
+    t0 = time.process_time()
+    sets = [("heldout", args.heldout, args.heldout_repo_id, None)]
+    if args.train:
+        sets.append(("train", args.train, args.train_repo_id, args.train_frames))
+    for name, root, repo, limit in sets:
+        windows = InMemoryWindows(state_dataset(repo, root, chunk))
+        row = {"set": name, "frames": len(windows) if limit is None else min(limit, len(windows)),
+               "readout": policy.config.action_readout, **heldout_gate(policy, pre, post, windows, limit=limit)}  # fmt: skip
+        print(json.dumps(row), flush=True)
+    print(f"cpu_s {time.process_time() - t0:.1f}; 1-min load {os.getloadavg()[0]:.1f}", flush=True)
+    return 0
+
+
+def gate_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description="the offline gate of a tok_vla checkpoint on recorded demos")
+    ap.add_argument("--gate", type=Path, required=True, help="a saved tok_vla folder (pretrained_model)")
+    ap.add_argument("--heldout", type=Path, required=True, help="root of held-out demos (other seeds)")
+    ap.add_argument("--heldout-repo-id", default="local/push_ho")
+    ap.add_argument("--train", type=Path, default=None, help="root of the training demos (optional)")
+    ap.add_argument("--train-repo-id", default="local/learning_fetchpush_v4")
+    ap.add_argument("--train-frames", type=int, default=1000)
+    return ap.parse_args(argv)
 
 
 def ablate_main(args) -> int:
@@ -338,6 +402,183 @@ def step_speed_main(steps: int = 40, warmup: int = 10, batch_size: int = 64) -> 
     return 0
 
 
+# ----------------------------------------------------------------------------------------------------------
+# By success: variants trained by `lerobot train` and evaluated by `lerobot eval` (bench/learning.py's machinery)
+# ----------------------------------------------------------------------------------------------------------
+
+
+def variant_flags(kw: dict) -> list[str]:
+    """`{key: value}` policy overrides -> `policy.key=value` flags of `lerobot train` (lists as `[a,b]`)."""
+    out = []
+    for k, v in kw.items():
+        if isinstance(v, list):
+            v = "[" + ",".join(str(x) for x in v) + "]"
+        elif isinstance(v, bool):
+            v = str(v).lower()
+        out.append(f"policy.{k}={v}")
+    return out
+
+
+def step_latency_ms(ckpt: Path, root: Path, repo_id: str, n: int = 40) -> dict:
+    """Per-step latency at batch 1 of one checkpoint (:func:`step_latencies_ms` with one entry)."""
+    return step_latencies_ms({"ckpt": ckpt}, root, repo_id, n)["ckpt"]
+
+
+def step_latencies_ms(ckpts: dict[str, Path], root: Path, repo_id: str, n: int = 40) -> dict[str, dict]:
+    """Per-step latency at batch 1 (`select_action` with Ta = 1 re-plans every step: one chunk per step), 1 thread.
+
+    On `n` seeded frames of the demos at `root` through each checkpoint's own processors, the checkpoints measured
+    round-robin (one frame of each in turn, so load hits them alike); per checkpoint the median and p90 in ms, K and
+    the mean number of non-pad tokens per chunk (FAST pads its variable-length chunks to K).
+    """
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot.policies.factory import make_pre_post_processors
+    from lerobot_policy_tok_vla.modeling_tok_vla import TokVLAPolicy
+
+    torch.set_num_threads(1)
+    loaded = {}
+    for name, ckpt in ckpts.items():
+        policy = TokVLAPolicy.from_pretrained(ckpt)
+        pre, _ = make_pre_post_processors(policy.config, pretrained_path=str(ckpt))
+        loaded[name] = (policy, pre, [], [])
+    ds = LeRobotDataset(repo_id, root=root)
+    idx = torch.randint(0, len(ds), (n + 1,), generator=torch.Generator().manual_seed(1)).tolist()
+    for i, j in enumerate(idx):
+        row = ds[j]
+        for policy, pre, times, used in loaded.values():
+            keys = [*policy.config.state_keys(), *policy.config.image_features]
+            obs = pre({**{k: row[k][None] for k in keys}, "task": [row["task"]]})
+            policy.reset()
+            t0 = time.perf_counter()
+            with torch.no_grad():
+                policy.select_action(obs)
+            if i:  # the first frame warms up
+                times.append(1e3 * (time.perf_counter() - t0))
+            codes = policy.planned_tokens()
+            pad = policy.vocab.pad_code
+            used.append(int(codes.numel() if pad is None else (codes != pad).sum()))
+    out = {}
+    for name, (policy, _, times, used) in loaded.items():
+        t = sorted(times)
+        out[name] = {"lat_med_ms": statistics.median(t), "lat_p90_ms": t[int(0.9 * (len(t) - 1))],
+                     "K": policy.n_action_tokens, "tokens_used": statistics.fmean(used)}  # fmt: skip
+    return out
+
+
+def latency_main(args) -> int:
+    """`--latency NAME=CKPT ...`: per-step latency and tokens per chunk of saved checkpoints, round-robin."""
+    from lerobot_embodied.plugins import register_plugins
+
+    register_plugins()
+    ckpts = {}
+    for item in args.latency:
+        name, sep, path = item.partition("=")
+        if not sep:
+            raise SystemExit(f"--latency takes NAME=CHECKPOINT_DIR, got {item!r}.")
+        ckpts[name] = Path(path)
+    t0 = time.process_time()
+    rows = step_latencies_ms(ckpts, args.data, args.repo_id, n=args.frames)
+    for name, row in rows.items():
+        print(json.dumps({"checkpoint": name, **{k: round(v, 2) for k, v in row.items()}}), flush=True)
+    print(f"cpu_s {time.process_time() - t0:.1f}; 1-min load {os.getloadavg()[0]:.1f}", flush=True)
+    if args.json:
+        args.json.write_text(
+            json.dumps({"frames": args.frames, "load": os.getloadavg()[0], "rows": rows}, indent=1)
+        )
+    return 0
+
+
+def latency_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description="per-step latency of tok_vla checkpoints (batch 1, 1 thread)")
+    ap.add_argument(
+        "--latency", nargs="+", required=True, metavar="NAME=CKPT", help="saved pretrained_model dirs"
+    )
+    ap.add_argument("--data", type=Path, required=True, help="root of demos whose frames are fed")
+    ap.add_argument("--repo-id", default="local/learning_fetchpush_v4")
+    ap.add_argument("--frames", type=int, default=40)
+    ap.add_argument("--json", type=Path, default=None)
+    return ap.parse_args(argv)
+
+
+def success_main(args) -> int:
+    """Each `--variant`: one `lerobot train policy=tok_vla [flags]` run, `lerobot eval` on 100 unseen seeds.
+
+    The demos, evaluation seeds, floor, Wilson intervals and `beyond floor` are bench/learning.py's (the same
+    recording: task FetchPush-v4, seed `--seed`, repo `local/learning_fetchpush_v4`); McNemar exact, paired by
+    seed, against the first variant. Training CPU-s: user + sys of the `lerobot train` process (start-up included).
+    """
+    import resource
+
+    import learning  # bench/learning.py (the bench folder is on sys.path)
+    from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact
+
+    from lerobot_embodied.record import RecordDemosConfig, record_demos
+
+    variants = parse_variants(args.variant)
+    task = learning.TASKS[args.task]
+    cfg = learning.env_config(task)
+    slug = args.task.lower().replace("-", "_")
+    root = args.work / slug / "demos"
+    if not (root / "meta" / "info.json").exists():  # an earlier run's recording (same seed) is reused
+        root, _ = record_demos(RecordDemosConfig(env=cfg, episodes=args.episodes, repo_id=f"local/learning_{slug}",
+                                                 root=str(root), seed=args.seed))  # fmt: skip
+    seeds = list(range(learning.EVAL_SEED, learning.EVAL_SEED + args.eval_episodes))
+    floor = learning.do_nothing_floor(cfg, seeds)
+    print(f"{args.task}: {args.episodes} demos; do-nothing floor {sum(floor)}/{len(floor)}", flush=True)
+    rows = []
+    for name, kw in variants.items():
+        out = args.work / slug / f"tok_vla_{name}_s{args.train_seed}"
+        flags = ["policy=tok_vla", *variant_flags(kw), *task.env_flags, "env_eval_freq=0"]
+        load0 = os.getloadavg()[0]
+        ru0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        tr = learning.train(flags, Path(root), f"local/learning_{slug}", out / "train", args.steps,
+                            threads=1, seed=args.train_seed, log_freq=max(args.steps // 4, 1))  # fmt: skip
+        ru1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        load1 = os.getloadavg()[0]
+        ckpt = learning.checkpoint_dir(out / "train", args.steps)
+        gates = [float(x) for x in __import__("re").findall(r"first_action_mae:([0-9.]+)", tr.log)]
+        outcomes = learning.evaluate(ckpt, list(task.env_flags), out / "eval", args.eval_episodes, threads=1,
+                                     seed=learning.EVAL_SEED)  # fmt: skip
+        k_b, n_b = learning.beyond_floor(outcomes, floor)
+        row = {"variant": name, "flags": flags[1 : 1 + len(kw)], "steps": args.steps, "train_seed": args.train_seed,
+               "train_s": round(learning.checkpoint_seconds(tr, ckpt), 1),
+               "train_cpu_s": round(ru1.ru_utime + ru1.ru_stime - ru0.ru_utime - ru0.ru_stime, 1),
+               "load": [round(load0, 2), round(load1, 2)], "train_log_first_action_mae": gates[-1:] or None,
+               "successes": sum(outcomes), "trials": len(outcomes), "floor": sum(floor), "beyond_k": k_b,
+               "beyond_n": n_b, "outcomes": [int(o) for o in outcomes],
+               **step_latency_ms(ckpt, Path(root), f"local/learning_{slug}")}  # fmt: skip
+        if rows:
+            pc = PairedCounts.from_outcomes(rows[0]["outcomes"], row["outcomes"])
+            row["mcnemar_p_vs_first"] = float(mcnemar_exact(pc).pvalue)
+        rows.append(row)
+        print(json.dumps({k: v for k, v in row.items() if k != "outcomes"}), flush=True)
+        print(f"{name}: success {learning._rate(row['successes'], row['trials'])}, floor {row['floor']}, beyond "
+              f"{learning._rate(k_b, n_b)}; train {row['train_s']} s loop, {row['train_cpu_s']} CPU-s; load "
+              f"{row['load']}", flush=True)  # fmt: skip
+        if args.json:
+            args.json.write_text(
+                json.dumps({"task": args.task, "episodes": args.episodes, "rows": rows}, indent=1)
+            )
+    return 0
+
+
+def success_args(argv: list[str]) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description="tok_vla variants by success (lerobot train + lerobot eval)")
+    ap.add_argument("--success", action="store_true")
+    ap.add_argument("--task", default="FetchPush-v4")
+    ap.add_argument("--episodes", type=int, default=100)
+    ap.add_argument(
+        "--variant", action="append", required=True, help="name:key=value,key=value (policy keys)"
+    )
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--eval-episodes", type=int, default=100)
+    ap.add_argument("--seed", type=int, default=0, help="demo recording seed (bench/learning.py's)")
+    ap.add_argument("--train-seed", type=int, default=0)
+    ap.add_argument("--work", type=Path, required=True)
+    ap.add_argument("--json", type=Path, default=None)
+    return ap.parse_args(argv)
+
+
 def ablate_args(argv: list[str]) -> argparse.Namespace:
     ap = argparse.ArgumentParser(
         description="tok_vla ablation on state demos, judged by the held-out offline gate"
@@ -363,8 +604,14 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--ablate" in argv:
         return ablate_main(ablate_args(argv))
+    if "--gate" in argv:
+        return gate_main(gate_args(argv))
+    if "--success" in argv:
+        return success_main(success_args(argv))
     if "--step-speed" in argv:
         return step_speed_main()
+    if "--latency" in argv:
+        return latency_main(latency_args(argv))
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--work", type=Path, default=Path("/tmp/tok_vla_bench"))
     ap.add_argument("--episodes", type=int, default=10)

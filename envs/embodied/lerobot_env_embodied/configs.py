@@ -209,11 +209,23 @@ class FetchEnv(_EmbodiedEnvConfig):
     # Render shadows from a light straight above the table (off by default: 4-5x slower frames on software EGL, and
     # at 64 px the goal's shadow is a pixel or two; a second camera reads depth better: docs/notes/cameras.md).
     shadows: bool = False
+    # Zero-pad environment_state at its end to this many entries (unset: the task's own width, Reach 6, Push 15), so
+    # the demos of several tasks share one dataset's features and one policy: e.g. --env.env_state_dim=15 for
+    # FetchReach-v4 + FetchPush-v4 (pi0's max_state_dim, at the data boundary). The entries are then named
+    # environment_state_<i>; record, train and evaluate with the same value.
+    env_state_dim: int | None = None
+    # Unset (default): the task's own objective; "reach": move the gripper to the red target (FetchReach's success
+    # test, instruction and expert) in this task's scene, e.g. env.task=FetchPush-v4 env.objective=reach: the
+    # demos of both objectives then share their states and only the instruction tells them apart.
+    objective: str | None = None
 
     def __post_init__(self):
         cams = _fetch.check_cameras(self.cameras)
         self.cameras = None if cams is None else list(cams)
         _fetch.check_obs_layout(self.obs_layout)
+        _fetch.check_objective(self.objective)
+        if self.task in _fetch.FETCH_TASKS:  # an unknown task is refused below, naming the valid ones
+            _fetch.check_env_state_dim(self.task, self.obs_layout, self.env_state_dim)
         _fetch.check_expert(self.expert)
         self.perturb = normalize_perturbation(self.perturb)
         if self.perturb.shove > 0 and not _fetch.fetch_has_object(self.task):
@@ -230,15 +242,17 @@ class FetchEnv(_EmbodiedEnvConfig):
 
     def _task_dims(self) -> tuple[int, int, int]:
         ds, _, a = TASK_DIMS[self.task]
-        return ds, _fetch.fetch_env_state_dim(self.task, self.obs_layout), a
+        return ds, self.env_state_dim or _fetch.fetch_env_state_dim(self.task, self.obs_layout), a
 
     @property
     def feature_names(self) -> dict[str, list[str]]:
-        """``agent_pos`` and ``environment_state`` entry names in this config's layout."""
-        return {
-            "agent_pos": list(_fetch.AGENT_POS_NAMES),
-            "environment_state": _fetch.fetch_env_state_names(self.task, self.obs_layout),
-        }
+        """``agent_pos`` and ``environment_state`` entry names in this config's layout (generic when padded)."""
+        env_names = (
+            _fetch.fetch_env_state_names(self.task, self.obs_layout)
+            if self.env_state_dim is None
+            else _fetch.padded_env_state_names(self.env_state_dim)
+        )
+        return {"agent_pos": list(_fetch.AGENT_POS_NAMES), "environment_state": env_names}
 
     @property
     def gym_kwargs(self) -> dict:
@@ -249,6 +263,8 @@ class FetchEnv(_EmbodiedEnvConfig):
             "perturb": asdict(self.perturb),
             "cameras": self.cameras,
             "shadows": self.shadows,
+            "env_state_dim": self.env_state_dim,
+            "objective": self.objective,
         }
 
 

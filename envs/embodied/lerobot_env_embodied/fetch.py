@@ -18,10 +18,20 @@ Observation split of gymnasium-robotics' Dict observation (``Ds`` = 10 for every
 
   Both layouts keep the block position at 0:3 and the goal at the last three entries, which is all the scripted
   expert reads. ``FETCH_ENV_STATE_NAMES[layout][task]`` names every entry (recorded datasets carry these names).
+  ``env_state_dim=N`` (the env config's ``--env.env_state_dim``) zero-pads ``environment_state`` at its end to N
+  entries, so tasks of different widths (Reach 6, Push 15) share one dataset's features and one policy's
+  normalizer (a multi-task dataset; pi0's ``max_state_dim`` at the data boundary). The padded entries are named
+  ``environment_state_<i>``: one name cannot mean a goal in one task and a block in another, and the layout check
+  (``lerobot_embodied.obs_layout``) treats such names as saying nothing.
 - ``pixels`` when ``obs_type="pixels_agent_pos"``: with ``cameras=None`` (default) one (H, W, 3) uint8 frame from
   ``CAMERA_CONFIG`` (LeRobot's ``observation.image``, as before 2026-12-22); with ``cameras=("front", "side", ...)``
   a dict ``{name: (H, W, 3) uint8}``, one frame per named camera of :data:`FETCH_CAMERAS` (LeRobot's env
   preprocessing maps it to ``observation.images.<name>``).
+
+``objective="reach"`` (the env config's ``--env.objective``) gives any Fetch task FetchReach's objective: move the
+gripper to the red target (success: gripper within gymnasium-robotics' 5 cm of the goal; sparse reward), with
+FetchReach's instruction and a reaching expert. Observations are unchanged, so in FetchPush-v4 the demos of both
+objectives start from the same states and the instruction is the only cue (issue 31's strict multi-task arm).
 
 Action (4,) float32 in [-1, 1]: gripper displacement (dx, dy, dz) in units of 5 cm, and the finger command
 (+1 open, -1 close; ignored by Reach and Push, whose fingers are blocked).
@@ -51,6 +61,20 @@ FETCH_TASK_DESCRIPTIONS: dict[str, str] = {
     "FetchPush-v4": "push the block to the red target",
     "FetchPickAndPlace-v4": "pick up the block and place it at the red target",
 }
+
+#: ``objective`` values: None (the task's own) or "reach" (move the gripper to the red target, in any task).
+FETCH_OBJECTIVES: tuple[str, ...] = ("reach",)
+
+
+def check_objective(objective: str | None) -> str | None:
+    """``objective`` if it is None or one of :data:`FETCH_OBJECTIVES`, else a ValueError naming the choices."""
+    if objective is not None and objective not in FETCH_OBJECTIVES:
+        raise ValueError(
+            f"Unknown Fetch objective {objective!r}: leave it unset (the task's own) or pass one of "
+            f"{list(FETCH_OBJECTIVES)}, e.g. --env.objective=reach."
+        )
+    return objective
+
 
 _ENTRY_POINTS: dict[str, str] = {
     "FetchReach-v4": "gymnasium_robotics.envs.fetch.reach:MujocoFetchReachEnv",
@@ -210,6 +234,34 @@ def fetch_env_state_dim(task: str, layout: str = DEFAULT_OBS_LAYOUT) -> int:
     return len(fetch_env_state_names(task, layout))
 
 
+def check_env_state_dim(task: str, layout: str, env_state_dim: int | None) -> int | None:
+    """``env_state_dim`` if it is None or at least ``task``'s native ``De`` in ``layout``, else a ValueError."""
+    if env_state_dim is None:
+        return None
+    native = fetch_env_state_dim(task, layout)
+    if not isinstance(env_state_dim, int) or isinstance(env_state_dim, bool) or env_state_dim < native:
+        raise ValueError(
+            f"`env_state_dim` pads environment_state to a width of at least {task}'s {native} entries "
+            f"(obs_layout={layout}); got {env_state_dim!r}. Pass e.g. --env.env_state_dim=15 (the widest Fetch task), "
+            "or leave it unset."
+        )
+    return env_state_dim
+
+
+def padded_env_state_names(width: int) -> list[str]:
+    """The entry names of a zero-padded ``environment_state`` (``env_state_dim=width``): generic, task-free."""
+    return [f"environment_state_{i}" for i in range(width)]
+
+
+def pad_env_state(env_state: np.ndarray, width: int | None) -> np.ndarray:
+    """``env_state`` (De,) zero-padded at its end to ``width`` entries (unchanged when ``width`` is None)."""
+    if width is None or width == env_state.shape[-1]:
+        return env_state
+    out = np.zeros(width, dtype=env_state.dtype)
+    out[: env_state.shape[-1]] = env_state
+    return out
+
+
 def split_fetch_obs(
     task: str, obs: dict[str, np.ndarray], layout: str = DEFAULT_OBS_LAYOUT
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -359,6 +411,10 @@ class FetchTaskEnv(gym.Env):
         shadows: render shadows from a light above the table (``SHADOW_LIGHT_POS``, ``SHADOW_SIZE``); off by
             default: on Mesa's software EGL they cost 4-5x the frame time, and at 64 px the goal's shadow on the
             table is a pixel or two (docs/notes/cameras.md).
+        env_state_dim: None (default): ``environment_state`` has the task's own width; N: zero-padded at its end to
+            N entries (a multi-task dataset's shared width, see the module docstring).
+        objective: None (default): the task's own; "reach": move the gripper to the goal (FetchReach's success
+            test, instruction and expert) with this task's scene and observations.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": FPS}
@@ -376,6 +432,8 @@ class FetchTaskEnv(gym.Env):
         perturb: Any = None,
         cameras: Any = None,
         shadows: bool = False,
+        env_state_dim: int | None = None,
+        objective: str | None = None,
     ):
         if task not in _ENTRY_POINTS:
             raise ValueError(f"Unknown Fetch task {task!r}. Valid tasks: {list(FETCH_TASKS)}.")
@@ -383,6 +441,7 @@ class FetchTaskEnv(gym.Env):
             raise ValueError(f"obs_type must be 'state' or 'pixels_agent_pos'. Got {obs_type!r}.")
         self.task = task
         self.obs_layout = check_obs_layout(obs_layout)
+        self.env_state_dim = check_env_state_dim(task, self.obs_layout, env_state_dim)
         self.expert = check_expert(expert)
         self.perturb = normalize_perturbation(perturb)
         if self.perturb.shove > 0 and not fetch_has_object(task):
@@ -392,7 +451,10 @@ class FetchTaskEnv(gym.Env):
         self._perturb_rng = np.random.default_rng(0)
         self._side = 1.0
         self._t = 0
-        self.task_description = FETCH_TASK_DESCRIPTIONS.get(task, task)
+        self.objective = check_objective(objective)
+        self.task_description = FETCH_TASK_DESCRIPTIONS.get(
+            "FetchReach-v4" if self.objective == "reach" else task, task
+        )
         self.obs_type = obs_type
         self.render_mode = render_mode
         self.observation_height = observation_height
@@ -421,7 +483,7 @@ class FetchTaskEnv(gym.Env):
         self._mjv_cameras: dict[str, mujoco.MjvCamera] = {}
         self._has_object = fetch_has_object(task)
 
-        de = fetch_env_state_dim(task, self.obs_layout)
+        de = self.env_state_dim or fetch_env_state_dim(task, self.obs_layout)
         spaces: dict[str, gym.Space] = {
             "agent_pos": gym.spaces.Box(-np.inf, np.inf, (AGENT_POS_DIM,), np.float32),
             "environment_state": gym.spaces.Box(-np.inf, np.inf, (de,), np.float32),
@@ -490,6 +552,9 @@ class FetchTaskEnv(gym.Env):
         raw_obs, reward, terminated, truncated, raw_info = self._raw.step(action)
         obs = self._convert(raw_obs)
         info = {"is_success": bool(raw_info["is_success"])}
+        if self.objective == "reach":  # the gripper, not the block, must reach the goal
+            info["is_success"] = self._success(raw_obs)
+            reward = 0.0 if info["is_success"] else -1.0  # gymnasium-robotics' sparse reward of that test
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> np.ndarray:
@@ -543,7 +608,14 @@ class FetchTaskEnv(gym.Env):
     # -- expert ----------------------------------------------------------------------------------------------
     def expert_action(self) -> np.ndarray:
         """The clean expert's action (4,) float32 for the current simulator state (``self.expert`` chooses which)."""
-        agent, env_state = split_fetch_obs(self.task, self._raw._get_obs(), self.obs_layout)
+        raw = self._raw._get_obs()
+        if self.objective == "reach":  # FetchReach's expert on this scene's gripper and goal
+            action = np.zeros(ACTION_DIM)
+            action[:3] = _to_target(
+                np.asarray(raw["observation"][0:3], np.float64), np.asarray(raw["desired_goal"])
+            )
+            return np.clip(action, -1.0, 1.0).astype(np.float32)
+        agent, env_state = split_fetch_obs(self.task, raw, self.obs_layout)
         return fetch_expert_action(self.task, agent, env_state, self.expert)
 
     def expert_plan(self, horizon: int) -> np.ndarray:
@@ -565,11 +637,12 @@ class FetchTaskEnv(gym.Env):
 
     # -- helpers ---------------------------------------------------------------------------------------------
     def _success(self, raw_obs: dict) -> bool:
-        return bool(self._raw._is_success(raw_obs["achieved_goal"], raw_obs["desired_goal"]))
+        achieved = raw_obs["observation"][0:3] if self.objective == "reach" else raw_obs["achieved_goal"]
+        return bool(self._raw._is_success(achieved, raw_obs["desired_goal"]))
 
     def _convert(self, raw_obs: dict) -> dict[str, np.ndarray]:
         agent, env_state = split_fetch_obs(self.task, raw_obs, self.obs_layout)
-        obs = {"agent_pos": agent, "environment_state": env_state}
+        obs = {"agent_pos": agent, "environment_state": pad_env_state(env_state, self.env_state_dim)}
         if self.obs_type == "pixels_agent_pos":
             obs["pixels"] = self.render() if self.cameras is None else self.render_cameras()
         return obs

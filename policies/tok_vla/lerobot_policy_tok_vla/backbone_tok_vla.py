@@ -5,6 +5,7 @@
   random weights and a word-level tokenizer built from `texts` (the dataset's task strings), whose base vocabulary
   ends in `n_reserved` action tokens, so the same tail rule places the action ids as for a real checkpoint.
 * `ActionVocab`: where the K action codes of a chunk live in the vocabulary, and which ids each position may take.
+* `drop_vision_tower(model)`: remove the vision tower of a config that reads no camera.
 * `apply_finetuning(model, config)`: freeze the vision tower / inject LoRA adapters (peft) / gradient checkpointing.
 
 Only this module imports `transformers`, `tokenizers` and `peft`.
@@ -230,6 +231,26 @@ def vision_tower(model) -> nn.Module | None:
             if isinstance(mod, nn.Module):
                 return mod
     return None
+
+
+def drop_vision_tower(model) -> int:
+    """Remove the vision tower and its projector (PaliGemma's `multi_modal_projector`) from a model in place.
+
+    For configs that read no camera: the tower would sit in the state dict and the optimizer without ever getting
+    a gradient (DDP with `find_unused_parameters=False` refuses such parameters). Called on the freshly built or
+    loaded backbone and again when a checkpoint is rebuilt from its config, so the saved and rebuilt state dicts
+    match. Returns the number of parameters removed.
+    """
+    removed = 0
+    for owner in (getattr(model, "model", None), model):
+        if owner is None:
+            continue
+        for name in ("vision_tower", "vision_model", "visual", "multi_modal_projector"):
+            mod = getattr(owner, name, None)
+            if isinstance(mod, nn.Module):
+                removed += sum(p.numel() for p in mod.parameters())
+                setattr(owner, name, None)
+    return removed
 
 
 def apply_finetuning(model, config: TokVLAConfig):

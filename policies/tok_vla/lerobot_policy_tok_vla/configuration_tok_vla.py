@@ -9,6 +9,7 @@ from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 TOKENIZER_KINDS = ("uniform", "quantile", "rvq", "fast")
 DECODING_MODES = ("autoregressive", "parallel")
 STATE_MODES = ("none", "text", "vector", "dim")
+READOUTS = ("token", "expected")
 DTYPES = ("float32", "bfloat16")
 PROMPT_PLACEHOLDER = "{task}"
 
@@ -65,6 +66,9 @@ class TokVLAConfig(PreTrainedConfig):
     prompt_template: str = "What action should the robot take to {task}?"
     # Instruction used when a batch carries no `task` strings.
     default_task: str = "complete the task"
+    # When set, replaces every batch's `task` string (the swapped-instruction evaluation of a multi-task policy:
+    # `lerobot eval policy.path=CKPT policy.instruction="move the gripper to the red target" ...`); None: the batch's.
+    instruction: str | None = None
     # How `observation.state` / `observation.environment_state` (normalized to [-1, 1]) enter the model:
     # "text": binned into `state_bins` integers written after the prompt (pi0-FAST, suits a pretrained LM);
     # "vector": one continuous token per state feature, a linear projection of the vector zero-padded to
@@ -125,6 +129,10 @@ class TokVLAConfig(PreTrainedConfig):
     # Seed of the sampling generator created at `reset()` when no seed is passed; None: drawn from torch's global
     # RNG at `reset()`, so LeRobot's `--seed` / `set_seed(seed)` makes rollouts reproducible.
     inference_seed: int | None = None
+    # What a chunk's actions are read from (ordered codes with parallel decoding only): "token" = the decoded
+    # token's bin centre; "expected" = the expected bin value under each position's softmax (the quantity the L1
+    # term trains, OpenVLA-OFT's continuous readout); the tokens themselves are decoded either way.
+    action_readout: str = "token"
 
     # Fine-tuning.
     # Freeze the vision tower (full fine-tuning of the rest).
@@ -141,6 +149,9 @@ class TokVLAConfig(PreTrainedConfig):
     # Weight of an L1 term between the expected bin value (softmax over the bins . bin centres) and the target
     # action (OpenVLA-OFT's continuous signal, on the token logits); 0 = off.
     l1_weight: float = 1.0
+    # Gaussian noise (std, in the normalized [-1, 1] units) added to every state value read in training (not at
+    # inference): a regularizer against memorizing the demos' states; 0 = off.
+    state_noise_std: float = 0.0
     # Log the offline gate (first-action MAE of the greedy chunk against the batch's first action) every N
     # training batches (0 = never); in eval mode (LeRobot's held-out split) every batch is logged as held-out.
     gate_log_every: int = 500
@@ -169,9 +180,18 @@ class TokVLAConfig(PreTrainedConfig):
             ("decoding", self.decoding, DECODING_MODES),
             ("state_mode", self.state_mode, STATE_MODES),
             ("dtype", self.dtype, DTYPES),
+            ("action_readout", self.action_readout, READOUTS),
         ):
             if value not in allowed:
                 raise ValueError(f"`{name}` must be one of {list(allowed)}. Got {value!r}.")
+        if self.action_readout == "expected" and (
+            self.decoding != "parallel" or self.action_tokenizer not in ("uniform", "quantile")
+        ):
+            raise ValueError(
+                "`action_readout=expected` reads the expected bin value of ordered codes decoded in parallel: it "
+                f"needs decoding=parallel and action_tokenizer uniform / quantile (got {self.decoding!r}, "
+                f"{self.action_tokenizer!r}); use action_readout=token."
+            )
         if self.vlm_path is None and self.vlm_config != "tiny":
             raise ValueError(
                 f"`vlm_config`={self.vlm_config!r} is not a known configuration: use --policy.vlm_config=tiny, or "
@@ -191,6 +211,8 @@ class TokVLAConfig(PreTrainedConfig):
             raise ValueError(
                 f"`label_sigma` and `l1_weight` must be >= 0 (0 = off). Got {self.label_sigma}, {self.l1_weight}."
             )
+        if self.state_noise_std < 0:
+            raise ValueError(f"`state_noise_std` must be >= 0 (0 = off). Got {self.state_noise_std}.")
         if self.state_bins < 2:
             raise ValueError(f"`state_bins` must be >= 2. Got {self.state_bins}.")
         if self.max_action_tokens is not None and self.max_action_tokens < 1:
@@ -228,6 +250,11 @@ class TokVLAConfig(PreTrainedConfig):
                 "tok_vla needs a camera image (`observation.image(s)`) or a state feature (`observation.state`, "
                 f"`observation.environment_state`) read with state_mode != none; got {list(self.input_features)} "
                 f"and state_mode={self.state_mode!r}."
+            )
+        if self.freeze_vision_tower and not self.image_features:
+            raise ValueError(
+                "`freeze_vision_tower=True` but the config reads no camera, so no vision tower is built: drop "
+                "--policy.freeze_vision_tower (or add an `observation.image(s)` input)."
             )
         if self.state_mode in ("vector", "dim"):
             for key in states:

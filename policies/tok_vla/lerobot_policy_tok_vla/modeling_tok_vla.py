@@ -32,6 +32,7 @@ from .backbone_tok_vla import (
     apply_finetuning,
     backbone_from_config,
     build_tiny_backbone,
+    drop_vision_tower,
     load_backbone,
     place_action_ids,
     text_max_length,
@@ -236,6 +237,8 @@ class TokVLAPolicy(PreTrainedPolicy):
         )
         self.vocab = ActionVocab(offset=offset, n_codes=tok.vocab_size, lo=lo, hi=hi, pad_code=pad)
         self.max_length = text_max_length(vlm)
+        if not config.image_features:  # state-only: no vision tower that never gets a gradient
+            drop_vision_tower(vlm)
         self.vlm = apply_finetuning(vlm.to(dtype), config)
         self._init_inputs()
         for module in (self.state_proj,):
@@ -394,6 +397,9 @@ class TokVLAPolicy(PreTrainedPolicy):
         self.register_buffer("code_values", centers, persistent=False)
 
     def _tasks(self, batch: dict, B: int) -> list[str]:  # noqa: N803
+        """The B instructions: `config.instruction` when set, else the batch's `task` strings, else `default_task`."""
+        if self.config.instruction is not None:
+            return [self.config.instruction] * B
         tasks = batch.get(TASK_KEY)
         if tasks is None:
             return [self.config.default_task] * B
@@ -440,7 +446,11 @@ class TokVLAPolicy(PreTrainedPolicy):
                 f"tok_vla reads {missing} (state_mode={self.config.state_mode}) but the batch has only "
                 f"{sorted(batch)}. Record the dataset with that feature or set --policy.state_mode=none."
             )
-        return [batch[k].detach().float().to(self.device) for k in self.config.state_keys()]
+        states = [batch[k].detach().float().to(self.device) for k in self.config.state_keys()]
+        std = self.config.state_noise_std
+        if self.training and std > 0:  # torch's global RNG: LeRobot's --seed fixes it, as it fixes dropout
+            states = [s + std * torch.randn_like(s) for s in states]
+        return states
 
     def prompt_text(self, task: str) -> str:
         """The text prompt of one instruction (the state bins, in text mode, follow it)."""
@@ -766,13 +776,18 @@ class TokVLAPolicy(PreTrainedPolicy):
         return lo, hi
 
     @torch.no_grad()
-    def generate_codes(self, batch: dict, generator: torch.Generator | None = None) -> Tensor:
-        """Constrained decoding of K action codes (B, K) int64 (each in its position's range)."""
+    def generate_codes(
+        self, batch: dict, generator: torch.Generator | None = None, logits: Tensor | None = None
+    ) -> Tensor:
+        """Constrained decoding of K action codes (B, K) int64 (each in its position's range).
+
+        `logits` (B, K, V): parallel decoding's one pass, when the caller already ran it.
+        """
         g = generator or self._generator
         T = self.config.temperature  # noqa: N806
         K = self.n_action_tokens  # noqa: N806
         if self.config.decoding == "parallel":
-            logits = self.action_logits(batch)  # (B, K, V)
+            logits = self.action_logits(batch) if logits is None else logits  # (B, K, V)
             B = logits.shape[0]  # noqa: N806
             codes, prev = [], None
             for k in range(K):
@@ -815,9 +830,25 @@ class TokVLAPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict, generator: torch.Generator | None = None, **kwargs) -> Tensor:
         """Decode one chunk (B, H, A) starting at the current step (constrained, exactly K tokens)."""
+        if self.config.action_readout == "expected":
+            logits = self.action_logits(batch)  # (B, K, V)
+            codes = self.generate_codes(batch, generator, logits=logits)
+            self._codes = codes
+            return self.expected_actions(logits)  # (B, H, A)
         codes = self.generate_codes(batch, generator)
         self._codes = codes  # (B, K), for select_action's plan (planned_tokens)
         return self.decode_actions(codes).to(self.device)  # (B, H, A)
+
+    def expected_actions(self, logits: Tensor) -> Tensor:
+        """Logits (B, K, V) -> the expected bin value of every position, as a chunk (B, H, A) (ordered codes)."""
+        if self.code_values is None:
+            raise ValueError(
+                f"The expected-bin readout needs ordered codes (uniform / quantile); this policy's tokenizer is "
+                f"{self.action_tokenizer.kind!r}: use --policy.action_readout=token."
+            )
+        logits = logits.masked_fill(~self._allowed(logits.device)[None], torch.finfo(logits.dtype).min)
+        values = (logits.softmax(-1) * self.code_values.to(logits.device)[None]).sum(-1)  # (B, K), time-major
+        return values.reshape(logits.shape[0], self.config.chunk_size, -1).float()
 
     @torch.no_grad()
     def select_action(self, batch: dict, generator: torch.Generator | None = None, **kwargs) -> Tensor:

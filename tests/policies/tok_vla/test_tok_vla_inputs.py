@@ -50,6 +50,20 @@ def test_image_free_config_builds_trains_and_acts(mode):
 
 
 @pytest.mark.parametrize("mode", MODES)
+def test_image_free_config_has_no_vision_tower_and_no_unused_parameter(mode):
+    """No camera: the tower is not kept, so every trainable parameter gets a gradient (DDP's default needs it)."""
+    policy = TokVLAPolicy(state_only(state_mode=mode))
+    names = [n for n, _ in policy.named_parameters()]
+    assert not any("vision" in n or "multi_modal_projector" in n for n in names)
+    loss, _ = policy.forward(state_batch(4))
+    loss.backward()
+    unused = [n for n, p in policy.named_parameters() if p.requires_grad and p.grad is None]
+    assert unused == []
+    with pytest.raises(ValueError, match="freeze_vision_tower"):
+        TokVLAPolicy(state_only(state_mode=mode, freeze_vision_tower=True))
+
+
+@pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("key", [OBS_STATE, OBS_ENV_STATE])
 def test_each_state_feature_changes_the_logits(mode, key):
     policy = TokVLAPolicy(state_only(state_mode=mode)).eval()
@@ -172,3 +186,52 @@ def test_states_of_any_width_up_to_max_state_dim_share_the_weights():
     padded = dict(b, **{OBS_STATE: torch.cat([b[OBS_STATE], torch.zeros(2, 1)], dim=1)})
     with torch.no_grad():
         torch.testing.assert_close(narrow.action_logits(b), wide.action_logits(padded))
+
+
+def test_instruction_override_replaces_the_batch_task():
+    """`instruction=` (the swapped-instruction evaluation) acts exactly like that task string in the batch."""
+    cfg = state_only()
+    policy = TokVLAPolicy(cfg).eval()
+    b = state_batch(2, with_action=False)
+    b["task"] = [TASKS[0], TASKS[0]]
+    swapped = dict(b, task=[TASKS[1], TASKS[1]])
+    with torch.no_grad():
+        own, other = policy.action_logits(b), policy.action_logits(swapped)
+        assert not torch.allclose(own, other)  # the instruction reaches the logits
+        policy.config.instruction = TASKS[1]
+        torch.testing.assert_close(policy.action_logits(b), other)
+
+
+def test_state_noise_acts_in_training_only():
+    """`state_noise_std` perturbs the states the model reads in training; evaluation reads them as they are."""
+    b = state_batch(3)
+    plain = TokVLAPolicy(state_only()).train()
+    noisy = TokVLAPolicy(state_only(state_noise_std=0.1)).train()
+    torch.manual_seed(0)
+    assert plain.forward(b)[0] == plain.forward(b)[0]
+    assert noisy.forward(b)[0] != noisy.forward(b)[0]
+    noisy.eval()
+    plain.eval()
+    with torch.no_grad():  # same weights (same tiny_seed): no noise at inference
+        torch.testing.assert_close(noisy.action_logits(b), plain.action_logits(b))
+    with pytest.raises(ValueError, match="state_noise_std"):
+        state_only(state_noise_std=-1.0)
+
+
+def test_expected_readout_is_the_softmax_weighted_bin_centres():
+    """`action_readout=expected`: the chunk is sum_j softmax(logits)_j * centre_j per position; tokens unchanged."""
+    b = state_batch(3, with_action=False)
+    token = TokVLAPolicy(state_only()).eval()
+    expected = TokVLAPolicy(state_only(action_readout="expected")).eval()
+    with torch.no_grad():
+        logits = expected.action_logits(b)  # (B, K, V)
+        chunk = expected.predict_action_chunk(b)  # (B, H, A)
+        codes = expected._codes  # (B, K) the tokens predict_action_chunk decoded
+        centres = expected.code_values  # (K, V)
+        want = (logits.softmax(-1) * centres[None]).sum(-1).reshape(3, CHUNK, ACTION_DIM)
+        torch.testing.assert_close(chunk, want)
+        assert torch.equal(codes, token.generate_codes(b))  # same weights: the same greedy tokens
+        lo, hi = centres.min(), centres.max()
+        assert (chunk >= lo).all() and (chunk <= hi).all()
+    with pytest.raises(ValueError, match="action_readout"):
+        state_only(action_readout="expected", action_tokenizer="rvq")

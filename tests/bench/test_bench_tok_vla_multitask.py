@@ -1,0 +1,64 @@
+"""``bench/tok_vla_multitask.py``: its arms, seeds and flags, and the merged two-task dataset it trains on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+
+def test_arms_pair_each_env_with_its_own_and_the_other_instruction(load_bench):
+    mt = load_bench("tok_vla_multitask")
+    assert mt.arms() == [
+        ("FetchReach-v4", "own", None),
+        ("FetchReach-v4", "swapped (FetchPush-v4)", "push the block to the red target"),
+        ("FetchPush-v4", "own", None),
+        ("FetchPush-v4", "swapped (FetchReach-v4)", "move the gripper to the red target"),
+    ]
+    assert mt.env_flags("FetchReach-v4") == ["env=fetch", "env.task=FetchReach-v4", "env.env_state_dim=15"]
+    assert mt.arms("strict") == [
+        ("FetchPush-v4:reach", "own", None),
+        ("FetchPush-v4:reach", "swapped (FetchPush-v4)", "push the block to the red target"),
+        ("FetchPush-v4", "own", None),
+        ("FetchPush-v4", "swapped (FetchPush-v4:reach)", "move the gripper to the red target"),
+    ]
+
+
+def test_seeds_come_from_the_training_seeds_block_and_bad_options_are_refused(load_bench, capsys):
+    mt = load_bench("tok_vla_multitask")
+    demos, evals = mt.seed_ranges(1, 100, 100).values()
+    assert (demos.start, evals.start) == (10_000_000, 10_001_000)
+    args = mt.parse_args(["--work", "w", "--policy-flag", "policy.action_readout=expected"])
+    assert (
+        args.steps == 8000 and args.episodes == 100 and args.policy_flag == ["policy.action_readout=expected"]
+    )
+    for bad in (
+        ["--suite", "pick"],
+        ["--steps", "0"],
+        ["--policy-flag", "steps=3"],
+        ["--seed", "200"],
+    ):
+        with pytest.raises(SystemExit):
+            mt.parse_args(["--work", "w", *bad])
+    assert "error" in capsys.readouterr().err
+
+
+def test_merged_dataset_holds_both_tasks_with_their_instructions_at_one_width(load_bench, tmp_path):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    mt = load_bench("tok_vla_multitask")
+    root = mt.record_merged(tmp_path, "reach_push", episodes=1, demo_seed=0)
+    ds = LeRobotDataset(mt.REPO_ID, root=root)
+    assert ds.meta.total_episodes == 2 and set(ds.meta.tasks.index) == {
+        "move the gripper to the red target",
+        "push the block to the red target",
+    }
+    assert ds.meta.features["observation.environment_state"]["shape"] in ([15], (15,))
+    first, last = ds[0], ds[len(ds) - 1]
+    assert (
+        first["task"] == "move the gripper to the red target"
+        and last["task"] == "push the block to the red target"
+    )
+    np.testing.assert_array_equal(first["observation.environment_state"][6:].numpy(), np.zeros(9, np.float32))
+    assert (
+        mt.record_merged(tmp_path, "reach_push", episodes=1, demo_seed=0) == root
+    )  # reused, not re-recorded
