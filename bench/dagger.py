@@ -216,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
             _write_results(section, f"dagger/{args.task}")
         return 0
 
+    check_seed_ranges(args)
     import logging
 
     import torch
@@ -265,6 +266,22 @@ def main(argv: list[str] | None = None) -> int:
     if args.write_results:
         _write_results(section, f"dagger/{args.task}")
     return 0
+
+
+def check_seed_ranges(args) -> None:
+    """Refuse (SystemExit, one line) a run whose env seeds would overlap before anything runs: DAgger's demos, its
+    rounds' collection and its evaluation, each in training seed ``--seed``'s own range (``lerobot_embodied.seeds``;
+    BC's budgets draw the same first demos as DAgger's round 0, paired by design)."""
+    from lerobot_embodied import seeds
+
+    if args.seeds and len(args.seeds) == 1:
+        args.seed = args.seeds[0]
+    most = args.demo_episodes + args.rounds * args.episodes_per_round  # BC's largest budget
+    try:
+        seeds.check_disjoint(seeds.dagger_ranges(args.seed, demos=most, rounds=args.rounds,
+                                                 per_round=args.episodes_per_round, eval_episodes=args.eval_episodes))  # fmt: skip
+    except seeds.SeedRangeError as e:
+        raise SystemExit(f"bench/dagger.py: {e}") from None
 
 
 def _command(argv) -> str:

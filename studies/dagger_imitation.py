@@ -27,9 +27,10 @@ What runs, per task:
   is executed with probability beta, else a *sample* from the BC Gaussian (imitation calls ``predict`` with
   ``deterministic=False``). imitation's in-training rollout logging (``log_rollouts_venv``) is switched off: it
   would step the collection env.
-- Seeds: episode j of round i resets with ``seed + 100000 * i + j`` and evaluation episode j with
-  ``1000000 + seed + j``, as in ``bench/dagger.py``; ``torch.manual_seed(seed)``, ``np.random.default_rng(seed)`` for
-  imitation's coin flips.
+- Seeds: training seed ``seed``'s own ranges of ``lerobot_embodied/seeds.py`` (loaded by path: no lerobot in this
+  venv), as in ``bench/dagger.py``: round 0's episode j resets with ``10^7 seed + j``, round i's with
+  ``10^7 seed + 100000 i + j``, evaluation episode j with ``10^7 seed + 1000000 + j``, so training seeds share no
+  episode; ``torch.manual_seed(seed)``, ``np.random.default_rng(seed)`` for imitation's coin flips.
 - Per round: expert labels so far (every visited state is labelled), success of the learner alone (deterministic
   mean action) on ``--eval-episodes`` episodes with a 95% Wilson interval (success = ``is_success`` at any step, as
   in our harness), and wall-clock seconds for collection (``train`` minus BC), BC training and evaluation. The
@@ -58,6 +59,48 @@ FETCH_PKG_DIR = REPO / "envs" / "embodied" / "lerobot_env_embodied"
 # imitation 1.0.1 -> gymnasium-robotics 1.2.4 -> mujoco 2.3.7, which has wheels up to CPython 3.11 only.
 PYTHON_CANDIDATES = ("python3.11", "python3.10")
 TASKS = {"FetchReach": ("FetchReach-v2", "FetchReach-v4"), "FetchPush": ("FetchPush-v2", "FetchPush-v4")}
+
+
+def seed_layout():
+    """``lerobot_embodied/seeds.py`` loaded from its file (standard library only; imitation's venv has no lerobot)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("embodied_seeds", REPO / "lerobot_embodied" / "seeds.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("embodied_seeds", mod)  # dataclasses resolve the module by name
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def round_seeds(seed: int, round_index: int, n: int = 1000) -> list[int]:
+    """The reset seeds of a round's episodes for training seed ``seed`` (``n`` of them; a round may need more
+    episodes than asked, imitation's minimum timesteps)."""
+    layout = seed_layout()
+    rng = layout.DEMOS if round_index == 0 else layout.collection(round_index)
+    return list(rng.seeds(seed, n))
+
+
+def check_seed_ranges(args) -> None:
+    """Refuse (SystemExit, one line) ``--seeds`` whose runs would share env seeds (a repeated training seed, or more
+    rounds than the layout has); DAgger and BC of one training seed share theirs by design (paired)."""
+    layout = seed_layout()
+    named: dict[str, range] = {}
+    try:
+        for s in args.seeds:
+            runs = layout.dagger_ranges(s, demos=1000, rounds=args.rounds, per_round=1000,
+                                        eval_episodes=args.eval_episodes)  # fmt: skip
+            for name, rng in runs.items():
+                if name in named:
+                    raise layout.SeedRangeError(
+                        f"seed ranges overlap: {name} {rng.start}.. is drawn twice (--seeds repeats training seed {s})"
+                        ": give each training seed once."
+                    )
+                named[name] = rng
+        layout.check_disjoint(named)
+    except layout.SeedRangeError as e:
+        raise SystemExit(f"studies/dagger_imitation.py: {e}") from None
+
+
 EPISODE_LENGTH = 50
 
 
@@ -224,7 +267,7 @@ def run_task(args, name: str, fetch, classes, out: Path) -> dict:
     venv = DummyVecEnv([lambda: train_env])  # 1 env: exactly the requested episodes per round
     eval_env = flat_fetch(env_id, task_v4)
     expert = expert_policy_cls(venv.observation_space, venv.action_space, task_v4)
-    eval_seeds = [1_000_000 + args.seed + j for j in range(args.eval_episodes)]
+    eval_seeds = list(seed_layout().EVALUATION.seeds(args.seed, args.eval_episodes))
     t = time.perf_counter()
     expert_wins = evaluate(eval_env, expert, eval_seeds)
     expert_eval_s = time.perf_counter() - t
@@ -287,7 +330,7 @@ def run_task(args, name: str, fetch, classes, out: Path) -> dict:
     for i in range(args.rounds + 1):
         episodes = demo_episodes if i == 0 else args.episodes_per_round
         # More seeds than needed: a round may run past `episodes` (>= batch_size steps) and auto-resets once at the end.
-        train_env.seed_queue = [args.seed + 100_000 * i + j for j in range(1000)]
+        train_env.seed_queue = round_seeds(args.seed, i)
         beta = trainer.beta_schedule(trainer.round_num)
         t0 = time.perf_counter()
         # One DAgger round: collect >= `episodes` episodes with the beta-mixture (expert labels every state), then BC
@@ -412,7 +455,7 @@ def main() -> None:
         type=int,
         nargs="+",
         help="training seeds: one run per seed (OUT/dagger_seed<S>, and with --bc OUT/bc_seed<S>), then the mean "
-        "success per label budget with a bootstrap band over seeds (OUT/seeds_summary.json)",
+        "success per label budget with a t interval over seeds (OUT/seeds_summary.json)",
     )
     ap.add_argument("--bc", action="store_true", help="with --seeds: also BC (--beta-decay 1) for every seed")
     ap.add_argument("--jobs", type=int, default=2, help="with --seeds: runs at a time (one process each)")
@@ -421,6 +464,8 @@ def main() -> None:
     if args.inner:
         inner(args)
         return
+    if args.seeds:
+        check_seed_ranges(args)  # before building a venv
     exe = ensure_venv(Path(args.venv), args.python)
     env = {
         **os.environ,
@@ -430,6 +475,7 @@ def main() -> None:
     cmd = [str(exe), str(Path(__file__).resolve()), "--inner", *sys.argv[1:]]
     if not args.seeds:
         sys.exit(subprocess.run(cmd, env=env).returncode)
+    check_seed_ranges(args)
     sys.exit(run_seeds(args, cmd, env))
 
 
@@ -475,20 +521,20 @@ def run_seeds(args, cmd: list[str], env: dict) -> int:
     return 0
 
 
-def summarize_seeds(by_arm: dict[str, dict[int, dict]], n_resamples: int = 2000) -> dict:
-    """Mean success per round over training seeds with a 95% bootstrap band (the statistics ``bench/dagger.py``
-    uses: ``lerobot_embodied_eval.bootstrap.stratified_bootstrap_ci`` of the mean, percentile, seed 0).
+def summarize_seeds(by_arm: dict[str, dict[int, dict]]) -> dict:
+    """Mean success per round over training seeds with a 95% t interval over the seeds (the replicates; the
+    statistics of ``studies/dagger_seeds.py``: ``lerobot_embodied_eval.replicates.t_interval``).
 
     Args:
         by_arm: ``{arm: {seed: one run's task JSON}}``.
 
     Returns:
         ``{arm: [{"round", "labels", "mean", "low", "high", "per_seed"}]}`` plus ``"floor"`` (zero-action
-        successes of the first run; the evaluation seeds are ``1000000 + seed + j``, so this is seed-dependent) and
-        ``"eval_episodes"``.
+        successes of the first run), ``"floors"`` (``{seed: zero-action successes}``: each training seed's own
+        evaluation seeds) and ``"eval_episodes"``.
     """
     import numpy as np
-    from lerobot_embodied_eval.bootstrap import stratified_bootstrap_ci
+    from lerobot_embodied_eval.replicates import t_interval
 
     out: dict = {}
     first = next(iter(next(iter(by_arm.values())).values()))
@@ -498,13 +544,15 @@ def summarize_seeds(by_arm: dict[str, dict[int, dict]], n_resamples: int = 2000)
         for i in range(min(len(runs[s]["records"]) for s in seeds)):
             recs = [runs[s]["records"][i] for s in seeds]
             rates = [r["successes"] / r["eval_episodes"] for r in recs]
-            band = (stratified_bootstrap_ci(rates, statistic="mean", n_resamples=n_resamples, seed=0)
-                    if len(rates) >= 2 else None)  # fmt: skip
+            band = t_interval(rates) if len(rates) >= 2 else None
             points.append({"round": i, "labels": int(np.mean([r["expert_labels_total"] for r in recs])),
-                           "mean": float(np.mean(rates)), "low": band.low if band else None,
-                           "high": band.high if band else None, "per_seed": rates})  # fmt: skip
+                           "mean": float(np.mean(rates)), "low": max(0.0, band.low) if band else None,
+                           "high": min(1.0, band.high) if band else None, "per_seed": rates})  # fmt: skip
         out[arm] = points
     out["floor"] = first["zero_action_successes"]
+    out["floors"] = {
+        s: run["zero_action_successes"] for runs in by_arm.values() for s, run in sorted(runs.items())
+    }
     out["eval_episodes"] = first["settings"]["eval_episodes"]
     return out
 
@@ -512,9 +560,11 @@ def summarize_seeds(by_arm: dict[str, dict[int, dict]], n_resamples: int = 2000)
 def seeds_markdown(task: str, summary: dict) -> str:
     """The multi-seed table: mean success [95% bootstrap band] per label budget, DAgger beside BC."""
     arms = [a for a in ("dagger", "bc") if a in summary]
+    floors = summary.get("floors") or {"first seed": summary["floor"]}
+    per_seed = ", ".join(f"s{s} {f}/{summary['eval_episodes']}" for s, f in floors.items())
     lines = [f"#### {TASKS[task][0]}, {len(summary[arms[0]][0]['per_seed'])} training seeds (zero-action floor of "
-             f"the first seed's evaluation seeds: {summary['floor']}/{summary['eval_episodes']})", "",
-             "| expert labels | " + " | ".join(f"{a} mean [band]" for a in arms) + " |",
+             f"each seed's own evaluation seeds: {per_seed})", "",
+             "| expert labels | " + " | ".join(f"{a} mean [t 95%]" for a in arms) + " |",
              "|---|" + "---|" * len(arms)]  # fmt: skip
     by_labels: dict[int, dict[str, dict]] = {}
     for arm in arms:

@@ -11,6 +11,8 @@ Public API (data contracts in each docstring):
 * sequential: :class:`SequentialDesign`, :class:`SequentialTest`, :func:`simulate`
 * many comparisons: :func:`holm`, :func:`benjamini_hochberg`
 * continuous metrics: :func:`stratified_bootstrap_ci`
+* replicates (training seeds) and equivalence: :func:`t_interval`, :func:`paired_t`, :func:`hierarchical_bootstrap`,
+  :func:`tost_t`, :func:`tost_paired_counts`
 
 The ``lerobot stats ...`` commands live in :mod:`lerobot_embodied_eval.cli`; ``lerobot compare`` (which needs
 lerobot and torch) in the front door, :mod:`lerobot_embodied.compare`.
@@ -27,6 +29,15 @@ from .planning import (
     plan_sequential,
     plot_sample_size,
     power_independent,
+)
+from .replicates import (
+    Equivalence,
+    SeedInterval,
+    hierarchical_bootstrap,
+    paired_t,
+    t_interval,
+    tost_paired_counts,
+    tost_t,
 )
 from .sequential import SequentialDesign, SequentialTest, SimulationResult, simulate
 from .two_arm import (
@@ -50,8 +61,10 @@ __all__ = [
     "BootstrapInterval",
     "Comparison",
     "DifferenceInterval",
+    "Equivalence",
     "Interval",
     "PairedCounts",
+    "SeedInterval",
     "SequentialDesign",
     "SequentialPlan",
     "SequentialTest",
@@ -64,6 +77,7 @@ __all__ = [
     "compare_independent",
     "compare_paired",
     "fisher_test",
+    "hierarchical_bootstrap",
     "holm",
     "mcnemar_exact",
     "minimal_detectable_difference",
@@ -71,11 +85,15 @@ __all__ = [
     "n_per_arm_independent",
     "newcombe_difference",
     "paired_difference_ci",
+    "paired_t",
     "plan_sequential",
     "plot_sample_size",
     "power_independent",
     "proportion_ci",
     "simulate",
     "stratified_bootstrap_ci",
+    "t_interval",
+    "tost_paired_counts",
+    "tost_t",
     "z_test",
 ]

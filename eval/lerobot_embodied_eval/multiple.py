@@ -22,7 +22,8 @@ def _pvals(pvalues: object) -> np.ndarray:
 
 
 def holm(pvalues: object, *, alpha: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
-    """Holm's step-down adjustment.
+    """Holm's step-down adjustment (written here: scipy has none; ``scipy.stats.false_discovery_control`` does
+    Benjamini-Hochberg/Yekutieli only, and statsmodels' ``multipletests`` would be a dependency for six lines).
 
     Returns:
         ``(adjusted, reject)``: adjusted p-values ``max_{j<=i} min(1, (m - j) p_(j))`` in input order (m,),

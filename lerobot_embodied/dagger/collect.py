@@ -121,11 +121,17 @@ def collect_round(
     human: TeleopExpert | None = None,
 ) -> RoundTally:
     """Collect the episodes of one round not yet in the dataset, ``n_envs`` at a time; each is written as it ends."""
+    from lerobot.utils.random_utils import set_seed
+
     todo = [s for s in cfg.episode_seeds(round_index) if s not in done_seeds]
     gate = round_gate(cfg, round_index, human)
     tally = RoundTally()
     for start in range(0, len(todo), cfg.n_envs):
         seeds = todo[start : start + cfg.n_envs]
+        # The learner's sampling noise (torch's global RNG: rh_diffusion's initial noise) is the batch's own, as
+        # on a backend (parallel.py: set_seed(s) per episode): without it a round's rollouts depended on what the
+        # process drew before (round i-1's training and evaluation), so a resumed run collected other episodes.
+        set_seed(seeds[0])
         rngs = [np.random.default_rng([cfg.seed, round_index, s]) for s in seeds]
         results, t = run_batch(
             envs,
@@ -188,10 +194,10 @@ def evaluate(cfg: DaggerRunConfig, ckpt: Path, envs: list) -> list[bool]:
 
     bundle = load_learner(str(ckpt), cfg.env, device=cfg.device)
     first = cfg.first_eval_seed
-    set_seed(first)
     successes: list[bool] = []
     for start in range(0, cfg.eval_episodes, cfg.n_envs):
         seeds = [first + j for j in range(start, min(cfg.eval_episodes, start + cfg.n_envs))]
+        set_seed(seeds[0])  # each batch's sampling noise is its own (not the earlier batches' leftovers)
         rngs = [np.random.default_rng([cfg.seed, 7, s]) for s in seeds]
         view = student_view(cfg, [np.random.default_rng([cfg.seed, 7, s, 1]) for s in seeds])
         results, _ = run_batch(envs, seeds, env_cfg=cfg.env, learner=bundle, beta=0.0, rngs=rngs, view=view)

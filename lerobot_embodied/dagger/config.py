@@ -13,6 +13,7 @@ from lerobot.configs.policies import PreTrainedConfig
 from lerobot.envs.configs import EnvConfig
 from lerobot.teleoperators.config import TeleoperatorConfig
 
+from lerobot_embodied import seeds
 from lerobot_embodied.training import option_problem
 
 from .schedules import parse_schedule
@@ -104,7 +105,8 @@ class DaggerRunConfig:
     warm_start_stats: str = "refit"
     # Evaluation episodes per round (learner alone, seeds eval_seed + j, the same every round).
     eval_episodes: int = 20
-    # First evaluation seed (default 1_000_000 + seed, disjoint from the training seeds).
+    # First evaluation seed (default: the `evaluation` range of training seed `seed`, 10_000_000 * seed + 1_000_000;
+    # lerobot_embodied.seeds). A value whose episodes overlap this run's demos or collection seeds is refused.
     eval_seed: int | None = None
     # Confidence level of the Wilson intervals.
     level: float = 0.95
@@ -115,7 +117,9 @@ class DaggerRunConfig:
     root: str | None = None
     # Output folder (checkpoints, rounds.json, learning_curve.png).
     out: str = "outputs/dagger"
-    # Seed: episode j of round i is reset with seed + 100_000 * i + j; training uses seed + i.
+    # Training seed (0..199): it owns the env seeds [10_000_000 * seed, 10_000_000 * (seed + 1)) (lerobot_embodied.seeds):
+    # round 0's demo j is reset with 10_000_000 * seed + j, episode j of round i >= 1 with
+    # 10_000_000 * seed + 100_000 * i + j, so two training seeds share no episode; training uses seed + i.
     seed: int = 0
     # Continue a run in `out` from its last completed round.
     resume: bool = False
@@ -168,12 +172,21 @@ class DaggerRunConfig:
 
     @property
     def first_eval_seed(self) -> int:
-        """The first evaluation seed: ``eval_seed``, or ``1_000_000 + seed`` (clear of the collection seeds)."""
-        return self.eval_seed if self.eval_seed is not None else 1_000_000 + self.seed
+        """The first evaluation seed: ``eval_seed``, or the training seed's ``evaluation`` range
+        (``10_000_000 * seed + 1_000_000``, :mod:`lerobot_embodied.seeds`)."""
+        return self.eval_seed if self.eval_seed is not None else seeds.EVALUATION.first(self.seed)
+
+    def seed_ranges(self) -> dict[str, range]:
+        """This run's env-seed ranges by name (round 0's demos, every round's collection, the evaluation)."""
+        return seeds.dagger_ranges(self.seed, demos=self.demo_episodes or self.episodes_per_round, rounds=self.rounds,
+                                   per_round=self.episodes_per_round, eval_episodes=self.eval_episodes,
+                                   eval_seed=self.eval_seed)  # fmt: skip
 
     def episode_seed(self, round_index: int, j: int) -> int:
-        """Reset seed of episode ``j`` of round ``round_index``: ``seed + 100_000 * round_index + j``."""
-        return int(self.seed + 100_000 * round_index + j)
+        """Reset seed of episode ``j`` of round ``round_index``: the ``demos`` range of the training seed in round
+        0, its ``dagger round i`` range after (``10_000_000 * seed + 100_000 * round_index + j``)."""
+        rng = seeds.DEMOS if round_index == 0 else seeds.collection(round_index)
+        return int(rng.first(self.seed) + j)
 
     def episode_seeds(self, round_index: int) -> list[int]:
         """The reset seeds of a round's episodes (round 0: ``demo_episodes`` of them, else ``episodes_per_round``)."""
@@ -195,6 +208,12 @@ class DaggerRunConfig:
                 raise DaggerRunError(f"{name} must be >= 1, got {getattr(self, name)}.")
         if self.demo_episodes is not None and self.demo_episodes < 1:
             raise DaggerRunError(f"demo_episodes must be >= 1, got {self.demo_episodes}.")
+        if self.eval_seed is not None and self.eval_seed < 0:
+            raise DaggerRunError(f"eval_seed must be >= 0, got {self.eval_seed}.")
+        try:  # every range fits its slot (seed, rounds, episodes) and none overlaps another
+            seeds.check_disjoint(self.seed_ranges())
+        except seeds.SeedRangeError as e:
+            raise DaggerRunError(str(e)) from None
         problem = option_problem(
             fast_data=self.fast_data, launcher=self.launcher, num_processes=self.num_processes
         )

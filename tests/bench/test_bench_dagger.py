@@ -35,3 +35,20 @@ def test_target_verdict_needs_90_percent_lower_bound_80_and_a_third_of_bc_labels
     assert "not shown" in bench.target_verdict(dagger, [_row(750, 0.5, 0.4)])
     # DAgger at 0.9 with a lower bound under 0.8 is not the target.
     assert "not met" in bench.target_verdict([_row(100, 0.9, 0.6)], bc)
+
+
+def test_overlapping_or_oversized_seed_ranges_are_refused_before_anything_runs(tmp_path):
+    import pytest
+
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit, match="round 10 would collect on the evaluation seeds"):
+        bench.main(["--rounds", "10", "--out", str(out)])
+    with pytest.raises(SystemExit, match="do not fit the 'demos' seed range"):
+        bench.main(
+            ["--demo-episodes", "600", "--rounds", "1", "--episodes-per-round", "500", "--out", str(out)]
+        )
+    with pytest.raises(SystemExit, match="training seed 300 has no env-seed block"):
+        bench.main(["--seeds", "300", "--out", str(out)])
+    with pytest.raises(SystemExit, match="multi-seed study"):
+        bench.main(["--seeds", "0", "1", "--out", str(out)])
+    assert not out.exists()

@@ -59,16 +59,31 @@ def test_seed_summary_means_and_bands(load_bench):
         "dagger": {0: _run_json([10, 20]), 1: _run_json([20, 30]), 2: _run_json([30, 40])},
         "bc": {0: _run_json([10, 15]), 1: _run_json([20, 25]), 2: _run_json([30, 35])},
     }
-    summary = bench.summarize_seeds(by_arm, n_resamples=500)
+    by_arm["bc"][1]["zero_action_successes"] = 6  # each seed's own evaluation seeds: its own floor
+    summary = bench.summarize_seeds(by_arm)
     dagger = summary["dagger"]
     assert [p["labels"] for p in dagger] == [200, 400]
     np.testing.assert_allclose([p["mean"] for p in dagger], [0.4, 0.6])
     assert dagger[1]["per_seed"] == [0.4, 0.6, 0.8]
-    low, high = dagger[1]["low"], dagger[1]["high"]
-    assert low < 0.6 < high and low >= 0.4 and high <= 0.8 + 1e-9  # within the per-seed range
-    assert summary["floor"] == 4 and summary["eval_episodes"] == 50
+    # t over 3 seeds: 0.6 +- 4.303 * 0.2 / sqrt(3) (wider than the seeds' own range, as a t interval of 3 is)
+    assert (dagger[1]["low"], dagger[1]["high"]) == pytest.approx((0.103172, 1.0), abs=1e-6)
+    assert (
+        summary["floor"] == 4 and summary["eval_episodes"] == 50 and summary["floors"] == {0: 4, 1: 6, 2: 4}
+    )
     table = bench.seeds_markdown("FetchPush", summary)
-    assert "| 400 | 0.60 [" in table and "3 training seeds" in table
+    assert "| 400 | 0.60 [0.10, 1.00]" in table and "3 training seeds" in table and "s1 6/50" in table
+
+
+def test_each_training_seed_draws_its_own_seeds_and_repeats_are_refused(load_bench):
+    import argparse
+
+    bench = load_bench("dagger_imitation")
+    assert bench.round_seeds(0, 0, 2) == [0, 1] and bench.round_seeds(2, 1, 2) == [20_100_000, 20_100_001]
+    bench.check_seed_ranges(argparse.Namespace(seeds=[0, 1, 2], rounds=3, eval_episodes=50))
+    with pytest.raises(SystemExit, match="repeats training seed 1"):
+        bench.check_seed_ranges(argparse.Namespace(seeds=[0, 1, 1], rounds=3, eval_episodes=50))
+    with pytest.raises(SystemExit, match="round 10 would collect on the evaluation seeds"):
+        bench.check_seed_ranges(argparse.Namespace(seeds=[0, 1], rounds=10, eval_episodes=50))
 
 
 def test_seed_runs_override_seed_out_and_beta(load_bench, tmp_path):

@@ -27,7 +27,11 @@ def _load(out):
 
 
 def test_two_round_loop_writes_every_output(two_rounds):
-    _cfg, out, records, seen = two_rounds
+    from lerobot_env_embodied import do_nothing_floor
+
+    cfg, out, records, seen = two_rounds
+    # The floor is the do-nothing outcome of exactly the evaluation seeds (first_eval_seed + j), in that order.
+    floor = do_nothing_floor(cfg.env, [cfg.first_eval_seed + j for j in range(cfg.eval_episodes)])
     assert [r["round"] for r in records] == [0, 1, 2] and seen == records
     on_disk = json.loads((out / "rounds.json").read_text())
     assert on_disk["rounds"] == records
@@ -38,8 +42,8 @@ def test_two_round_loop_writes_every_output(two_rounds):
         assert 0.0 <= r["ci_low"] <= r["success_rate"] <= r["ci_high"] <= 1.0
         assert r["eval_episodes"] == 2 and len(r["eval_successes"]) == 2
         # the do-nothing floor of the evaluation seeds, and the successes beyond it
-        assert r["floor"] is not None and 0 <= r["floor"] <= 2
-        assert r["beyond_floor"] <= min(sum(r["eval_successes"]), 2 - r["floor"])
+        assert r["floor"] == sum(floor)
+        assert r["beyond_floor"] == sum(1 for ok, z in zip(r["eval_successes"], floor) if ok and not z)
         assert (
             out / "checkpoints" / f"round_{r['round']}" / "pretrained_model" / "model.safetensors"
         ).exists()
