@@ -31,6 +31,43 @@ def _eval_section(eval_info: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _card_config(path: Path):
+    """``config.json``'s ``type`` and features as the card template reads them (``feature.type.value``,
+    ``feature.shape``). Raises ValueError naming the file when it has no policy ``type``."""
+    from types import SimpleNamespace
+
+    raw = json.loads(path.read_text())
+    if not isinstance(raw, dict) or not isinstance(raw.get("type"), str):
+        raise ValueError(
+            f"{path} has no policy `type`: push a `pretrained_model` folder written by lerobot-train."
+        )
+
+    def features(key: str) -> dict:
+        return {name: SimpleNamespace(type=SimpleNamespace(value=f["type"]), shape=tuple(f["shape"]))
+                for name, f in (raw.get(key) or {}).items()}  # fmt: skip
+
+    return SimpleNamespace(type=raw["type"], input_features=features("input_features"),
+                           output_features=features("output_features"))  # fmt: skip
+
+
+def _dataset_meta(root: Path) -> dict:
+    """What the card states of a LeRobot v3 dataset at ``root``, read from ``meta/info.json`` and
+    ``meta/tasks.parquet`` (the fields ``LeRobotDatasetMetadata`` gives; importing LeRobot's dataset stack for them
+    costs a push ~10 CPU-s)."""
+    import pyarrow.parquet as pq
+
+    info = json.loads((root / "meta" / "info.json").read_text())
+    tasks = pq.read_table(root / "meta" / "tasks.parquet", columns=["task"]).column("task").to_pylist()
+    return {
+        "episodes": info["total_episodes"],
+        "frames": info["total_frames"],
+        "fps": info["fps"],
+        "tasks": [str(t) for t in tasks],
+        "robot_type": info.get("robot_type"),
+        "camera_keys": [k for k, f in info["features"].items() if f.get("dtype") in ("video", "image")],
+    }
+
+
 def policy_card(model_dir: Path, repo_id: str, eval_info: dict | None = None) -> str:
     """README.md for a pushed policy: LeRobot's card fields and template, plus evaluation intervals when known.
 
@@ -41,12 +78,11 @@ def policy_card(model_dir: Path, repo_id: str, eval_info: dict | None = None) ->
     """
     from huggingface_hub import ModelCard, ModelCardData
     from lerobot import __version__
-    from lerobot.configs.policies import PreTrainedConfig
 
-    from lerobot_embodied.plugins import register_plugins
-
-    register_plugins()  # the policy type may be a plugin's
-    cfg = PreTrainedConfig.from_pretrained(model_dir)
+    # config.json read as JSON: the card needs its type and features only, and parsing it with LeRobot's
+    # PreTrainedConfig imports LeRobot's config stack and every plugin (transformers included): ~13 CPU-s of a
+    # push's 14 (2026-12-22, issue 32).
+    cfg = _card_config(model_dir / "config.json")
     train = {}
     if (model_dir / "train_config.json").is_file():
         train = json.loads((model_dir / "train_config.json").read_text())
@@ -74,18 +110,13 @@ def policy_card(model_dir: Path, repo_id: str, eval_info: dict | None = None) ->
         }
     if dataset_repo_id and dataset_cfg.get("root"):
         try:
-            from lerobot.datasets.dataset_metadata import LeRobotDatasetMetadata
-
-            meta = LeRobotDatasetMetadata(dataset_repo_id, root=dataset_cfg["root"])
+            meta = _dataset_meta(Path(dataset_cfg["root"]))
             context["dataset"] = {
                 "repo_id": dataset_repo_id,
-                "episodes": meta.total_episodes,
-                "frames": meta.total_frames,
-                "fps": meta.fps,
-                "tasks": [str(t) for t in meta.tasks.index],
+                **{k: meta[k] for k in ("episodes", "frames", "fps", "tasks")},
             }
-            context["robot_type"] = meta.robot_type
-            context["cameras"] = [key.split(".")[-1] for key in meta.camera_keys]
+            context["robot_type"] = meta["robot_type"]
+            context["cameras"] = [key.split(".")[-1] for key in meta["camera_keys"]]
         except Exception:  # the dataset folder may be gone; the card then omits its statistics
             context["dataset"] = None
     card_data = ModelCardData(

@@ -3,7 +3,7 @@
     lerobot compare policy_a=PATH_OR_ID policy_b=PATH_OR_ID env=fetch env.task=FetchPush-v4 trials=100
                     [sequential=true] [out=DIR] [seed=1000] [device=cpu] [level=0.95] [alpha=0.05] [power=0.8]
                     [max_discordant=N] [fail_if_worse=true | --fail-if-worse] [name_a=NAME] [name_b=NAME]
-                    [backend=serial|ray workers=N ray_address=HOST:PORT] [env.<field>=VALUE ...]
+                    [batch_size=10] [backend=serial|ray workers=N ray_address=HOST:PORT] [env.<field>=VALUE ...]
 
 Protocol:
 
@@ -15,6 +15,13 @@ Protocol:
 * Each finished episode is appended to ``out/episodes.jsonl`` at once (``{"block", "seed", "arm", "policy",
   "task", "success", "return", "length", "actions_sha1", "order"}``) and flushed; a rerun with the same ``out`` skips the episodes already
   there (resume) after checking ``out/compare_config.json`` describes the same comparison.
+* ``batch_size=N`` (default 10) runs each arm's episodes N blocks at a time over one N-env vector env (LeRobot's
+  ``rollout``, one policy call per step for the N envs), for policies whose batch rows are exactly their batch-1
+  episodes (:func:`lerobot_embodied.rollouts.episodes.supports_batched_episodes`: rh_diffusion on state
+  observations); other policies run one episode at a time. The records are the serial run's, bit for bit
+  (``actions_sha1`` included), and are written in the schedule's order, so ``episodes.jsonl``, the sequential
+  decision and the report are those of ``batch_size=1``; a sequential stop inside a batch drops that batch's
+  episodes after the stop, as the serial run never runs them.
 * ``backend=ray workers=N`` runs the episodes on Ray workers (:mod:`lerobot_embodied.rollouts.ray_backend`); each
   episode's record is the one the serial run writes (the same seed and ``set_seed``), they arrive in completion
   order, and this process stays the only writer of ``episodes.jsonl``.
@@ -84,6 +91,8 @@ class CompareArgs:
     # Names of the arms in reports and plots (default: policy type and path).
     name_a: str | None = None
     name_b: str | None = None
+    # Blocks run at once per arm over a vector env (records equal to batch_size=1's; 1: one episode at a time).
+    batch_size: int = 10
 
     @property
     def env_type(self) -> str:
@@ -154,6 +163,10 @@ def parse_args(argv: list[str]) -> CompareArgs:
             raise CliError(f"Missing `{req}=...`. Example: {example}")
     if args.trials < 1:
         raise CliError(f"`trials` must be >= 1 (episodes per policy). Got {args.trials}.")
+    if args.batch_size < 1:
+        raise CliError(
+            f"`batch_size` must be >= 1 (envs stepped together; 1: one episode at a time). Got {args.batch_size}."
+        )
     if args.seed < 0:
         raise CliError(f"`seed` must be >= 0 (the first env seed; block i runs seed + i). Got {args.seed}.")
     if args.sequential and (args.max_discordant or 0) > SEQUENTIAL_MAX_LOOKS:
@@ -329,6 +342,62 @@ def run_episode(env, bundle: dict, seed: int) -> dict:
     return episode(env, bundle, seed)
 
 
+def _can_batch(bundle) -> bool:
+    """Whether the loaded arm runs exact batched episodes (a LoadedPolicy of a row-seeded policy)."""
+    from lerobot_embodied.rollouts.episodes import supports_batched_episodes
+
+    policy = getattr(bundle, "policy", None)
+    return policy is not None and supports_batched_episodes(policy)
+
+
+def _local_stream(args: CompareArgs, env, bundles: dict, done_keys: set, *, log=print):
+    """``(order, block, seed, arm, result)`` of the schedule's episodes not in ``done_keys``, in schedule order, run
+    in this process: ``batch_size`` blocks at a time per arm over an ``n``-env vector env where the arm can
+    (:func:`_can_batch`), else one episode at a time on ``env``; the batched envs are closed when it ends."""
+    from lerobot_embodied.rollouts.episodes import make_rollout_env, run_episodes
+
+    todo = [(order, block, seed, arm) for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed))
+            if (block, arm) not in done_keys]  # fmt: skip
+    n = args.batch_size
+    batched = {arm: n > 1 and _can_batch(bundles[arm]) for arm in ARMS}
+    if n > 1:
+        serial = [arm for arm in ARMS if not batched[arm]]
+        log(f"batched episodes: {n} envs at a time" + (
+            f"; policy_{'/'.join(serial)} one at a time (its batch rows are not its serial episodes)" if serial else ""))  # fmt: skip
+    if not any(batched.values()):  # today's serial run: one episode at a time, in the schedule's order
+        for order, block, seed, arm in todo:
+            yield order, block, seed, arm, run_episode(env, bundles[arm], seed)
+        return
+    envs: dict[int, object] = {}  # sub-envs -> vector env
+
+    def env_of(k: int):
+        if k not in envs:
+            envs[k] = make_rollout_env(args.env, n_envs=k)
+        return envs[k]
+
+    try:
+        first = todo[0][1] if todo else 0
+        chunks: dict[int, list] = {}
+        for item in todo:
+            chunks.setdefault((item[1] - first) // n, []).append(item)
+        for chunk in chunks.values():
+            results = {}
+            for arm in ARMS:
+                items = [it for it in chunk if it[3] == arm]
+                if not items:
+                    continue
+                if batched[arm]:
+                    recs = run_episodes(env_of(len(items)), bundles[arm], [it[2] for it in items])
+                else:
+                    recs = [run_episode(env, bundles[arm], it[2]) for it in items]
+                results.update({(it[1], arm): r for it, r in zip(items, recs, strict=True)})
+            for order, block, seed, arm in chunk:  # the schedule's order, as the serial run writes them
+                yield order, block, seed, arm, results[(block, arm)]
+    finally:
+        for e in envs.values():
+            e.close()
+
+
 def _ray_stream(args: CompareArgs, backend, done_keys: set):
     """``backend=ray``: a generator of ``(order, block, seed, arm, result)`` for the schedule's episodes not in
     ``done_keys``, in completion order, and the function that stops the workers."""
@@ -402,6 +471,11 @@ def run_compare(
 
     task = args.task
     todo = [s for s in schedule(args.trials, args.seed) if (s[0], s[2]) not in done_keys]
+    floor_job = None  # the floor's zero-action episodes on another core while the arms' episodes run here
+    from lerobot_embodied.floors import SUITE_ENV_TYPES, floor_in_background
+
+    if args.env_type in SUITE_ENV_TYPES and todo and not (test is not None and test.stopped):
+        floor_job = floor_in_background(args.env, [args.seed + i for i in range(args.trials)])
     if todo and not (test is not None and test.stopped):
         if backend is not None and backend.is_ray:  # episodes on Ray workers, results in completion order
             stream, close = _ray_stream(args, backend, done_keys)
@@ -414,9 +488,7 @@ def run_compare(
             except BaseException:
                 env.close()
                 raise
-            stream = ((order, block, seed, arm, run_episode(env, bundles[arm], seed))
-                      for order, (block, seed, arm) in enumerate(schedule(args.trials, args.seed))
-                      if (block, arm) not in done_keys)  # fmt: skip
+            stream = _local_stream(args, env, bundles, done_keys, log=log)
         try:
             episode_log.claim(identity)  # only now: a typo in env or a policy must not claim the folder
             blocks: dict[int, dict[str, dict]] = {}  # block -> arm -> record, the pairs so far
@@ -448,17 +520,19 @@ def run_compare(
     if test is not None and not test.stopped and len(_complete_pairs(records)) >= args.trials:
         test.finish()
     an = analyse_records(records, args, test)
-    _add_floor(an, args, records, test)
+    _add_floor(an, args, records, test, known=floor_job() if floor_job is not None else None)
     report_mod.write_report(
         an, out, title=f"lerobot compare: {args.env_type} {getattr(args.env, 'task', '')}".strip()
     )
     return an, test, out
 
 
-def _add_floor(an, args, records: list[dict], test) -> None:
-    """Put the do-nothing floor of the analysed pairs' seeds into ``an.floors`` (the suite's env types only).
+def _add_floor(an, args, records: list[dict], test, known: list[bool] | None = None) -> None:
+    """Put the do-nothing floor of the analysed pairs' seeds into ``an.floors`` (the suite's env types only);
+    ``known``: the floor of seeds ``seed .. seed + trials - 1`` when already stepped.
 
-    ``{"solved": f, "trials": N, "rate": f / N, "beyond": {arm name: successes on the seeds the floor misses}}``,
+    ``{"solved": f, "trials": N, "rate": f / N, "beyond": {arm name: successes on the seeds the floor misses},
+    "seeds": [the seeds that start solved]}``,
     over the same pairs as :func:`analyse_records` (those before an early stop).
     """
     from lerobot_env_embodied import do_nothing_floor
@@ -471,11 +545,19 @@ def _add_floor(an, args, records: list[dict], test) -> None:
     if args.env_type not in SUITE_ENV_TYPES or not pairs:
         return
     seeds = [int(p["a"]["seed"]) for p in pairs.values()]
-    solved = do_nothing_floor(args.env, seeds)
+    if (
+        known is not None
+        and len(known) == args.trials
+        and all(0 <= s - args.seed < args.trials for s in seeds)
+    ):
+        solved = [known[s - args.seed] for s in seeds]  # stepped while the episodes ran (floor_in_background)
+    else:
+        solved = do_nothing_floor(args.env, seeds)
     beyond = {
         name: sum(1 for p, z in zip(pairs.values(), solved) if p[arm]["success"] and not z)
         for arm, name in zip(("a", "b"), arm_labels(args))
     }
     n, f = len(seeds), sum(solved)
     task = args.task
-    an.floors[task] = {"solved": f, "trials": n, "rate": f / n, "beyond": beyond}
+    an.floors[task] = {"solved": f, "trials": n, "rate": f / n, "beyond": beyond,
+                       "seeds": [s for s, z in zip(seeds, solved) if z]}  # fmt: skip

@@ -48,13 +48,64 @@ def find_eval_info(output_dir: str | None, since: float) -> Path | None:
     return max(found, key=lambda p: p.stat().st_mtime) if found else None
 
 
-def eval_floor_line(eval_info: Path, env_cfg, seed: int) -> str:
-    """The floor line for the first task of a ``lerobot-eval`` ``eval_info.json`` run with ``--seed=seed``."""
+#: Written beside ``eval_info.json`` by ``lerobot eval`` (suite envs): ``{"seeds": [...], "solved": [...]}``.
+FLOOR_FILE = "floor.json"
+
+
+def eval_floor_line(
+    eval_info: Path, env_cfg, seed: int, floor: Sequence[bool] | None = None, save: bool = False
+) -> str:
+    """The floor line for the first task of a ``lerobot-eval`` ``eval_info.json`` run with ``--seed=seed``
+    (``floor``: the do-nothing floor of those seeds when already known, e.g. from :func:`floor_in_background`;
+    ``save``: also write it to :data:`FLOOR_FILE` beside ``eval_info.json``)."""
     from lerobot_env_embodied import do_nothing_floor
 
     successes = [bool(s) for s in json.loads(eval_info.read_text())["per_task"][0]["metrics"]["successes"]]
-    floor = do_nothing_floor(env_cfg, [seed + j for j in range(len(successes))])
+    seeds = [seed + j for j in range(len(successes))]
+    if floor is None or len(floor) != len(seeds):
+        floor = do_nothing_floor(env_cfg, seeds)
+    if save:
+        from lerobot_embodied.durable import atomic_write_json
+
+        atomic_write_json(eval_info.parent / FLOOR_FILE, {"seeds": seeds, "solved": [bool(z) for z in floor]})
     return floor_summary(successes, floor)
+
+
+def floor_in_background(env_cfg, seeds: Sequence[int]):
+    """Start :func:`lerobot_env_embodied.do_nothing_floor` of ``seeds`` in a forked process, so its zero-action
+    episodes (~0.2 CPU-s each on FetchPush, as much as a batched policy episode) run on another core while
+    lerobot-eval's rollouts run here; returns a function that waits for the (N,) floor (None if the child failed:
+    the caller then steps it itself). Where ``fork`` is not available it returns the floor computed at once."""
+    import multiprocessing as mp
+
+    from lerobot_env_embodied import do_nothing_floor
+
+    seeds = [int(s) for s in seeds]
+    if "fork" not in mp.get_all_start_methods():
+        floor = do_nothing_floor(env_cfg, seeds)
+        return lambda: floor
+    ctx = mp.get_context("fork")
+    receive, send = ctx.Pipe(duplex=False)
+
+    def work() -> None:
+        try:
+            send.send(do_nothing_floor(env_cfg, seeds))
+        except BaseException:  # the parent steps the floor itself
+            send.send(None)
+
+    proc = ctx.Process(target=work, daemon=True)
+    proc.start()
+    send.close()
+
+    def result() -> list[bool] | None:
+        try:
+            floor = receive.recv()
+        except EOFError:  # the child died without an answer
+            floor = None
+        proc.join()
+        return floor
+
+    return result
 
 
 def now() -> float:

@@ -191,14 +191,26 @@ def act_checkpoint(recorded_demos, tiny_checkpoint):
 
 
 def test_front_door_train_then_eval(act_checkpoint, tmp_path):
+    """``lerobot eval`` prints the floor line the README promises, computed on the seeds lerobot-eval really ran:
+    seeds 1008, 1009 in one 2-env batch; 1009 starts solved, so the 2-step ACT succeeds there and (untrained)
+    not on 1008; a floor taken on shifted seeds (1009, 1010) would count that success as beyond the floor."""
+    from eval_checks import check_fetch_metrics, metrics
+    from lerobot_env_embodied import FetchEnv, do_nothing_floor
+
     ckpt = act_checkpoint / "checkpoints" / "000002" / "pretrained_model"
     eval_dir = tmp_path / "act_eval"
     proc = _run(
         [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
-         "eval.n_episodes=1", "eval.batch_size=1", f"output_dir={eval_dir}"],
+         "eval.n_episodes=2", "eval.batch_size=2", "seed=1008", f"output_dir={eval_dir}"],
         cwd=tmp_path,
     )  # fmt: skip
-    assert (eval_dir / "eval_info.json").exists(), proc.stdout[-2000:]
+    m = metrics(eval_dir)
+    check_fetch_metrics(m, n=2)
+    assert do_nothing_floor(FetchEnv(task="FetchPush-v4"), [1008, 1009]) == [False, True]
+    assert m["successes"] == [False, True], proc.stdout[-2000:]
+    assert proc.stdout.strip().splitlines()[-1] == (
+        "success 1/2 = 0.50 [0.09, 0.91] (95% Wilson); do-nothing floor 1/2 of those seeds; beyond the floor 0/1"
+    )
 
 
 def test_pushed_policy_loads_offline_by_id_evaluates_and_keeps_old_revisions(act_checkpoint, tmp_path):

@@ -73,6 +73,7 @@ def main(tokens: list[str]) -> int:
     from lerobot_embodied import floors
 
     started = floors.now()
+    floor = None  # the do-nothing floor, stepped in a forked process while lerobot-eval runs (suite envs)
     if backend.kind is not None:  # seeded episodes on this process or Ray workers; prints its own floor line
         if flag_value(flags, "env.type") is None:
             raise CliError(f"backend={backend.kind} needs env=<type>, e.g. env=fetch env.task=FetchPush-v4.")
@@ -82,13 +83,19 @@ def main(tokens: list[str]) -> int:
             from lerobot_embodied.durable import claim
 
             claim(flag_value(flags, "output_dir"), "eval")  # the checks passed: the folder is this command's
+        if flag_value(flags, "env.type") in floors.SUITE_ENV_TYPES and not any(
+            f in ("-h", "--help") for f in flags
+        ):
+            n, first = int(flag_value(flags, "eval.n_episodes") or 50), int(flag_value(flags, "seed") or 1000)
+            floor = floors.floor_in_background(env_config_from_flags(flags), range(first, first + n))
         code = run_lerobot_script("lerobot-eval", "lerobot.scripts.lerobot_eval", flags)
     lerobot_eval_ok = backend.kind is None and code == 0
     if lerobot_eval_ok and flag_value(flags, "env.type") in floors.SUITE_ENV_TYPES:  # ours: the floor too
         info = floors.find_eval_info(flag_value(flags, "output_dir"), started)
         if info is not None:
             seed = int(flag_value(flags, "seed") or 1000)  # lerobot-eval's default seed
-            print(floors.eval_floor_line(info, env_config_from_flags(flags), seed))
+            known = floor() if floor is not None else None
+            print(floors.eval_floor_line(info, env_config_from_flags(flags), seed, floor=known, save=True))
     if code != 0 or not (rerun.rerun or rerun.rerun_spawn):
         return code
     from lerobot_embodied.viz import record_rollout

@@ -18,7 +18,7 @@ Steps 1-6 each run, as a subprocess, the ``lerobot`` command a user would type (
 5. ``lerobot push``: the better one (by the comparison's point estimate; the verdict says whether that is
    significant) to the Hub-style local cache as ``hub_id``;
 6. ``lerobot eval policy.path=<hub_id> ... rerun=...``: loaded back by its id in a fresh process, evaluated on seeds
-   neither training nor the comparison used, and one of its episodes written as a Rerun recording;
+   no other step used (the ``reload`` range of :mod:`lerobot_embodied.seeds`; every step's range is disjoint), and one of its episodes written as a Rerun recording;
 7. ``out/report.md`` (and ``out/demo.json``): the commands with their wall times, the DAgger learning curve against
    expert labels (BC at its label budget beside it), the forest plot of the comparison's intervals, and the
    three-line verdict, which also states the floor: how many evaluation seeds start solved (a policy that never

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from lerobot_embodied import seeds
 from lerobot_embodied.args import CliError, given_keys, parse_config
 
 #: The embedded default task every step runs on.
@@ -27,7 +28,8 @@ class DemoConfig:
 
     # Output folder (must be empty or absent unless overwrite=true).
     out: str = "demo_out"
-    # Seed of every step: demos, training, DAgger, comparison order.
+    # Seed of every step: demos, training, DAgger, comparison order; every step's env seeds come from this training
+    # seed's disjoint ranges (lerobot_embodied.seeds: demos, DAgger rounds, evaluation, comparison, reload).
     seed: int = 0
     # Shrink every setting to a smoke test (explicit options win).
     tiny: bool = False
@@ -64,6 +66,35 @@ class DemoConfig:
         """BC's training steps: DAgger's total over its rounds."""
         return (self.rounds + 1) * self.steps_per_round
 
+    @property
+    def demo_seed(self) -> int:
+        """The first seed of BC's demonstrations (``record-demos seed=``): the ``demos`` range of training seed
+        ``seed``, where DAgger's round 0 records too (both arms start from the same expert episodes)."""
+        return seeds.DEMOS.first(self.seed)
+
+    @property
+    def compare_seed(self) -> int:
+        """The first env seed of the paired comparison (``compare seed=``): the ``comparison`` range."""
+        return seeds.COMPARISON.first(self.seed)
+
+    @property
+    def reload_seed(self) -> int:
+        """The first seed of the fresh-process evaluation of the pushed policy: the ``reload`` range."""
+        return seeds.RELOAD.first(self.seed)
+
+    def seed_ranges(self) -> dict[str, range]:
+        """Every env-seed range the demo's steps use, by name (:mod:`lerobot_embodied.seeds`)."""
+        dagger = seeds.dagger_ranges(self.seed, demos=self.demos, rounds=self.rounds,
+                                     per_round=self.episodes_per_round, eval_episodes=self.dagger_eval_episodes)  # fmt: skip
+        # BC's demos include DAgger's round-0 demos by design (the same expert episodes): one range for both.
+        dagger.pop(next(k for k in dagger if k.startswith(seeds.DEMOS.name)))
+        return {
+            "demos (BC's, DAgger's round 0 their first ones)": seeds.DEMOS.seeds(self.seed, self.bc_episodes),
+            **dagger,
+            "compare": seeds.COMPARISON.seeds(self.seed, self.trials),
+            "reload evaluation": seeds.RELOAD.seeds(self.seed, self.eval_episodes),
+        }
+
 
 def parse_demo_args(tokens: list[str]) -> DemoConfig:
     """``key=value`` tokens -> :class:`DemoConfig`; raises :class:`CliError` naming the bad token and the fix.
@@ -95,6 +126,10 @@ def _validate(cfg: DemoConfig) -> None:
     for name, low in minimum.items():
         if getattr(cfg, name) < low:
             raise CliError(f"{name} must be >= {low}, got {getattr(cfg, name)}.")
+    try:  # every step's env seeds in their own range, none shared between steps
+        seeds.check_disjoint(cfg.seed_ranges())
+    except seeds.SeedRangeError as e:
+        raise CliError(f"seed={cfg.seed}: {e}") from None
     validate_repo_id(cfg.hub_id)  # HubError (a CliError) names the bad id and an example
     # The fetch config's own check names the valid tasks; importing just the env package keeps this process light
     # (register_plugins would import every policy plugin, transformers included).

@@ -22,6 +22,30 @@ def eval_successes(eval_info: Path) -> list[bool]:
     return [bool(s) for s in info["per_task"][0]["metrics"]["successes"]]
 
 
+#: The demo's stated equivalence margin: DAgger and BC count as equivalent only when TOST (two one-sided tests at
+#: 5%, the 90% Newcombe paired interval inside +-margin) shows the success-rate difference within 0.10.
+EQUIVALENCE_MARGIN = 0.10
+
+
+def unresolved_text(summary: dict) -> str:
+    """What a comparison without a significant difference shows: equivalence (TOST within the margin), or that the
+    difference is not resolved at this budget, with its interval (never "no difference": nothing showed that)."""
+    eq = summary.get("equivalence")
+    lo, hi = summary["difference_low"], summary["difference_high"]
+    if eq and eq["equivalent"]:
+        return (
+            f"Equivalent within +-{eq['margin']:.2f} (TOST: 90% interval [{eq['low']:+.2f}, {eq['high']:+.2f}] inside "
+            "the margin)"
+        )
+    tost = (
+        f"; equivalence within +-{eq['margin']:.2f} not shown either (TOST 90% interval [{eq['low']:+.2f}, "
+        f"{eq['high']:+.2f}])"
+        if eq
+        else ""
+    )
+    return f"Not resolved at this budget (difference [{lo:+.2f}, {hi:+.2f}]{tost})"
+
+
 def compare_summary(report_json: Path, names: dict[str, str]) -> dict:
     """The arms, the paired comparison and the sequential decision of ``lerobot compare``'s ``report.json``.
 
@@ -52,6 +76,16 @@ def compare_summary(report_json: Path, names: dict[str, str]) -> dict:
         "level": rep["level"],
         "sequential": None,
     }
+    counts = cmp.get("paired_counts")
+    out["equivalence"] = None
+    if counts:  # TOST: is the difference shown to lie within +-EQUIVALENCE_MARGIN?
+        from lerobot_embodied_eval.replicates import tost_paired_counts
+        from lerobot_embodied_eval.two_arm import PairedCounts
+
+        table = PairedCounts(**{k: int(counts[k]) for k in ("both", "a_only", "b_only", "neither")})
+        out["equivalence"] = tost_paired_counts(
+            table, margin=EQUIVALENCE_MARGIN, alpha=1 - rep["level"]
+        ).to_dict()
     seq = rep.get("sequential")
     # The valid test for the design that ran: the sequential decision after early stopping, else fixed-n Holm.
     dec = report_mod.decide(cmp, rep["level"], seq.get("test", {}) if seq else None)
@@ -150,7 +184,7 @@ def verdict_lines(
             "a_better": f"{label[summary['policy_a']]} better",
             "b_better": f"{label[summary['policy_b']]} better",
             "futility": "stopped for futility",
-            "no_difference": "no difference",
+            "no_difference": "stopped at its budget without a rejection",
             "continue": "undecided",
         }.get(seq["decision"], str(seq["decision"]))
         seq_txt = (
@@ -160,7 +194,7 @@ def verdict_lines(
         winner = label[summary.get("better") or (summary["policy_a"] if d > 0 else summary["policy_b"])]
         line2 = f"{winner} is significantly better: {stats}{seq_txt}."
     else:
-        line2 = f"No significant difference at the 5% level: {stats}{seq_txt}."
+        line2 = f"{unresolved_text(summary)}: {stats}{seq_txt}."
     k, n = hub_eval
     lo, hi = wilson_bounds(k, n)
     a, b = arms["dagger"]["estimate"], arms["bc"]["estimate"]
@@ -201,7 +235,13 @@ def newcomer_paragraph(cfg: DemoConfig, summary: dict, best: str, hub_eval: tupl
             f"the valid test ({summary.get('basis') or 'fixed-n'}) finds {label[winner]} significantly better"
         )
     else:
-        test = f"the valid test ({summary.get('basis') or 'fixed-n'}) finds no significant difference"
+        eq = summary.get("equivalence")
+        test = f"the valid test ({summary.get('basis') or 'fixed-n'}) " + (
+            f"finds them equivalent within +-{eq['margin']:.2f} (TOST)"
+            if eq and eq["equivalent"]
+            else f"does not resolve a difference at this budget (DAgger - BC in [{summary['difference_low']:+.2f}, "
+            f"{summary['difference_high']:+.2f}])"
+        )
     k, m = hub_eval
     return (
         f"The suite's scripted expert demonstrated {cfg.task}; rh_diffusion trained on {cfg.bc_episodes} of its "
@@ -362,9 +402,21 @@ def write_report(
         "action, the expert's label and the planned chunks ahead of it.",
         "",
     ]
-    lines += ["## Commands (each run as its own process)", "", "| step | wall s | command |", "|---|---|---|"]
+    lines += ["## Commands (each run as its own process)", "",
+              "| step | starts at s | wall s | CPU s | 1-min load mean (max) | command |", "|---|---|---|---|---|---|"]  # fmt: skip
     for s in steps:
-        lines.append(f"| {s.name} | {s.seconds:.1f} | `{s.command}` |")
+        ld = f"{s.load['mean']:.1f} ({s.load['max']:.1f})" if s.load else "-"
+        lines.append(
+            f"| {s.name} | {s.started:.0f} | {s.seconds:.1f} | {s.cpu_seconds:.0f} | {ld} | `{s.command}` |"
+        )
+    cpu = sum(s.cpu_seconds for s in steps)
+    both = [s for s in steps if s.name in ("train BC", "DAgger")]
+    if len(both) == 2:
+        span = max(s.started + s.seconds for s in both) - min(s.started for s in both)
+        lines += ["", f"BC's training and DAgger ran at the same time (one torch thread each): "
+                  f"{sum(s.cpu_seconds for s in both):.0f} CPU-s in {span:.0f} s of wall time = "
+                  f"{sum(s.cpu_seconds for s in both) / max(span, 1e-9):.2f} cores busy; the whole demo "
+                  f"{cpu:.0f} CPU-s in {wall:.0f} s = {cpu / max(wall, 1e-9):.2f} cores."]  # fmt: skip
     lines += ["", "Logs: `logs/`."]
     path = out / "report.md"
     atomic_write_text(path, "\n".join(lines) + "\n")

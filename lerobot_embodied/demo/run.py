@@ -22,7 +22,25 @@ from .report import (
     verdict_lines,
     write_report,
 )
-from .steps import LoadSampler, Step, run_step
+from .steps import LoadSampler, Step, run_concurrently, run_step
+
+#: Steps that depend on nothing but the recorded demos run at the same time (one torch thread each: both cores).
+CONCURRENT = ("train BC", "DAgger")
+
+
+def cores_busy(steps: list[Step], wall: float) -> dict[str, float]:
+    """CPU seconds of all steps over the demo's wall time (the cores kept busy on average), and the same over the
+    concurrent steps' span: ``{"cpu_seconds", "overall", "concurrent"}``."""
+    cpu = sum(s.cpu_seconds for s in steps)
+    both = [s for s in steps if s.name in CONCURRENT]
+    span = max((s.started + s.seconds for s in both), default=0.0) - min(
+        (s.started for s in both), default=0.0
+    )
+    return {
+        "cpu_seconds": cpu,
+        "overall": cpu / wall if wall > 0 else 0.0,
+        "concurrent": sum(s.cpu_seconds for s in both) / span if span > 0 else 0.0,
+    }
 
 
 def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
@@ -46,9 +64,8 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     bc_model = bc_dir / "checkpoints" / "last" / "pretrained_model"
     dagger_model = dagger_dir / "checkpoints" / f"round_{cfg.rounds}" / "pretrained_model"
     logs = out / "logs"
-    eval_seed = (
-        100_000 + seed
-    )  # disjoint from demos (seed + j), DAgger (seed + 1e5 i + j, eval 1e6 + seed), compare
+    # Every step's seeds in their own range (lerobot_embodied.seeds; checked in config).
+    eval_seed = cfg.reload_seed
 
     def step(name: str, *argv: str) -> Step:
         return Step(name=name, argv=list(argv), log=str(logs / f"{name.replace(' ', '_')}.log"))
@@ -62,7 +79,7 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             f"episodes={cfg.bc_episodes}",
             "repo_id=local/demo_bc",
             f"root={bc_data}",
-            f"seed={seed}",
+            f"seed={cfg.demo_seed}",
         ),
         step(
             "train BC",
@@ -111,20 +128,25 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
             f"env.task={task}",
             f"trials={cfg.trials}",
             "sequential=true",
-            f"seed={1000 + seed}",
+            f"seed={cfg.compare_seed}",
             f"out={out / 'compare'}",
             "device=cpu",
         ),
     ]
     total = len(plan) + 2
     steps: list[Step] = []
-    for i, s in enumerate(plan, 1):
+    together = [s for s in plan if s.name in CONCURRENT]
+    for s in plan:
+        if s.name in CONCURRENT:  # BC's training and DAgger: independent, each on its own core
+            if s is together[0]:
+                steps += run_concurrently(together, first_index=len(steps) + 1, total=total, t0=t0)
+            continue
         watch = (
             (out / "compare" / "episodes.jsonl", 2 * cfg.trials, "compare episodes")
             if s.name == "compare"
             else None
         )
-        steps.append(run_step(s, index=i, total=total, t0=t0, watch=watch))
+        steps.append(run_step(s, index=len(steps) + 1, total=total, t0=t0, watch=watch))
 
     # lerobot compare names its arms name_a / name_b in the report (full paths in episodes.jsonl).
     names = {"dagger": "dagger", "bc": "bc", str(dagger_model): "dagger", str(bc_model): "bc"}
@@ -135,7 +157,12 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     compare_seeds = sorted(
         {int(json.loads(x)["seed"]) for x in episodes.read_text().splitlines() if x.strip()}
     )
-    solved = floor_seeds(task, compare_seeds)
+    # lerobot compare stepped the floor of these seeds already (report.json's floors): read it, do not step it again
+    floors = json.loads((out / "compare" / "report.json").read_text()).get("floors", {}).get(task, {})
+    if "seeds" in floors and floors.get("trials") == len(compare_seeds):
+        solved = sorted(int(x) for x in floors["seeds"])
+    else:
+        solved = floor_seeds(task, compare_seeds)
     beyond = successes_beyond(episodes, solved)
     floor = {
         "solved": len(solved),
@@ -176,7 +203,15 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     successes = eval_successes(out / "hub_eval" / "eval_info.json")
     hub_eval = (sum(successes), len(successes))
     # lerobot-eval resets episode j with seed + j (batches of eval.batch_size consecutive seeds).
-    hub_solved = set(floor_seeds(task, [eval_seed + j for j in range(len(successes))]))
+    hub_seeds = [eval_seed + j for j in range(len(successes))]
+    saved = (
+        out / "hub_eval" / "floor.json"
+    )  # lerobot eval stepped this floor already (lerobot_embodied.floors)
+    known = json.loads(saved.read_text()) if saved.is_file() else {}
+    if known.get("seeds") == hub_seeds:
+        hub_solved = {s for s, z in zip(hub_seeds, known["solved"], strict=True) if z}
+    else:
+        hub_solved = set(floor_seeds(task, hub_seeds))
     floor["hub_eval"] = {
         "solved": len(hub_solved),
         "beyond": sum(ok for j, ok in enumerate(successes) if eval_seed + j not in hub_solved),
@@ -190,12 +225,26 @@ def run_demo(cfg: DemoConfig, *, t0: float | None = None) -> dict:
     verdict = verdict_lines(cfg, summary, best, hub_eval, labels, floor)
     wall = time.perf_counter() - t0
     load = sampler.stop()
+    for s in steps:
+        s.load = sampler.window(t0 + s.started, t0 + s.started + s.seconds)
     report = write_report(out, cfg, steps, summary, best, hub_eval, labels, verdict, wall, load, plots)
     result = {
         "config": asdict(cfg),
         "wall_seconds": wall,
         "load_average": load,
-        "steps": [{"name": s.name, "command": s.command, "seconds": s.seconds, "log": s.log} for s in steps],
+        "steps": [
+            {
+                "name": s.name,
+                "command": s.command,
+                "seconds": s.seconds,
+                "log": s.log,
+                "started": s.started,
+                "cpu_seconds": s.cpu_seconds,
+                "load": s.load,
+            }
+            for s in steps
+        ],
+        "cores_busy": cores_busy(steps, wall),
         "compare": summary,
         "best": best,
         "hub_id": cfg.hub_id,

@@ -47,6 +47,29 @@ class EpisodeTask:
     options: dict = field(default_factory=dict)
 
 
+def _records(data: dict) -> list[dict]:
+    """Per-env records of a LeRobot ``rollout`` result (B, T) tensors: each env's steps up to its first done."""
+    import torch
+    from lerobot.utils.constants import ACTION
+
+    out = []
+    for b in range(data["done"].shape[0]):
+        done = data["done"][b].to(torch.int64)  # (T,)
+        n = done.numel()
+        end = int(torch.argmax(done).item()) if bool(done.any()) else n - 1
+        mask = torch.arange(n) <= end
+        actions = data[ACTION][b, : end + 1].to(torch.float32).contiguous().numpy()  # (T, A)
+        out.append(
+            {
+                "success": bool((data["success"][b] & mask).any().item()),
+                "return": float((data["reward"][b] * mask).sum().item()),
+                "length": end + 1,
+                "actions_sha1": hashlib.sha1(actions.tobytes()).hexdigest(),
+            }
+        )
+    return out
+
+
 def run_episode(env, bundle, seed: int) -> dict:
     """One episode with LeRobot's own ``rollout`` (``lerobot-eval``'s loop) from reset seed ``seed``.
 
@@ -62,7 +85,6 @@ def run_episode(env, bundle, seed: int) -> dict:
     """
     import torch
     from lerobot.scripts.lerobot_eval import rollout
-    from lerobot.utils.constants import ACTION
     from lerobot.utils.random_utils import set_seed
 
     set_seed(seed)
@@ -76,24 +98,106 @@ def run_episode(env, bundle, seed: int) -> dict:
             postprocessor=bundle["post"],
             seeds=[seed],
         )
-    done = data["done"][0].to(torch.int64)  # (T,)
-    n = done.numel()
-    end = int(torch.argmax(done).item()) if bool(done.any()) else n - 1
-    mask = torch.arange(n) <= end
-    actions = data[ACTION][0, : end + 1].to(torch.float32).contiguous().numpy()  # (T, A)
-    return {
-        "success": bool((data["success"][0] & mask).any().item()),
-        "return": float((data["reward"][0] * mask).sum().item()),
-        "length": end + 1,
-        "actions_sha1": hashlib.sha1(actions.tobytes()).hexdigest(),
-    }
+    return _records(data)[0]
 
 
-def make_rollout_env(env_cfg):
-    """A one-env synchronous vector env of ``env_cfg`` (the first task group's), as ``lerobot compare`` builds it."""
+def _row_seeded(policy):
+    """The part of ``policy`` that seeds batch rows: the policy itself, or the learner of the suite's ``dagger``
+    wrapper (whose ``reset()`` and ``select_action`` delegate to it); None when neither can."""
+    learner = getattr(policy, "learner", None) if getattr(policy, "name", None) == "dagger" else None
+    for part in (policy, learner):
+        seeds_rows = getattr(part, "supports_row_seeds", False) and callable(
+            getattr(part, "episode_seed", None)
+        )
+        if seeds_rows and not getattr(getattr(part, "config", None), "image_features", None):
+            return part
+    return None
+
+
+def supports_batched_episodes(policy) -> bool:
+    """Whether :func:`run_episodes` reproduces ``policy``'s batch-1 episodes exactly: a policy that seeds each batch
+    row on its own and computes rows independently of the batch size (``supports_row_seeds``, ``episode_seed()``,
+    ``reset(seed=[...])``: rh_diffusion on state observations). Others (LeRobot's policies, mlp: a BLAS product of
+    1-3 rows rounds differently from the same row in a larger batch) run one episode at a time. The suite's
+    ``dagger`` wrapper counts as its learner."""
+    return _row_seeded(policy) is not None
+
+
+def _with_row_seeds(policy, row_seeds: list[int]):
+    """``policy`` behind an ``nn.Module`` whose ``reset()`` (LeRobot's rollout calls it with no argument) seeds every
+    batch row with its own episode seed (on :func:`_row_seeded`'s part of it)."""
+    from torch import nn
+
+    seeded = _row_seeded(policy)
+
+    class RowSeeded(nn.Module):
+        def __init__(self):
+            super().__init__()
+            self.inner = policy
+
+        def reset(self):
+            self.inner.reset()  # whatever else the policy clears (a wrapper's own state)
+            seeded.reset(seed=list(row_seeds))
+
+        def select_action(self, batch, **kwargs):
+            return self.inner.select_action(batch, **kwargs)
+
+    return RowSeeded()
+
+
+def run_episodes(env, bundle, seeds: list[int]) -> list[dict]:
+    """``len(seeds)`` episodes at once, one per sub-env of ``env``, each record equal to :func:`run_episode`'s.
+
+    LeRobot's own ``rollout`` steps all sub-envs together and calls the policy once per step on the (B, ...) batch.
+    Row b is exactly the serial episode of ``seeds[b]``: the env resets sub-env b with ``seeds[b]``, and the policy's
+    sampling for row b starts from what ``set_seed(seeds[b])`` + ``reset()`` gives a serial episode (the policy
+    must pass :func:`supports_batched_episodes`; its rows are computed independently of each other).
+
+    Args:
+        env: a synchronous vector env with ``len(seeds)`` sub-envs (:func:`make_rollout_env` ``n_envs``).
+        bundle: a :class:`lerobot_embodied.loading.LoadedPolicy`.
+        seeds: (B,) reset seeds.
+
+    Returns:
+        (B,) records ``{"success", "return", "length", "actions_sha1"}``, in the order of ``seeds``.
+    """
+    import torch
+    from lerobot.scripts.lerobot_eval import rollout
+    from lerobot.utils.random_utils import set_seed
+
+    if env.num_envs != len(seeds):
+        raise ValueError(
+            f"{len(seeds)} seeds for a vector env of {env.num_envs} sub-envs: give one per sub-env."
+        )
+    policy = bundle["policy"]
+    if not supports_batched_episodes(policy):
+        raise ValueError(
+            f"{type(policy).__name__} cannot run batched episodes equal to its serial ones (no per-row seeding): "
+            "run it one episode at a time (batch_size=1)."
+        )
+    row_seeds = []
+    for seed in seeds:  # what set_seed(seed) then reset() draws in a serial episode
+        set_seed(seed)
+        row_seeds.append(_row_seeded(policy).episode_seed())
+    with torch.no_grad():
+        data = rollout(
+            env=env,
+            policy=_with_row_seeds(policy, row_seeds),
+            env_preprocessor=bundle["env_pre"],
+            env_postprocessor=bundle["env_post"],
+            preprocessor=bundle["pre"],
+            postprocessor=bundle["post"],
+            seeds=list(seeds),
+        )
+    return _records(data)
+
+
+def make_rollout_env(env_cfg, n_envs: int = 1):
+    """A synchronous vector env of ``n_envs`` sub-envs of ``env_cfg`` (the first task group's), as ``lerobot compare``
+    builds it."""
     from lerobot.envs.factory import make_env
 
-    envs = make_env(env_cfg, n_envs=1, use_async_envs=False)
+    envs = make_env(env_cfg, n_envs=n_envs, use_async_envs=False)
     groups = [e for d in envs.values() for e in d.values()]
     for extra in groups[1:]:
         extra.close()

@@ -3,6 +3,17 @@
 from lerobot_policy_rh_diffusion import RhDiffusionConfig
 from tiny import TINY_RH_DIFFUSION, save_untrained
 
+#: `lerobot compare` keys of the fake-episode tests: two arms on the obstacle task, a sequential design that can stop
+#: before its 60 trials.
+SEQUENTIAL_COMPARE_ARGS = (
+    "policy_a=ckptA",
+    "policy_b=ckptB",
+    "env=obstacle",
+    "trials=60",
+    "sequential=true",
+    "max_discordant=40",
+)
+
 
 def save_tiny_rh_diffusion(out, env_cfg, *, num_inference_steps: int = 3):
     """The tests' tiny rh_diffusion, untrained (stochastic: every plan draws noise), as a ``pretrained_model`` folder

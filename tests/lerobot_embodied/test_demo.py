@@ -90,7 +90,8 @@ def test_front_door_exit_status_2_on_a_bad_option(capsys):
 # The verdict says what the statistics say.
 
 
-def _report(tmp_path: Path, a: tuple[int, int], b: tuple[int, int], p: float, decision: str) -> Path:
+def _report(tmp_path: Path, a: tuple[int, int], b: tuple[int, int], p: float, decision: str,
+            counts: dict | None = None) -> Path:  # fmt: skip
     from lerobot_embodied_eval.intervals import proportion_ci
 
     arms = []
@@ -109,6 +110,7 @@ def _report(tmp_path: Path, a: tuple[int, int], b: tuple[int, int], p: float, de
         "primary_test": "mcnemar",
         "p_primary": p,
         "p_holm": p,
+        **({"paired_counts": counts} if counts else {}),
     }
     seq = {"test": {"n_pairs": a[1], "discordant": 9, "s": 3, "decision": decision}, "design": {}}
     path = tmp_path / "report.json"
@@ -125,7 +127,11 @@ def test_verdict_reports_no_significant_difference_when_p_is_large(tmp_path):
     lines = verdict_lines(DemoConfig(), summary, "dagger", (10, 50), {"bc": 1500, "dagger": 1500})
     assert len(lines) == 3
     assert "1500 expert labels each" in lines[0] and "DAgger 12/50" in lines[0] and "BC 9/50" in lines[0]
-    assert lines[1].startswith("No significant difference") and "p = 0.45" in lines[1]
+    assert (
+        lines[1].startswith("Not resolved at this budget (difference [-0.04, +0.16])")
+        and "p = 0.45" in lines[1]
+    )
+    assert "no difference" not in " ".join(lines).lower()
     assert "stopped for futility" in lines[1]
     assert "not significant" in lines[2] and "10/50" in lines[2]
 
@@ -149,8 +155,11 @@ def test_verdict_follows_the_sequential_decision_not_the_fixed_n_p(tmp_path):
     )
     assert not summary["significant"] and summary["basis"] == "sequential"
     lines = verdict_lines(DemoConfig(), summary, "dagger", (25, 50), {"bc": 1500, "dagger": 1500})
-    assert lines[1].startswith("No significant difference")
-    assert "sequential test: no difference" in lines[1] and "reference only" in lines[1]
+    assert lines[1].startswith("Not resolved at this budget")
+    assert (
+        "sequential test: stopped at its budget without a rejection" in lines[1]
+        and "reference only" in lines[1]
+    )
     assert "not significant" in lines[2]
     # And the other way: a sequential win with a fixed-n p above 0.05 is a win.
     summary = compare_summary(
@@ -160,6 +169,29 @@ def test_verdict_follows_the_sequential_decision_not_the_fixed_n_p(tmp_path):
     assert verdict_lines(DemoConfig(), summary, "dagger", (25, 50), {"bc": 1, "dagger": 1})[1].startswith(
         "DAgger is significantly better"
     )
+
+
+def test_not_resolved_unless_tost_shows_equivalence(tmp_path):
+    """Issue 33: the demo's comparison ended at its budget (16 vs 24 discordant of 80); that is not resolved, not
+    "no difference"; only a TOST within the stated margin may say equivalent."""
+    from lerobot_embodied.demo.report import EQUIVALENCE_MARGIN, newcomer_paragraph
+
+    names = {"policy_a": "dagger", "policy_b": "bc"}
+    wide = {"both": 40, "a_only": 16, "b_only": 24, "neither": 0}
+    summary = compare_summary(_report(tmp_path, (56, 80), (64, 80), 0.27, "no_difference", wide), names)
+    assert summary["equivalence"]["equivalent"] is False and EQUIVALENCE_MARGIN == 0.10
+    lines = verdict_lines(DemoConfig(), summary, "bc", (40, 50), {"bc": 2000, "dagger": 2000})
+    assert (
+        lines[1].startswith("Not resolved at this budget (difference [")
+        and "not shown either (TOST" in lines[1]
+    )
+    para = newcomer_paragraph(DemoConfig(), summary, "bc", (40, 50), None)
+    assert "does not resolve a difference at this budget" in para and "no significant difference" not in para
+    tight = {"both": 380, "a_only": 2, "b_only": 3, "neither": 15}
+    summary = compare_summary(_report(tmp_path, (382, 400), (383, 400), 1.0, "no_difference", tight), names)
+    assert summary["equivalence"]["equivalent"] is True
+    line2 = verdict_lines(DemoConfig(), summary, "bc", (40, 50), {"bc": 2000, "dagger": 2000})[1]
+    assert line2.startswith("Equivalent within +-0.10 (TOST: 90% interval [")
 
 
 def test_tie_keeps_dagger_and_says_so(tmp_path):
@@ -223,6 +255,15 @@ def test_tiny_demo_end_to_end(tmp_path):
         "eval from hub",
     ]
     assert all(s["command"].startswith("lerobot ") for s in res["steps"])
+    # BC's training and DAgger ran at the same time, each its own process; every step's CPU and load recorded.
+    steps = {s["name"]: s for s in res["steps"]}
+    bc, dagger = steps["train BC"], steps["DAgger"]
+    assert (
+        dagger["started"] < bc["started"] + bc["seconds"]
+        and bc["started"] < dagger["started"] + dagger["seconds"]
+    )
+    assert all(s["cpu_seconds"] > 0 and s["load"]["max"] >= s["load"]["mean"] >= 0 for s in res["steps"])
+    assert res["cores_busy"]["cpu_seconds"] == pytest.approx(sum(s["cpu_seconds"] for s in res["steps"]))
     assert len(res["verdict"]) == 3 and "\n".join(res["verdict"]) in proc.stdout
     # Both arms spent the same expert labels: BC's demos and DAgger's aggregate.
     assert res["expert_labels"]["bc"] == res["expert_labels"]["dagger"] > 0
@@ -246,16 +287,70 @@ def test_tiny_demo_end_to_end(tmp_path):
     # The paragraph for a newcomer names the pushed id and how to remove it.
     assert "`lerobot hub rm test/demo_tiny`" in report
     assert "lerobot hub rm test/demo_tiny" in proc.stdout
+    assert "BC's training and DAgger ran at the same time" in report
+    # Every step's env seeds in their own range: the reload evaluation shares none with DAgger's collection.
+    cfg = DemoConfig(**res["config"])
+    assert res["steps"][-1]["command"].count(f"seed={cfg.reload_seed}") == 2
+    _reruns_give_the_same_episodes(res, out, tmp_path / "again", env)
+
+
+def _reruns_give_the_same_episodes(res: dict, out: Path, again: Path, env: dict) -> None:
+    """The demo's DAgger step, then its comparison on the new DAgger checkpoint, run again from the same commands:
+    every DAgger episode (each executed action) and every evaluation and comparison outcome, episode by episode,
+    is the same (issue 33: one machine gave DAgger 69/80, another 63/80)."""
+    import shlex
+
+    import numpy as np
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+    steps = {s["name"]: shlex.split(s["command"])[1:] for s in res["steps"]}
+    new_dagger = again / "dagger"
+    first_dagger = Path(next(t.split("=", 1)[1] for t in steps["DAgger"] if t.startswith("out=")))
+    dagger = [t if not t.startswith("out=") else f"out={new_dagger}" for t in steps["DAgger"]]
+    proc = subprocess.run(
+        [str(BIN / "lerobot"), *dagger], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+    def rounds(folder: Path) -> list[dict]:
+        recs = json.loads((folder / "rounds.json").read_text())["rounds"]
+        return [
+            {k: r[k] for k in ("eval_successes", "rollout_success_rate", "expert_labels_total")} for r in recs
+        ]
+
+    def executed(folder: Path) -> np.ndarray:
+        hf = LeRobotDataset("local/demo_dagger", root=folder / "dataset").hf_dataset.with_format(None)
+        return np.array(hf["executed_action"], dtype=np.float32)
+
+    assert rounds(new_dagger) == rounds(first_dagger)
+    np.testing.assert_array_equal(executed(new_dagger), executed(first_dagger))
+    old_model = next(t.split("=", 1)[1] for t in steps["compare"] if t.startswith("policy_a="))
+    new_model = old_model.replace(str(first_dagger), str(new_dagger))
+    compare = [
+        f"policy_a={new_model}" if t.startswith("policy_a=") else f"out={again / 'compare'}" if t.startswith("out=") else t
+        for t in steps["compare"]
+    ]  # fmt: skip
+    proc = subprocess.run(
+        [str(BIN / "lerobot"), *compare], env=env, capture_output=True, text=True, timeout=900
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+
+    def pick(path: Path) -> list[tuple]:
+        rows = [json.loads(x) for x in path.read_text().splitlines() if x.strip()]
+        return sorted((r["block"], r["arm"], r["seed"], r["success"]) for r in rows)
+
+    assert pick(again / "compare" / "episodes.jsonl") == pick(out / "compare" / "episodes.jsonl")
 
 
 def _stable(res: dict) -> dict:
     """demo.json without what a rerun may change: clocks, loads, log paths and the overwrite flag itself."""
     res = json.loads(json.dumps(res))
-    for key in ("wall_seconds", "load_average"):
+    for key in ("wall_seconds", "load_average", "cores_busy"):
         res.pop(key, None)
     res["config"].pop("overwrite", None)
     for step in res["steps"]:
-        step.pop("seconds", None)
+        for key in ("seconds", "started", "cpu_seconds", "load"):
+            step.pop(key, None)
     return res
 
 

@@ -36,6 +36,9 @@ def test_bench_learning_uses_the_env_packages_floor(load_bench, monkeypatch):
 
 
 def test_lerobot_eval_prints_the_floor_line(tmp_path, monkeypatch, capsys):
+    """The line's arithmetic with a faked lerobot-eval; that the floor is taken on the seeds lerobot-eval really ran
+    (episode j on seed + j, batched) is checked end to end in tests/test_e2e_fetch.py::test_front_door_train_then_eval
+    (real lerobot-eval, seeds 1008-1009, one starting solved)."""
     out = tmp_path / "eval"
 
     def fake_eval(name, module, flags):  # LeRobot's lerobot-eval: 3 episodes, seeds 1009, 1010, 1011
@@ -49,9 +52,24 @@ def test_lerobot_eval_prints_the_floor_line(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr("lerobot_embodied.obs_layout.check_policy_on_env", lambda *a: None)
     monkeypatch.setattr("lerobot_embodied.hub.verify_cached_policy", lambda *a: None)
     code = eval_command.main(
-        ["policy.path=/nowhere", "env=fetch", "env.task=FetchPush-v4", "seed=1009", f"output_dir={out}"]
-    )
+        ["policy.path=/nowhere", "env=fetch", "env.task=FetchPush-v4", "seed=1009", "eval.n_episodes=3",
+         f"output_dir={out}"]
+    )  # fmt: skip
     assert code == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == (
         "success 2/3 = 0.67 [0.21, 0.94] (95% Wilson); do-nothing floor 1/3 of those seeds; beyond the floor 1/2"
+    )
+    # the floor of the same seeds beside eval_info.json (the demo reads it instead of stepping it again)
+    assert json.loads((out / floors.FLOOR_FILE).read_text()) == {
+        "seeds": [1009, 1010, 1011],
+        "solved": [True, False, False],
+    }
+
+
+def test_floor_in_background_is_the_floor():
+    env = FetchEnv(task="FetchPush-v4")
+    assert (
+        floors.floor_in_background(env, [1009, 1010])()
+        == do_nothing_floor(env, [1009, 1010])
+        == [True, False]
     )

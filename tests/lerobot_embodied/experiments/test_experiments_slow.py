@@ -92,3 +92,13 @@ def test_randomization_defaults(tmp_path, capsys):
         assert a["mean_success"] == pytest.approx(sum(rates) / len(rates))
     assert rep["arms"]["randomized"]["train_friction"] == list(rep["config"]["train_friction"])
     assert rep["arms"]["nominal"]["train_friction"] is None
+    # Beyond self-consistency: friction reaches the dynamics and the training data. The closed-loop expert solves
+    # every coefficient on the same seeds (the sweep is solvable, docs/notes/bench-findings.md: 20/20 each), the
+    # nominal policy's mean episode length changes with friction (an ignored coefficient would give one length on
+    # the same seeds), and the two arms, trained on differently randomized demos, differ somewhere on the sweep.
+    n = rep["config"]["eval_episodes"]
+    assert all(p["success"]["k"] >= n - 1 for p in rep["expert"]), rep["expert"]
+    assert len({round(p["mean_steps"], 6) for p in rep["arms"]["nominal"]["sweep"]}) > 1
+    assert [p["mean_steps"] for p in rep["arms"]["nominal"]["sweep"]] != [
+        p["mean_steps"] for p in rep["arms"]["randomized"]["sweep"]
+    ]

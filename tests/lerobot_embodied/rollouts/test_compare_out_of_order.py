@@ -10,6 +10,7 @@ import json
 import numpy as np
 import pytest
 from lerobot_embodied_eval.sequential import SequentialDesign
+from rollout_helpers import SEQUENTIAL_COMPARE_ARGS
 
 from lerobot_embodied import compare
 from lerobot_embodied.compare import parse_args, replay_sequential, run_compare, schedule
@@ -58,14 +59,7 @@ def fake_lerobot(monkeypatch):
     return closed
 
 
-BASE = [
-    "policy_a=ckptA",
-    "policy_b=ckptB",
-    "env=obstacle",
-    "trials=60",
-    "sequential=true",
-    "max_discordant=40",
-]
+BASE = SEQUENTIAL_COMPARE_ARGS
 
 
 def test_sequential_stop_on_out_of_order_results_matches_the_serial_run(fake_lerobot, tmp_path):
