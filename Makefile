@@ -15,7 +15,7 @@ setup:
 	$(UV) sync --frozen --all-packages --extra ray --compile-bytecode
 
 test: setup
-	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -m "not slow" -q -n 2 --dist loadscope
+	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -m "not slow" -q -n 2 --dist loadscope --durations=25
 
 test-all: setup
 	HF_HOME=$$(mktemp -d) $(RUN_ENV) $(VENV)/bin/python -m pytest -q

@@ -40,6 +40,7 @@ import datetime as dt
 import json
 import math
 import os
+import resource
 import sys
 import tempfile
 from collections.abc import Sequence
@@ -60,7 +61,22 @@ from lerobot_env_embodied.metaworld import BENCHMARK_TASKS as METAWORLD_TASKS  #
 BENCH = Path(__file__).resolve().parent
 RESULTS = BENCH / "RESULTS.md"
 SECTION = "learning"
-EVAL_SEED = 1000
+EVAL_SEED = (
+    1000  # training seed 0's first `comparison` seed (lerobot_embodied.seeds): the same for every policy
+)
+
+
+def seed_ranges(seed: int, episodes: int, eval_episodes: int) -> dict[str, range]:
+    """The env seeds a run with training seed ``seed`` uses (``lerobot_embodied.seeds``): its demos and its paired
+    evaluation seeds (shared by every policy of the run), each from the seed's own block; refuses overlaps."""
+    from lerobot_embodied import seeds
+
+    out = {
+        f"demos (training seed {seed})": seeds.DEMOS.seeds(seed, episodes),
+        f"evaluation (comparison range, training seed {seed})": seeds.COMPARISON.seeds(seed, eval_episodes),
+    }
+    seeds.check_disjoint(out)
+    return out
 
 
 class Task(NamedTuple):
@@ -102,7 +118,7 @@ TASKS: dict[str, Task] = {
     # environment_state), 10 from an 84 px camera + agent_pos (DP3's Diffusion Policy protocol: 10 demos, 84x84).
     **{f"metaworld-{t}": Task(("env=embodied_metaworld", f"env.task={t}"), demos=50) for t in METAWORLD_TASKS},
     **{f"metaworld-{t}-pixels": Task(("env=embodied_metaworld", f"env.task={t}", "env.obs_type=pixels_agent_pos",
-                                      "env.observation_height=84", "env.observation_width=84"), demos=10)
+                                      "env.observation_height=84", "env.observation_width=84", "env.render_quality=fast"), demos=10)
        for t in METAWORLD_TASKS},
 }  # fmt: skip
 CAMERA_TASKS = ("FetchReach-v4-cameras", "FetchPush-v4-cameras")
@@ -110,6 +126,7 @@ DEFAULT_TASKS = ["FetchPush-v4", "FetchPickAndPlace-v4", "FetchReach-v4-pixels",
 POLICIES: dict[str, list[str]] = {
     "rh_diffusion": ["policy=rh_diffusion"],
     "mlp": ["policy=mlp"],
+    "tok_vla": ["policy=tok_vla"],  # its defaults (tiny PaliGemma, vector state tokens, parallel, H 8 / Ta 1)
     "diffusion": DIFFUSION_SMALL,
     "act": ["policy=act", "policy.dim_model=128", "policy.n_encoder_layers=2", "policy.n_decoder_layers=1",
             "policy.dim_feedforward=512", "policy.chunk_size=10", "policy.n_action_steps=10"],
@@ -119,6 +136,8 @@ PIXEL_FLAGS: dict[str, list[str]] = {
     "diffusion": ["policy.pretrained_backbone_weights=null", "policy.use_group_norm=true"],
     "act": ["policy.pretrained_backbone_weights=null"],
 }
+#: ``--policies`` when not given (tok_vla is opt-in: ``--policies tok_vla``; its rows are in docs/notes/tok_vla-*.md).
+DEFAULT_POLICIES = ["rh_diffusion", "mlp", "diffusion", "act"]
 LABELS = {"diffusion": "diffusion(64,128,256)", "act": "act small"}
 REFERENCE = "rh_diffusion"
 QUICK = {"tasks": ["FetchReach-v4"], "episodes": 5, "budgets": [20, 40], "eval_episodes": 5,
@@ -244,7 +263,15 @@ def describe(row: dict) -> str:
     """One printed line: success with its Wilson interval, the floor, success beyond it, p against rh_diffusion."""
     p = "" if row["mcnemar_p"] is None else (
         f", McNemar p = {row['mcnemar_p']:.3g} vs {REFERENCE} at {row['vs_steps']} steps ({row['vs_train_s']:.0f} s)")  # fmt: skip
-    return (f"{row['task']} {LABELS.get(row['policy'], row['policy'])} {row['steps']} steps ({row['train_s']:.0f} s): "
+    cpu = (
+        ""
+        if row.get("run_cpu_s") is None
+        else (
+            f"; training process {row['run_cpu_s']:.0f} CPU-s to the last budget, load {row['run_load']:.1f}"
+        )
+    )
+    return (f"{row['task']} {LABELS.get(row['policy'], row['policy'])} {row['steps']} steps ({row['train_s']:.0f} s"
+            f"{cpu}): "
             f"success {_rate(row['successes'], row['trials'])}, floor {row['floor']}/{row['trials']}, "
             f"beyond floor {_rate(row['beyond_k'], row['beyond_n'])}{p}")  # fmt: skip
 
@@ -305,7 +332,8 @@ def merge_runs(docs: Sequence[dict]) -> dict:
     """
     out: dict = {"rows": [], "floors": {}, "demos": {}, "skipped": {}, "failed": {}, "runs": []}
     for doc in docs:
-        for key in ("eval_episodes", "threads"):
+        doc = {"eval_seed": EVAL_SEED, **doc}  # runs from before it was recorded: seed 0's 1000..
+        for key in ("eval_episodes", "threads", "eval_seed"):
             if key in out and out[key] != doc[key]:
                 raise ValueError(f"cannot merge runs with different {key}: {out[key]} and {doc[key]}.")
             out[key] = doc[key]
@@ -326,7 +354,8 @@ def render(doc: dict) -> str:
         "",
         *[_run_paragraph(run) for run in doc["runs"]],
         "Every run: one `lerobot train` run per policy (batch 64, CPU) checkpointing at every budget; every "
-        f"checkpoint evaluated by `lerobot eval` on seeds {EVAL_SEED}..{EVAL_SEED + doc['eval_episodes'] - 1}. "
+        f"checkpoint evaluated by `lerobot eval` on seeds {doc.get('eval_seed', EVAL_SEED)}.."
+        f"{doc.get('eval_seed', EVAL_SEED) + doc['eval_episodes'] - 1}. "
         "Training s: from the training loop's first log line to the checkpoint's weights on disk. Floor: the zero "
         "action on the same seeds; beyond floor: successes on the seeds the floor does not solve. p: McNemar exact, "
         f"paired by seed, against the {REFERENCE} checkpoint closest in training seconds.",
@@ -373,19 +402,32 @@ def train_and_evaluate(
         One row per budget (``pair_with_reference`` fills in the McNemar columns later).
     """
     slug = task.lower().replace("-", "_")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     tr = train(flags, root, f"local/learning_{slug}", out / "train", max(args.budgets), threads=args.threads,
                seed=args.seed, save_freq=save_freq(args.budgets), log_freq=max(save_freq(args.budgets) // 2, 1))  # fmt: skip
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    # CPU seconds of the whole training process (start-up included, to the largest budget) and the 1-min load at
+    # its end: the issue's targets are in CPU-minutes, and wall seconds mean little on a shared machine.
+    cpu_s = round((after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime), 1)
+    load = round(os.getloadavg()[0], 2)
     rows = []
     for steps in sorted(args.budgets):
         ckpt = checkpoint_dir(out / "train", steps)
         outcomes = evaluate(ckpt, list(TASKS[task].env_flags), out / f"eval_{steps}", args.eval_episodes,
-                            threads=args.threads, seed=EVAL_SEED)  # fmt: skip
+                            threads=args.threads, seed=floor_seeds(args)[0])  # fmt: skip
         k_b, n_b = beyond_floor(outcomes, floor)
         rows.append({"task": task, "policy": policy, "steps": steps,
-                     "train_s": round(checkpoint_seconds(tr, ckpt), 2),
+                     "train_s": round(checkpoint_seconds(tr, ckpt), 2), "run_cpu_s": cpu_s, "run_load": load,
                      "successes": sum(outcomes), "trials": len(outcomes), "floor": sum(floor),
                      "beyond_k": k_b, "beyond_n": n_b, "outcomes": [int(o) for o in outcomes]})  # fmt: skip
     return rows
+
+
+def floor_seeds(args: argparse.Namespace) -> list[int]:
+    """The run's paired evaluation seeds: training seed ``--seed``'s ``comparison`` range (1000.. for seed 0)."""
+    from lerobot_embodied import seeds
+
+    return list(seeds.COMPARISON.seeds(args.seed, args.eval_episodes))
 
 
 def run(args: argparse.Namespace, work: Path) -> dict:
@@ -403,7 +445,7 @@ def run(args: argparse.Namespace, work: Path) -> dict:
     policies = [p for p in args.policies if p not in skipped]
     for p, why in skipped.items():
         print(f"skipping {p}: {why}", flush=True)
-    seeds = list(range(EVAL_SEED, EVAL_SEED + args.eval_episodes))
+    seeds = floor_seeds(args)
     doc: dict = {"rows": [], "floors": {}, "demos": {}, "skipped": skipped, "failed": {}}
     bar = tqdm(total=len(args.tasks) * len(policies), desc="learning (task, policy)", unit="run")
     for name in args.tasks:
@@ -411,8 +453,11 @@ def run(args: argparse.Namespace, work: Path) -> dict:
         cfg = env_config(task)
         episodes = args.episodes or task.demos
         slug = name.lower().replace("-", "_")
+        demo_seeds = seed_ranges(args.seed, episodes, args.eval_episodes)[
+            f"demos (training seed {args.seed})"
+        ]
         root, _ = record_demos(RecordDemosConfig(env=cfg, episodes=episodes, repo_id=f"local/learning_{slug}",
-                                                 root=str(work / slug / "demos"), seed=args.seed))  # fmt: skip
+                                                 root=str(work / slug / "demos"), seed=demo_seeds.start))  # fmt: skip
         floor = do_nothing_floor(cfg, seeds)
         doc["floors"][name], doc["demos"][name] = floor, episodes
         print(f"{name}: {episodes} demos; do-nothing floor {sum(floor)}/{len(floor)} of seeds "
@@ -442,13 +487,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The command line; ``--quick`` fills in what was not given with tiny settings."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--tasks", nargs="+", choices=list(TASKS), help=f"default: {' '.join(DEFAULT_TASKS)}")
-    ap.add_argument("--policies", nargs="+", choices=list(POLICIES), help=f"default: {' '.join(POLICIES)}")
+    ap.add_argument(
+        "--policies", nargs="+", choices=list(POLICIES), help=f"default: {' '.join(DEFAULT_POLICIES)}"
+    )
     ap.add_argument(
         "--budgets", nargs="+", type=int, help="training steps to evaluate at (default 1000 2500 5000)"
     )
     ap.add_argument("--episodes", type=int, help="demos per task (default 100; FetchPickAndPlace-v4 200)")
-    ap.add_argument("--eval-episodes", type=int, help="paired evaluation seeds 1000.. (default 100)")
-    ap.add_argument("--seed", type=int, default=0, help="demo recording and training seed")
+    ap.add_argument("--eval-episodes", type=int, help="paired evaluation seeds (seed 0: 1000..; default 100)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="training seed 0..199: demos, training and the paired evaluation seeds all come from its own "
+                         "block of lerobot_embodied.seeds (seed 0: demos 0.., evaluation 1000..)")  # fmt: skip
     ap.add_argument("--threads", type=int, default=1, help="OMP_NUM_THREADS of the train / eval processes")
     ap.add_argument("--work", help="datasets, checkpoints and eval outputs (default: a new temporary folder)")
     ap.add_argument("--json", help="write the rows (and per-seed outcomes) to this JSON file")
@@ -466,10 +515,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     args = ap.parse_args(argv)
     defaults = QUICK if args.quick else {"tasks": DEFAULT_TASKS, "budgets": [1000, 2500, 5000],
-                                         "eval_episodes": 100, "policies": list(POLICIES)}  # fmt: skip
+                                         "eval_episodes": 100, "policies": DEFAULT_POLICIES}  # fmt: skip
     for key, value in defaults.items():
         if getattr(args, key) is None:
             setattr(args, key, value)
+    from lerobot_embodied import seeds
+
+    try:  # the demos and evaluation seeds of every task: disjoint, in the training seed's block
+        for name in args.tasks:
+            seed_ranges(args.seed, args.episodes or TASKS[name].demos, args.eval_episodes)
+    except seeds.SeedRangeError as e:
+        ap.error(str(e))
     if any(b < 1 for b in args.budgets):
         ap.error(f"--budgets must be positive step counts, got {args.budgets}.")
     for key in ("episodes", "eval_episodes", "threads"):
@@ -495,7 +551,8 @@ def main(argv: list[str] | None = None) -> int:
         load0 = os.getloadavg()[0]
         doc = run(args, work)
         command = "python bench/learning.py " + " ".join(argv if argv is not None else sys.argv[1:])
-        doc.update(quick=args.quick, eval_episodes=args.eval_episodes, threads=args.threads)
+        doc.update(quick=args.quick, eval_episodes=args.eval_episodes, threads=args.threads,
+                   eval_seed=floor_seeds(args)[0])  # fmt: skip
         doc["runs"] = [dict(command=command.strip(), budgets=sorted(args.budgets), seed=args.seed,
                             threads=args.threads, cpus=os.cpu_count(), load=[load0, os.getloadavg()[0]],
                             demos=dict(doc["demos"]), date=dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"))]  # fmt: skip

@@ -6,7 +6,10 @@ Measures, in one run and on the same data:
     sampler and with the reference modules (`fast_sampling = False`), the fast sampler inside LeRobot's processor
     pipeline, and LeRobot diffusion with down_dims=[64,128,256], DDIM-10 and its own n_action_steps (8): median,
     p90 and CPU time per step, the planning step, the amortized control rate;
-  - `lerobot eval` episodes/s with 10 vector envs against 10 serial episodes (LeRobot's own eval time);
+  - batched evaluation: 10 episodes over a 10-env vector env in one `rollout` (the rollouts' `run_episodes`, what
+    `lerobot compare batch_size=10` runs) against the same 10 episodes one at a time (`run_episode`), in one
+    process, their records checked equal; and per episode, LeRobot's own `lerobot-eval` at batch 10 and 1 against
+    the front door's `lerobot eval` at batch 10 (each a process: LeRobot's `eval_s`, the process's wall and CPU);
   - training throughput (samples/s), end to end (LeRobotDataset + DataLoader, preprocessor, forward, backward,
     optimizer, EMA update) and model-only (same, batches prefetched), for rh_diffusion at its defaults,
     LeRobot diffusion with down_dims=[64,128,256], and LeRobot diffusion at its defaults (smaller batch:
@@ -193,31 +196,88 @@ def step_latency(variants: list[dict], n_steps: int, rounds: int) -> dict[str, d
     return out
 
 
-def eval_episodes_per_s(ckpt: Path, batch_sizes: tuple[int, ...], n: int, work: Path) -> dict[int, dict]:
-    """`lerobot eval` of `ckpt` on FetchPush, `n` episodes (seeds 1000..) at each vector-env batch size, 1 thread.
+def batched_vs_serial(ckpt: Path, n: int, rounds: int = 2) -> dict:
+    """`n` FetchPush episodes over an `n`-env vector env (`run_episodes`) against the same `n` one at a time
+    (`run_episode`), alternating, `rounds` times on fresh seeds, one thread; the records must be equal.
 
-    Returns {batch: {"eval_s": LeRobot's own eval time (rollouts, no start-up), "episodes_per_s", "successes"}}.
+    Returns {"serial": (wall s, CPU s), "batched": (wall s, CPU s)} summed over the rounds, "episodes", "successes".
     """
+    from lerobot.envs.configs import EnvConfig
+
+    from lerobot_embodied.loading import load_policy
+    from lerobot_embodied.plugins import register_plugins
+    from lerobot_embodied.rollouts.episodes import make_rollout_env, run_episode, run_episodes
+
+    register_plugins()
+    env_cfg = EnvConfig.get_choice_class("fetch")(task="FetchPush-v4")
+    bundle = load_policy(str(ckpt), env_cfg, device="cpu")
+    one, many = make_rollout_env(env_cfg), make_rollout_env(env_cfg, n_envs=n)
+    run_episode(one, bundle, 0), run_episodes(many, bundle, list(range(n)))  # warm-up
+    acc = {"serial": [0.0, 0.0], "batched": [0.0, 0.0]}
+    successes = 0
+    try:
+        for r in range(rounds):
+            seeds = list(range(1000 + r * n, 1000 + (r + 1) * n))
+            t0, c0 = time.perf_counter(), time.process_time()
+            serial = [run_episode(one, bundle, s) for s in seeds]
+            t1, c1 = time.perf_counter(), time.process_time()
+            batched = run_episodes(many, bundle, seeds)
+            t2, c2 = time.perf_counter(), time.process_time()
+            if batched != serial:
+                raise RuntimeError("batched records differ from the serial ones: the batched path is broken")
+            acc["serial"][0] += t1 - t0
+            acc["serial"][1] += c1 - c0
+            acc["batched"][0] += t2 - t1
+            acc["batched"][1] += c2 - c1
+            successes += sum(r["success"] for r in serial)
+    finally:
+        one.close()
+        many.close()
+    out = {k: tuple(v) for k, v in acc.items()}
+    out.update(episodes=rounds * n, successes=successes)
+    print(f"[batched] {out}", flush=True)
+    return out
+
+
+def eval_processes(ckpt: Path, n: int, batch: int, work: Path) -> dict[str, dict]:
+    """Per episode: LeRobot's `lerobot-eval` at `batch` and at 1 against the front door's `lerobot eval` at `batch`,
+    `n` FetchPush episodes (seeds 1000..) each, one thread, each its own process.
+
+    Returns {label: {"eval_s": LeRobot's own eval time, "wall_s" / "cpu_s": the whole process, "successes"}}.
+    """
+    import resource
     import subprocess
 
     from _common import BIN, subprocess_env
 
+    common = ["--env.type=fetch", "--env.task=FetchPush-v4", f"--eval.n_episodes={n}", "--seed=1000",
+              "--eval.use_async_envs=false"]  # fmt: skip
+    runs = {
+        f"lerobot-eval, batch {batch}": [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", *common, f"--eval.batch_size={batch}"],
+        f"lerobot eval, batch {batch}": [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", *[c.lstrip("-") for c in common], f"eval.batch_size={batch}"],
+        "lerobot-eval, batch 1": [str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", *common, "--eval.batch_size=1"],
+    }  # fmt: skip
     out = {}
-    for b in batch_sizes:
-        d = work / f"eval_b{b}"
-        cmd = [str(BIN / "lerobot"), "eval", f"policy.path={ckpt}", "env=fetch", "env.task=FetchPush-v4",
-               f"eval.n_episodes={n}", f"eval.batch_size={b}", "seed=1000", f"output_dir={d}"]  # fmt: skip
-        proc = subprocess.run(cmd, env=subprocess_env(1), capture_output=True, text=True)
+    for label, cmd in runs.items():
+        d = work / label.replace(" ", "_").replace(",", "")
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        flag = "--output_dir" if cmd[0].endswith("lerobot-eval") else "output_dir"
+        proc = subprocess.run([*cmd, f"{flag}={d}"], env=subprocess_env(1), capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
         if proc.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd)}\n{proc.stderr[-3000:]}")
         info = json.loads((d / "eval_info.json").read_text())
-        s = float(info["overall"]["eval_s"])
         succ = [bool(x) for x in info["per_task"][0]["metrics"]["successes"]]
-        out[b] = {"eval_s": s, "episodes_per_s": n / s, "successes": sum(succ)}
-        print(
-            f"[eval] batch {b}: {n} episodes in {s:.1f} s ({n / s:.2f} episodes/s), {sum(succ)}/{n} success",
-            flush=True,
-        )
+        cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+        out[label] = {
+            "eval_s": float(info["overall"]["eval_s"]),
+            "wall_s": wall,
+            "cpu_s": cpu,
+            "successes": sum(succ),
+        }
+        print(f"[eval] {label}: {out[label]}", flush=True)
     return out
 
 
@@ -423,11 +483,12 @@ def main(argv=None) -> int:
         print(f"[latency] {k}: {r}", flush=True)
     lat["rh_diffusion (defaults)"] = lat["rh_diffusion, fast sampler"]  # the name bench/run_all.py reads
     torch.set_num_threads(args.threads)
-    evals = {}
+    evals, batched = {}, {}
     if args.eval_episodes > 0 and not args.latency_only:
         policy, pre_raw, post, ds = keep[0]
         ckpt = args.eval_checkpoint or save_checkpoint(policy, pre_raw, post, work / "rh_ckpt")
-        evals = eval_episodes_per_s(ckpt, (args.latency_batch, 1), args.eval_episodes, work)
+        batched = batched_vs_serial(ckpt, args.eval_episodes)
+        evals = eval_processes(ckpt, args.eval_episodes, args.eval_episodes, work)
 
     load = os.getloadavg()[0]
     cmd = "python bench/rh_diffusion.py " + " ".join(argv if argv is not None else sys.argv[1:])
@@ -471,17 +532,36 @@ def main(argv=None) -> int:
                 f" {r['mean_ms'] / fast['mean_ms']:.2f}x the mean step, {r['plan_ms'] / fast['plan_ms']:.2f}x the"
                 " planning step."
             )
-    if evals:
-        b, s = evals[args.latency_batch], evals[1]
+    if batched:
         what = args.eval_checkpoint or "the bench's rh_diffusion after its training steps"
+        n = args.eval_episodes
+        (sw, sc), (bw, bc) = batched["serial"], batched["batched"]
         rows += [
             "",
-            f"Batched evaluation: `lerobot eval` of {what} on FetchPush-v4, {args.eval_episodes} episodes (seeds"
-            f" 1000..), one torch thread: eval.batch_size={args.latency_batch} {b['eval_s']:.1f} s"
-            f" ({b['episodes_per_s']:.2f} episodes/s, {b['successes']} successes) vs eval.batch_size=1"
-            f" {s['eval_s']:.1f} s ({s['episodes_per_s']:.2f} episodes/s, {s['successes']} successes):"
-            f" **{b['episodes_per_s'] / s['episodes_per_s']:.1f}x** (LeRobot's own `eval_s`, process start-up excluded).",
+            f"Batched evaluation (`lerobot_embodied.rollouts.episodes.run_episodes`, what `lerobot compare` runs at"
+            f" batch_size={n}): {what} on FetchPush-v4, {batched['episodes']} episodes in rounds of {n} (seeds 1000..),"
+            f" one thread, one process: {n} envs in one LeRobot `rollout` {batched['episodes'] / bw:.2f} episodes/s"
+            f" ({bc / batched['episodes']:.3f} CPU-s each) against the same episodes one at a time"
+            f" {batched['episodes'] / sw:.2f} episodes/s ({sc / batched['episodes']:.3f} CPU-s each):"
+            f" **{sw / bw:.2f}x** wall, {sc / bc:.2f}x CPU; the per-episode records (success, return, length, SHA-1 of"
+            f" the actions) are equal ({batched['successes']} successes).",
         ]
+    if evals:
+        rows += [
+            "",
+            f"LeRobot's `lerobot-eval` against the front door's `lerobot eval` on the same checkpoint, {args.eval_episodes}"
+            " episodes (seeds 1000..), one thread, each its own process (lerobot-eval renders the first 10 episodes"
+            " to mp4 whatever the batch: `max_episodes_rendered = 10` in its `eval_main`; the front door adds the"
+            " do-nothing floor of the same seeds, stepped in a forked process while lerobot-eval runs):",
+            "",
+            "| command | eval_s (LeRobot's, rollouts) | per episode | process wall | process CPU | successes |",
+            "|---|---|---|---|---|---|",
+        ]
+        for label, r in evals.items():
+            rows.append(
+                f"| `{label}` | {r['eval_s']:.1f} s | {r['eval_s'] / args.eval_episodes:.2f} s | {r['wall_s']:.1f} s |"
+                f" {r['cpu_s']:.1f} s | {r['successes']}/{args.eval_episodes} |"
+            )
     if train:
         rh = train["rh_diffusion (defaults)"]
         rows += [
@@ -526,6 +606,7 @@ def main(argv=None) -> int:
     print("\n" + text)
     if args.json:
         doc = {"threads": args.threads, "episodes": args.episodes, "train": train, "latency": lat, "eval": evals,
+               "batched": batched,
                "params": {k: {"trainable": v[0], "ema": v[1]} for k, v in params.items()},
                "seams": {k: {"seam": v[0], "inner": v[1]} for k, v in seams.items()}}  # fmt: skip
         Path(args.json).write_text(json.dumps(doc, indent=2))

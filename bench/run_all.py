@@ -45,9 +45,14 @@ IMITATION_NOTE = (
     "huggingface-hub < 1), so `python studies/dagger_imitation.py` runs it in its own venv on the same Fetch tasks "
     '(v2 there) and expert; its numbers are in the dagger section below ("vs imitation\'s DAgger")'
 )
-#: Scripts of bench/ run_all leaves out on purpose, with the reason (shown in the table's script list). None now:
-#: the comparison with imitation's DAgger, which installs its own venv, is a study (studies/dagger_imitation.py).
-SEPARATE: dict[str, str] = {}
+#: Scripts of bench/ run_all leaves out on purpose, with the reason (shown in the table's script list). (The
+#: comparison with imitation's DAgger, which installs its own venv, is a study: studies/dagger_imitation.py.)
+SEPARATE: dict[str, str] = {
+    "tok_vla_multitask.py": (
+        "not in make bench: one ~20 CPU-minute run (200 demos, 8000 training steps, four 100-episode evaluations); "
+        "its rows are bench/tok_vla_multitask.json and docs/notes/tok_vla-state-ablation.md"
+    ),
+}
 
 
 @dataclass

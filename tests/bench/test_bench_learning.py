@@ -80,6 +80,19 @@ def test_quick_fills_in_only_what_was_not_given_and_bad_budgets_are_refused(load
         learning.parse_args(["--budgets", "0", "10"])
 
 
+def test_training_seeds_draw_disjoint_demos_and_evaluation_seeds_and_overlaps_are_refused(load_bench, capsys):
+    learning = load_bench("learning")
+    r0, r1 = learning.seed_ranges(0, 100, 100), learning.seed_ranges(1, 100, 100)
+    assert list(r0.values()) == [range(0, 100), range(1000, 1100)]  # seed 0: the committed runs' seeds
+    assert list(r1.values()) == [range(10_000_000, 10_000_100), range(10_001_000, 10_001_100)]
+    assert learning.floor_seeds(learning.parse_args(["--seed", "1", "--eval-episodes", "3"])) == [
+        10_001_000, 10_001_001, 10_001_002,
+    ]  # fmt: skip
+    with pytest.raises(SystemExit):  # 2000 demos would run into the evaluation seeds
+        learning.parse_args(["--episodes", "2000"])
+    assert "do not fit the 'demos' seed range" in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------------------------------------------------
 # --quick end to end: record, floor, lerobot train x policies, lerobot eval x budgets, JSON + PNG.
 
