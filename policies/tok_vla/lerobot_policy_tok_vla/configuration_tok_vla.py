@@ -101,11 +101,15 @@ class TokVLAConfig(PreTrainedConfig):
     # Folder of a fitted tokenizer (`lerobot tokenizer fit ... out=DIR`); else one of `action_tokenizer` is
     # fitted when the policy is created: uniform from the dataset's action min/max, the others on its chunks.
     action_tokenizer_path: str | None = None
-    # "uniform" (default, 256 bins), "quantile", "rvq" or "fast".
-    action_tokenizer: str = "uniform"
+    # "quantile" (default: 256 equal-mass bins per dimension fitted on the dataset's action chunks), "uniform"
+    # (256 equal-width bins over min/max), "rvq" or "fast". Quantile is the default because it won the paired
+    # tokenizer table on FetchPush from state: 92/100 vs uniform's 74/100 on training seed 1 (McNemar p = 0.0005),
+    # 94/100 vs 85/100 on seed 0 (bench/tok_vla_tokenizers*.json, docs/notes/tok_vla-state-ablation.md).
+    action_tokenizer: str = "quantile"
     # Bins per dimension (uniform / quantile).
     n_bins: int = 256
-    # Action bounds of the uniform tokenizer when no dataset statistics are given (Fetch actions lie in [-1, 1]).
+    # Action bounds of the binning tokenizers when no dataset is given (Fetch actions lie in [-1, 1]): uniform
+    # without statistics, and quantile built without a dataset (its bins are then evenly spaced over the bounds).
     default_action_bounds: tuple[float, float] = (-1.0, 1.0)
     # RVQ options (fitted at policy creation when no path is given).
     rvq_levels: int = 4

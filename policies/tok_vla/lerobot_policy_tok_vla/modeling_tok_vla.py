@@ -91,26 +91,42 @@ def fit_action_tokenizer(config: TokVLAConfig, dataset_stats=None, dataset_meta=
     From `config.action_tokenizer_path` if set; else `uniform` from the dataset's action min / max
     (`dataset_stats["action"]`, or `config.default_action_bounds` without statistics); else `quantile`, `rvq`
     or `fast` fitted on the dataset's action chunks of H = `chunk_size` steps (read through `dataset_meta`).
+    A `quantile` policy built without a dataset (LeRobot's contract tests, a policy made by hand before
+    `from_pretrained` fills it) gets the quantiles of a uniform prior over the same bounds as `uniform`, i.e.
+    evenly spaced bins, with a warning; `lerobot train` always passes the dataset.
 
     Raises:
-        ValueError: a data-fitted kind without a dataset, or a loaded tokenizer whose A or H does not match.
+        ValueError: rvq / fast without a dataset, or a loaded tokenizer whose A or H does not match.
     """
     from .tokenizers import load_tokenizer, make_tokenizer
 
     A, H = config.action_feature.shape[0], config.chunk_size  # noqa: N806 (axis letters)
+    has_dataset = dataset_meta is not None and hasattr(dataset_meta, "repo_id")
+    stats = (dataset_stats or {}).get(ACTION)
+    if stats is not None and "min" in stats and "max" in stats:
+        lo, hi = (
+            np.asarray(stats["min"], np.float64).reshape(-1),
+            np.asarray(stats["max"], np.float64).reshape(-1),
+        )
+    else:
+        lo, hi = np.full(A, config.default_action_bounds[0]), np.full(A, config.default_action_bounds[1])
     if config.action_tokenizer_path:
         tok = load_tokenizer(config.action_tokenizer_path)
     elif config.action_tokenizer == "uniform":
         tok = make_tokenizer("uniform", n_bins=config.n_bins)
-        stats = (dataset_stats or {}).get(ACTION)
-        if stats is not None and "min" in stats and "max" in stats:
-            lo, hi = np.asarray(stats["min"], np.float64), np.asarray(stats["max"], np.float64)
-        else:
-            lo, hi = np.full(A, config.default_action_bounds[0]), np.full(A, config.default_action_bounds[1])
-        tok.set_bounds(lo.reshape(-1), hi.reshape(-1))
+        tok.set_bounds(lo, hi)
         tok.horizon = H
+    elif config.action_tokenizer == "quantile" and not has_dataset:
+        logging.getLogger(__name__).warning(
+            "action_tokenizer='quantile' is fitted on a dataset's action chunks, but no dataset was given: its %d "
+            "bins are evenly spaced over the action bounds until trained with lerobot-train (which passes the "
+            "dataset) or loaded with from_pretrained.",
+            config.n_bins,
+        )
+        grid = np.linspace(lo, hi, 2 * config.n_bins + 1)  # (M, A): a uniform prior; its quantiles are even
+        tok = make_tokenizer("quantile", n_bins=config.n_bins).fit(grid[:, None, :])  # chunks (M, 1, A)
     else:
-        if dataset_meta is None or not hasattr(dataset_meta, "repo_id"):
+        if not has_dataset:
             raise ValueError(
                 f"`action_tokenizer={config.action_tokenizer!r}` is fitted on a dataset's action chunks, but no "
                 "dataset was given: train with lerobot-train (which passes the dataset), pass "

@@ -42,7 +42,7 @@ def test_defaults_instantiate_and_policy_name():
     assert PreTrainedConfig.get_choice_class("tok_vla") is TokVLAConfig
     assert (cfg.vlm_config, cfg.action_tokenizer, cfg.n_bins, cfg.decoding) == (
         "tiny",
-        "uniform",
+        "quantile",  # the tokenizer table's winner (bench/tok_vla_tokenizers_seed1.json)
         256,
         "parallel",
     )
@@ -50,7 +50,7 @@ def test_defaults_instantiate_and_policy_name():
     assert cfg.action_delta_indices == list(range(cfg.chunk_size)) and cfg.observation_delta_indices is None
     assert TokVLAPolicy.name == "tok_vla" and TokVLAPolicy.config_class is TokVLAConfig
     policy = TokVLAPolicy(tiny_config())
-    assert policy.n_action_tokens == CHUNK * ACTION_DIM  # uniform: K = H * A
+    assert policy.n_action_tokens == CHUNK * ACTION_DIM  # binning (quantile): K = H * A
     assert policy.action_tokenizer.vocab_size == 256
     assert policy.vocab.offset + 257 == policy.processor.tokenizer.vocab_size  # tail of the base vocabulary
 
@@ -70,7 +70,7 @@ def test_shapes_of_forward_chunk_and_select_action(decoding):
     policy.eval()
     chunk = policy.predict_action_chunk(b)
     assert chunk.shape == (3, CHUNK, ACTION_DIM) and chunk.dtype == torch.float32
-    assert chunk.abs().max() <= 1.0  # uniform tokenizer decodes to bin centres inside its bounds
+    assert chunk.abs().max() <= 1.0  # binning tokenizers decode to bin centres inside their bounds
     policy.reset()
     assert policy.select_action({k: v for k, v in b.items() if k != ACTION}).shape == (3, ACTION_DIM)
 
@@ -116,9 +116,11 @@ def _assert_same_weights(a: TokVLAPolicy, b: TokVLAPolicy) -> None:
         assert torch.equal(sa[k], sb[k]), k
 
 
-@pytest.mark.parametrize("kind", ["uniform", "rvq", "lora_parallel"])
+@pytest.mark.parametrize("kind", ["quantile", "uniform", "rvq", "lora_parallel"])
 def test_save_load_is_bit_identical_including_the_tokenizer(tmp_path, kind):
     overrides, tok = {}, None
+    if kind == "uniform":
+        overrides = {"action_tokenizer": "uniform"}
     if kind == "rvq":
         tok = _rvq()
     if kind == "lora_parallel":

@@ -128,7 +128,7 @@ def test_lerobot_train_on_fetch_writes_a_loadable_checkpoint(checkpoint):
     tokenizer = policy.processor.tokenizer
     for word in INSTRUCTION.split():  # the tiny vocabulary was built from the dataset's task strings
         assert tokenizer.convert_tokens_to_ids(word) != tokenizer.unk_token_id, word
-    # the uniform tokenizer's bounds are the dataset's action min / max
+    # the default (quantile) tokenizer's range is the dataset's action min / max (its 0 and 1 quantiles)
     stats = json.loads((recorded_fetch() / "meta" / "stats.json").read_text())["action"]
     wide = [i for i, (lo, hi) in enumerate(zip(stats["min"], stats["max"], strict=True)) if hi - lo > 1e-3]
     assert wide  # (a constant dimension gets a minimal width instead)

@@ -58,21 +58,25 @@ def _train(ds, policy, pre, steps: int, lr: float) -> list[float]:
 
 
 @pytest.mark.parametrize(
-    ("overrides", "lr", "ratio"),
-    # LoRA adapts a frozen random backbone here (no pretrained features to steer), so it falls more slowly; it is
-    # judged on one-hot CE, whose floor is 0 (the soft-label loss keeps the targets' entropy, ~2 nats at sigma 2)
+    ("overrides", "lr", "steps", "ratio"),
+    # The default quantile bins are equal-mass, so the codes' marginal is flat (CE at init ~ln 64) and no early
+    # fall comes from learning the marginal, as it does with uniform bins; the soft-label loss also keeps the
+    # targets' entropy (~2 nats at sigma 2). Measured here: parallel 0.86 and autoregressive 0.66 of the first
+    # loss after 90 steps (uniform bins: 0.63 after 30). LoRA adapts a frozen random backbone (no pretrained
+    # features to steer), so it is judged on uniform bins with one-hot CE, whose floor is 0 (0.95 on quantile bins
+    # after 90 steps: too slow to tell from noise in a fast test).
     [
-        ({"decoding": "autoregressive"}, 3e-3, 0.75),
-        ({}, 3e-3, 0.75),
-        ({"lora_rank": 8, "label_sigma": 0.0, "l1_weight": 0.0}, 1e-2, 0.92),
+        ({"decoding": "autoregressive"}, 3e-3, 90, 0.8),
+        ({}, 3e-3, 90, 0.93),
+        ({"lora_rank": 8, "label_sigma": 0.0, "l1_weight": 0.0, "action_tokenizer": "uniform"}, 1e-2, 30, 0.92),
     ],
     ids=["autoregressive", "parallel", "lora"],
 )
-def test_loss_falls_on_recorded_demos(overrides, lr, ratio):
+def test_loss_falls_on_recorded_demos(overrides, lr, steps, ratio):
     ds, policy, pre = _setup(**overrides)
     tokenizer = policy.processor.tokenizer
     assert tokenizer.convert_tokens_to_ids("gripper") != tokenizer.unk_token_id  # the dataset's task words
-    losses = _train(ds, policy, pre, steps=30, lr=lr)
+    losses = _train(ds, policy, pre, steps=steps, lr=lr)
     first, last = sum(losses[:5]) / 5, sum(losses[-5:]) / 5
     print(f"{overrides}: first-5 mean {first:.3f}, last-5 mean {last:.3f}")
     assert last < ratio * first, (first, last, losses)
