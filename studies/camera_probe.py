@@ -1,11 +1,13 @@
-"""Goal-readout probe: how well can a small CNN read FetchReach's goal from first frames, per camera set and size?
+"""Readout probe: how well can a small CNN read a Fetch task's goal (and block) from first frames, per camera set?
 
 The diagnostic behind issue 30 (docs/notes/cameras.md). A policy from pixels + ``agent_pos`` must read the goal
 (3-D, 5 cm success radius) from the images: the probe measures whether the images hold it. Per camera set (subsets
-of ``lerobot_env_embodied.fetch.FETCH_CAMERAS``) and image size, it renders the first frame of FetchReach-v4
-episodes (``--train`` seeds from 0, ``--test`` unseen seeds from 100000), trains rh_diffusion's own image encoder
+of ``lerobot_env_embodied.fetch.FETCH_CAMERAS``) and image size, it renders the first frame of ``--task`` episodes
+(``--train`` seeds from 0, ``--test`` unseen seeds from 100000), trains rh_diffusion's own image encoder
 (``SmallConvImageEncoder``, spatial softmax; shared across cameras, or one per camera with ``--encoders per``) and a
-Linear-Mish-Linear head to regress the goal, and prints the test MAE per axis in cm.
+Linear-Mish-Linear head to regress the targets, and prints the test MAE per target axis in cm. The targets:
+FetchReach-v4 the goal (x, y, z); a task with a block (``--task FetchPush-v4``) the block and the goal (6 values,
+``environment_state[0:3]`` and ``[-3:]``: what the scripted expert reads).
 
 Usage::
 
@@ -30,29 +32,42 @@ import numpy as np
 import torch
 from torch import nn
 
-TASK = "FetchReach-v4"
+TASK = "FetchReach-v4"  # the default --task
 TEST_SEED0 = 100_000  # test seeds start here: never a training seed
 
 
+def target_names(task: str) -> list[str]:
+    """Names of the probe's targets for ``task``: the goal's axes (Reach), else the block's and the goal's."""
+    xyz = ("x", "y", "z")
+    return (
+        [f"goal_{a}" for a in xyz]
+        if task == "FetchReach-v4"
+        else [f"{o}_{a}" for o in ("block", "goal") for a in xyz]
+    )
+
+
 def render_first_frames(
-    cameras: tuple[str, ...], size: int, seeds: list[int], shadows: bool = False
+    cameras: tuple[str, ...], size: int, seeds: list[int], shadows: bool = False, task: str = TASK
 ) -> tuple[np.ndarray, np.ndarray]:
-    """First frames and goals of FetchReach-v4 episodes.
+    """First frames and probe targets of ``task`` episodes.
 
     Returns:
-        images (N, Ncam, 3, H, W) uint8 in ``cameras`` order, goals (N, 3) float32 (metres, world frame).
+        images (N, Ncam, 3, H, W) uint8 in ``cameras`` order, targets (N, T) float32 (metres, world frame) in
+        :func:`target_names` order: T = 3 (Reach's goal) or 6 (block, goal).
     """
     from lerobot_env_embodied.fetch import FetchTaskEnv
     from tqdm import tqdm
 
-    env = FetchTaskEnv(TASK, obs_type="pixels_agent_pos", observation_height=size, observation_width=size,
+    env = FetchTaskEnv(task, obs_type="pixels_agent_pos", observation_height=size, observation_width=size,
                        cameras=list(cameras), shadows=shadows)  # fmt: skip
     images = np.empty((len(seeds), len(cameras), 3, size, size), dtype=np.uint8)
-    goals = np.empty((len(seeds), 3), dtype=np.float32)
+    goals = np.empty((len(seeds), len(target_names(task))), dtype=np.float32)
     try:
-        for i, seed in enumerate(tqdm(seeds, desc=f"render {size} px", unit="episode")):
+        for i, seed in enumerate(tqdm(seeds, desc=f"render {task} {size} px", unit="episode")):
             obs, _ = env.reset(seed=seed)
-            goals[i] = obs["environment_state"][:3]  # the goal (both layouts keep it first for Reach)
+            state = obs["environment_state"]
+            # Reach: the goal comes first in both layouts; with a block: block at 0:3, goal last (both layouts)
+            goals[i] = state[:3] if task == "FetchReach-v4" else np.concatenate([state[:3], state[-3:]])
             for j, cam in enumerate(cameras):
                 images[i, j] = obs["pixels"][cam].transpose(2, 0, 1)
     finally:
@@ -78,9 +93,9 @@ def render_fps(cameras: tuple[str, ...], size: int, shadows: bool, frames: int =
 
 
 class GoalProbe(nn.Module):
-    """(B, Ncam, 3, H, W) float in [0, 1] -> (B, 3) normalized goal: a conv encoder per camera, then an MLP head."""
+    """(B, Ncam, 3, H, W) float in [0, 1] -> (B, T) normalized targets: a conv encoder per camera, an MLP head."""
 
-    def __init__(self, n_cams: int, size: int, shared: bool, feature_dim: int = 64):
+    def __init__(self, n_cams: int, size: int, shared: bool, feature_dim: int = 64, n_out: int = 3):
         super().__init__()
         from lerobot_policy_rh_diffusion.modeling_rh_diffusion import SmallConvImageEncoder
 
@@ -89,7 +104,7 @@ class GoalProbe(nn.Module):
 
         self.shared = shared
         self.encoders = nn.ModuleList([make()] if shared else [make() for _ in range(n_cams)])
-        self.head = nn.Sequential(nn.Linear(n_cams * feature_dim, 256), nn.Mish(), nn.Linear(256, 3))
+        self.head = nn.Sequential(nn.Linear(n_cams * feature_dim, 256), nn.Mish(), nn.Linear(256, n_out))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         b = x.shape[0]
@@ -104,7 +119,7 @@ def train_probe(
     train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *, shared: bool,
     epochs: int, batch_size: int = 64, lr: float = 1e-3, seed: int = 0, shift: int = 0,
 ) -> dict:  # fmt: skip
-    """Train :class:`GoalProbe` on (N, Ncam, 3, H, W) uint8 -> (N, 3) goals; returns test MAE per axis (cm).
+    """Train :class:`GoalProbe` on (N, Ncam, 3, H, W) uint8 -> (N, T) targets; returns test MAE per target (cm).
 
     ``shift`` > 0 trains with the policies' random-shift augmentation (``lerobot_embodied_cameras.random_shift``:
     pad by ``shift`` px, crop back at a random offset per sample and camera), as ``policy.image_random_shift`` does.
@@ -116,7 +131,7 @@ def train_probe(
     gen = torch.Generator().manual_seed(seed)
     mean, std = train_y.mean(0), train_y.std(0) + 1e-6
     xs, ys = torch.from_numpy(train_x), torch.from_numpy((train_y - mean) / std)
-    model = GoalProbe(train_x.shape[1], train_x.shape[-1], shared)
+    model = GoalProbe(train_x.shape[1], train_x.shape[-1], shared, n_out=train_y.shape[1])
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((len(xs) + batch_size - 1) // batch_size)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
@@ -140,7 +155,7 @@ def train_probe(
     with torch.no_grad():
         pred = torch.cat([model(torch.from_numpy(test_x[k : k + 256]).float() / 255)
                           for k in range(0, len(test_x), 256)]).numpy()  # fmt: skip
-    err = np.abs(pred * std + mean - test_y) * 100  # (N, 3) cm
+    err = np.abs(pred * std + mean - test_y) * 100  # (N, T) cm
     return {
         "mae_cm": [float(v) for v in err.mean(0)],
         "p90_cm": [float(v) for v in np.percentile(err, 90, axis=0)],
@@ -155,6 +170,7 @@ def main() -> None:
     from lerobot_env_embodied.fetch import FETCH_CAMERAS
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--task", default=TASK, help="FetchReach-v4 (goal) or a block task, e.g. FetchPush-v4")
     ap.add_argument("--sets", nargs="+", default=["front", "front,side", "front,wrist", "front,side,wrist"])
     ap.add_argument("--sizes", nargs="+", type=int, default=[64, 96])
     ap.add_argument("--train", type=int, default=2000, help="training episodes (seeds 0..N-1)")
@@ -196,17 +212,17 @@ def main() -> None:
     sets = [tuple(s.split(",")) for s in args.sets]
     all_cams = tuple(c for c in FETCH_CAMERAS if any(c in s for s in sets))
     torch.set_num_threads(int(os.environ.get("OMP_NUM_THREADS", "1")))
-    rows = []
+    rows, names = [], target_names(args.task)
     for size in args.sizes:
-        cache = Path(args.cache) / f"reach_{size}px_{'-'.join(all_cams)}_{args.train}_{args.test}" \
+        cache = Path(args.cache) / f"{args.task}_{size}px_{'-'.join(all_cams)}_{args.train}_{args.test}" \
             f"{'_shadows' if args.shadows else ''}.npz"  # fmt: skip
         if cache.exists():
             data = np.load(cache)
             tr_x, tr_y, te_x, te_y = data["tr_x"], data["tr_y"], data["te_x"], data["te_y"]
         else:
-            tr_x, tr_y = render_first_frames(all_cams, size, list(range(args.train)), args.shadows)
+            tr_x, tr_y = render_first_frames(all_cams, size, list(range(args.train)), args.shadows, args.task)
             te_x, te_y = render_first_frames(
-                all_cams, size, list(range(TEST_SEED0, TEST_SEED0 + args.test)), args.shadows
+                all_cams, size, list(range(TEST_SEED0, TEST_SEED0 + args.test)), args.shadows, args.task
             )
             cache.parent.mkdir(parents=True, exist_ok=True)
             np.savez(cache, tr_x=tr_x, tr_y=tr_y, te_x=te_x, te_y=te_y)
@@ -218,25 +234,27 @@ def main() -> None:
                 res = train_probe(tr_x[:k, idx], tr_y[:k], te_x[:, idx], te_y, shared=mode == "shared",
                                   epochs=args.epochs * args.train // k, shift=shift)  # fmt: skip
                 row = {
+                    "task": args.task,
                     "cameras": list(cams),
                     "size": size,
                     "encoder": mode,
                     "train": k,
                     "shift": shift,
+                    "shadows": args.shadows,
+                    "targets": names,
                     **res,
                 }
                 rows.append(row)
-                mae = res["mae_cm"]
-                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s} {k} goals shift {shift}: MAE x {mae[0]:.2f} "
-                      f"y {mae[1]:.2f} z {mae[2]:.2f} cm; all axes <= 1 cm on {res['within_1cm_all_axes']:.0%}; "
-                      f"{res['cpu_s']:.0f} CPU-s", flush=True)  # fmt: skip
-    print("\n| cameras | px | encoder | training goals | shift | MAE x (cm) | MAE y (cm) | MAE z (cm) "
-          "| all axes <= 1 cm | CPU-s |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|---|")
+                maes = " ".join(f"{n} {v:.2f}" for n, v in zip(names, res["mae_cm"], strict=True))
+                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s} {k} episodes shift {shift}: MAE (cm) {maes}; "
+                      f"all <= 1 cm on {res['within_1cm_all_axes']:.0%}; {res['cpu_s']:.0f} CPU-s", flush=True)  # fmt: skip
+    cols = " | ".join(f"MAE {n} (cm)" for n in names)
+    print(f"\n| cameras | px | encoder | training episodes | shift | {cols} | all <= 1 cm | CPU-s |")
+    print("|---" * (7 + len(names)) + "|")
     for r in rows:
-        m = r["mae_cm"]
+        m = " | ".join(f"{v:.2f}" for v in r["mae_cm"])
         print(f"| {'+'.join(r['cameras'])} | {r['size']} | {r['encoder']} | {r['train']} | {r['shift']} "
-              f"| {m[0]:.2f} | {m[1]:.2f} | {m[2]:.2f} | {r['within_1cm_all_axes']:.0%} | {r['cpu_s']:.0f} |")  # fmt: skip
+              f"| {m} | {r['within_1cm_all_axes']:.0%} | {r['cpu_s']:.0f} |")  # fmt: skip
     load = Path("/proc/loadavg").read_text().split()[0]
     meta = {
         "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
