@@ -130,11 +130,17 @@ def _check_tok_vla_multitask(m: re.Match) -> None:
 
 
 def _check_tok_vla_tokenizers(m: re.Match) -> None:
-    qk, qn, uk, un = m.groups()
-    quantile = next(r for r in _learning("tok_vla_tokenizers.json")["rows"] if r["variant"] == "quantile")
-    assert (quantile["successes"], quantile["trials"]) == (int(qk), int(qn))
-    note = " ".join((REPO / "docs" / "notes" / "tok_vla-state-ablation.md").read_text().split())
-    assert f"**{uk}/{un} [" in note  # the defaults' target row (uniform bins)
+    qk, qn, uk, un, s0k, s0n, s1k, s1n = map(int, m.groups())
+    paired = {r["variant"]: r for r in _learning("tok_vla_tokenizers_seed1.json")["rows"]}
+    assert (paired["quantile"]["successes"], paired["quantile"]["trials"]) == (qk, qn)
+    assert (paired["uniform"]["successes"], paired["uniform"]["trials"]) == (uk, un)
+    assert paired["quantile"]["mcnemar_p_vs_first"] < 0.01  # "beat": paired, significant
+    for name, (k, n) in (("tok_vla_learning_fetchpush.json", (s0k, s0n)),
+                         ("tok_vla_learning_fetchpush_seed1.json", (s1k, s1n))):  # fmt: skip
+        doc = _learning(name)
+        assert doc["runs"][0]["seed"] == (0 if name.endswith("push.json") else 1), name
+        r = _row(doc, "tok_vla", 5000)
+        assert (r["successes"], r["trials"]) == (k, n), name
 
 
 def _check_metaworld(m: re.Match) -> None:
@@ -212,7 +218,8 @@ CLAIMS: dict[str, tuple[str, object]] = {
         _check_tok_vla_multitask,
     ),
     "tok_vla tokenizers": (
-        r"quantile bins reach (\d+)/(\d+), the default uniform bins (\d+)/(\d+)",
+        r"its defaults \(quantile bins, which beat uniform bins (\d+)/(\d+) to (\d+)/(\d+) paired\) reach (\d+)/(\d+) "
+        r"and (\d+)/(\d+) on two training seeds",
         _check_tok_vla_tokenizers,
     ),
     "metaworld": (
