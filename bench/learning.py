@@ -14,7 +14,8 @@ Tasks (``--tasks``): ``FetchPush-v4``, ``FetchPickAndPlace-v4`` and ``Obstacle-v
 given ``policy.input_features`` without it, so only the image and the state reach them); ``FetchReach-v4-cameras``
 and ``FetchPush-v4-cameras`` (200 demos): 64 px named cameras (``--cameras``, default ``front,side``, the
 goal-readout probe's pick, docs/notes/cameras.md) + ``agent_pos``, the same way; ``FetchReach-v4`` (state) is the
-quick task. Policies (``--policies``): ``rh_diffusion`` and ``mlp`` (their defaults), ``diffusion``
+quick task. Policies (``--policies``): ``rh_diffusion`` and ``mlp`` (their defaults; ``rh_diffusion_flatten`` is
+rh_diffusion with ``policy.image_pool=flatten``), ``diffusion``
 (LeRobot's, U-Net 64/128/256, ``n_obs_steps=2 horizon=16 n_action_steps=8``, DDIM 10 steps) and ``act`` (LeRobot's,
 ``dim_model=128``, 2 encoder / 1 decoder layers, feed-forward 512, chunk 10); from pixels LeRobot's two get an
 untrained ResNet-18 (no download offline; diffusion with group norm, as in the diffusion-policy paper).
@@ -127,6 +128,9 @@ POLICIES: dict[str, list[str]] = {
     "rh_diffusion": ["policy=rh_diffusion"],
     "mlp": ["policy=mlp"],
     "tok_vla": ["policy=tok_vla"],  # its defaults (tiny PaliGemma, vector state tokens, parallel, H 8 / Ta 1)
+    # rh_diffusion with its encoder's map flattened into the Linear instead of spatial-softmax keypoints: on Push
+    # cameras the keypoints miss the goal (studies/camera_probe.py --pool, docs/notes/cameras.md)
+    "rh_diffusion_flatten": ["policy=rh_diffusion", "policy.image_pool=flatten"],
     "diffusion": DIFFUSION_SMALL,
     "act": ["policy=act", "policy.dim_model=128", "policy.n_encoder_layers=2", "policy.n_decoder_layers=1",
             "policy.dim_feedforward=512", "policy.chunk_size=10", "policy.n_action_steps=10"],

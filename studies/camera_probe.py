@@ -95,12 +95,20 @@ def render_fps(cameras: tuple[str, ...], size: int, shadows: bool, frames: int =
 class GoalProbe(nn.Module):
     """(B, Ncam, 3, H, W) float in [0, 1] -> (B, T) normalized targets: a conv encoder per camera, an MLP head."""
 
-    def __init__(self, n_cams: int, size: int, shared: bool, feature_dim: int = 64, n_out: int = 3):
+    def __init__(
+        self,
+        n_cams: int,
+        size: int,
+        shared: bool,
+        feature_dim: int = 64,
+        n_out: int = 3,
+        pool: str = "spatial_softmax",
+    ):
         super().__init__()
         from lerobot_policy_rh_diffusion.modeling_rh_diffusion import SmallConvImageEncoder
 
         def make():
-            return SmallConvImageEncoder(3, feature_dim, image_hw=(size, size))
+            return SmallConvImageEncoder(3, feature_dim, image_hw=(size, size), pool=pool)
 
         self.shared = shared
         self.encoders = nn.ModuleList([make()] if shared else [make() for _ in range(n_cams)])
@@ -117,12 +125,13 @@ class GoalProbe(nn.Module):
 
 def train_probe(
     train_x: np.ndarray, train_y: np.ndarray, test_x: np.ndarray, test_y: np.ndarray, *, shared: bool,
-    epochs: int, batch_size: int = 64, lr: float = 1e-3, seed: int = 0, shift: int = 0,
+    epochs: int, batch_size: int = 64, lr: float = 1e-3, seed: int = 0, shift: int = 0, pool: str = "spatial_softmax",
 ) -> dict:  # fmt: skip
     """Train :class:`GoalProbe` on (N, Ncam, 3, H, W) uint8 -> (N, T) targets; returns test MAE per target (cm).
 
     ``shift`` > 0 trains with the policies' random-shift augmentation (``lerobot_embodied_cameras.random_shift``:
     pad by ``shift`` px, crop back at a random offset per sample and camera), as ``policy.image_random_shift`` does.
+    ``pool`` is the encoder's (rh_diffusion's ``image_pool``): ``spatial_softmax`` keypoints or ``flatten``.
     """
     from lerobot_embodied_cameras import random_shift
     from tqdm import tqdm
@@ -131,7 +140,7 @@ def train_probe(
     gen = torch.Generator().manual_seed(seed)
     mean, std = train_y.mean(0), train_y.std(0) + 1e-6
     xs, ys = torch.from_numpy(train_x), torch.from_numpy((train_y - mean) / std)
-    model = GoalProbe(train_x.shape[1], train_x.shape[-1], shared, n_out=train_y.shape[1])
+    model = GoalProbe(train_x.shape[1], train_x.shape[-1], shared, n_out=train_y.shape[1], pool=pool)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     steps = epochs * ((len(xs) + batch_size - 1) // batch_size)
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
@@ -197,6 +206,10 @@ def main() -> None:
         default="shared",
         help="one encoder shared by the cameras, one per camera, or both (multi-camera sets)",
     )
+    ap.add_argument("--probe-seeds", nargs="+", type=int, default=[0],
+                    help="the probe's initialisation / batch-order seeds, one row each (the rendering is shared)")  # fmt: skip
+    ap.add_argument("--pool", choices=["spatial_softmax", "flatten"], default="spatial_softmax",
+                    help="the encoder's pool (rh_diffusion's image_pool; flatten is the mlp's kind of readout)")  # fmt: skip
     ap.add_argument("--shadows", action="store_true", help="render with the env's shadows=True")
     ap.add_argument("--cache", default="/tmp/camera_probe_cache")
     ap.add_argument("--json", default=None, help="write the rows here")
@@ -230,9 +243,10 @@ def main() -> None:
             idx = [all_cams.index(c) for c in cams]
             modes = ["shared"] if len(cams) == 1 else (["shared", "per"] if args.encoders == "both"
                                                        else [args.encoders])  # fmt: skip
-            for mode, k, shift in itertools.product(modes, args.subsets or [args.train], args.shifts):
+            grid = itertools.product(modes, args.subsets or [args.train], args.shifts, args.probe_seeds)
+            for mode, k, shift, pseed in grid:
                 res = train_probe(tr_x[:k, idx], tr_y[:k], te_x[:, idx], te_y, shared=mode == "shared",
-                                  epochs=args.epochs * args.train // k, shift=shift)  # fmt: skip
+                                  epochs=args.epochs * args.train // k, shift=shift, pool=args.pool, seed=pseed)  # fmt: skip
                 row = {
                     "task": args.task,
                     "cameras": list(cams),
@@ -241,12 +255,14 @@ def main() -> None:
                     "train": k,
                     "shift": shift,
                     "shadows": args.shadows,
+                    "pool": args.pool,
+                    "probe_seed": pseed,
                     "targets": names,
                     **res,
                 }
                 rows.append(row)
                 maes = " ".join(f"{n} {v:.2f}" for n, v in zip(names, res["mae_cm"], strict=True))
-                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s} {k} episodes shift {shift}: MAE (cm) {maes}; "
+                print(f"{'+'.join(cams):>18} {size:3d} px {mode:6s} {k} episodes shift {shift} seed {pseed}: MAE (cm) {maes}; "
                       f"all <= 1 cm on {res['within_1cm_all_axes']:.0%}; {res['cpu_s']:.0f} CPU-s", flush=True)  # fmt: skip
     cols = " | ".join(f"MAE {n} (cm)" for n in names)
     print(f"\n| cameras | px | encoder | training episodes | shift | {cols} | all <= 1 cm | CPU-s |")

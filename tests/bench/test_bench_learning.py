@@ -193,3 +193,12 @@ def test_camera_tasks_take_the_cameras_flag(load_bench):
     assert moved.env_flags[-1] == "env.cameras=[front,wrist]"
     assert sum(f.startswith("env.cameras=") for f in moved.env_flags) == 1
     assert learning.TASKS["FetchPush-v4-cameras"].demos == 200
+
+
+def test_the_flatten_variant_is_rh_diffusion_with_one_flag(load_bench):
+    from lerobot_policy_rh_diffusion import RhDiffusionConfig
+
+    learning = load_bench("learning")
+    flags = learning.POLICIES["rh_diffusion_flatten"]
+    assert flags[0] == "policy=rh_diffusion" and flags[1:] == ["policy.image_pool=flatten"]
+    assert RhDiffusionConfig(image_pool="flatten").image_pool == "flatten" != RhDiffusionConfig().image_pool
