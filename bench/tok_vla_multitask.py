@@ -23,6 +23,10 @@ Usage (about 12 CPU-minutes of training at 8000 steps, 1 thread, plus ~1 CPU-min
     python bench/tok_vla_multitask.py --work DIR --steps 8000 --json bench/tok_vla_multitask.json
     python bench/tok_vla_multitask.py --suite strict --work DIR2 --steps 8000 --json bench/tok_vla_multitask_strict.json
     python bench/tok_vla_multitask.py --work DIR --episodes 2 --steps 20 --eval-episodes 2   # plumbing only
+    python bench/tok_vla_multitask.py --compare RUN_A.json RUN_B.json   # two runs' arms, paired by seed
+
+``--compare`` trains nothing: for two runs of the same suite and seeds (e.g. two tokenizers), each arm's successes
+side by side and McNemar's exact p (two-sided) paired by evaluation seed.
 """
 
 from __future__ import annotations
@@ -182,9 +186,41 @@ def run(args: argparse.Namespace) -> dict:
             "cpus": os.cpu_count(), "date": dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M UTC"), "rows": rows}  # fmt: skip
 
 
+def compare_runs(a: dict, b: dict) -> list[dict]:
+    """Arm by arm, two runs' successes and McNemar's exact p paired by evaluation seed (A first, B second).
+
+    Raises:
+        ValueError: the runs' arms (env, flags, instruction) or evaluation seeds differ, so nothing pairs.
+    """
+    from lerobot_embodied_eval.two_arm import PairedCounts, mcnemar_exact
+
+    arms = [(r["task"], r["env_flags"], r["instruction"]) for r in a["rows"]]
+    if (
+        arms != [(r["task"], r["env_flags"], r["instruction"]) for r in b["rows"]]
+        or a["eval_seeds"] != b["eval_seeds"]
+    ):
+        raise ValueError(
+            "--compare: the two runs must share their arms and evaluation seeds (one suite, one seed)."
+        )
+    out = []
+    for ra, rb in zip(a["rows"], b["rows"], strict=True):
+        x, y = ra["outcomes"], rb["outcomes"]  # (N,) 0/1 per evaluation seed, in seed order
+        pairs = list(zip(x, y, strict=True))
+        counts = PairedCounts(*(sum(1 for p in pairs if p == k) for k in ((1, 1), (1, 0), (0, 1), (0, 0))))
+        out.append({"task": ra["task"], "instruction": ra["instruction"], "a": sum(x), "b": sum(y), "n": len(x),
+                    "a_only": counts.a_only, "b_only": counts.b_only,
+                    "mcnemar_p": mcnemar_exact(counts).pvalue})  # fmt: skip
+    return out
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--work", type=Path, required=True, help="datasets, checkpoint and eval outputs")
+    ap.add_argument(
+        "--work", type=Path, help="datasets, checkpoint and eval outputs (required unless --compare)"
+    )
+    ap.add_argument(
+        "--compare", nargs=2, type=Path, metavar=("A_JSON", "B_JSON"), help="compare two runs' --json"
+    )
     ap.add_argument("--suite", default="reach_push", choices=list(SUITES), help="which two tasks (see above)")
     ap.add_argument("--episodes", type=int, default=100, help="demos per task")
     ap.add_argument("--steps", type=int, default=8000)
@@ -199,6 +235,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     argv = sys.argv[1:] if argv is None else argv
     args = ap.parse_args(argv)
     args.argv = argv
+    if args.compare:
+        return args
+    if args.work is None:
+        ap.error("--work is required (or --compare A.json B.json).")
     for key in ("episodes", "steps", "eval_episodes"):
         if getattr(args, key) < 1:
             ap.error(f"--{key.replace('_', '-')} must be >= 1, got {getattr(args, key)}.")
@@ -216,6 +256,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.compare:
+        a, b = (json.loads(p.read_text()) for p in args.compare)
+        for r in compare_runs(a, b):
+            print(f"{r['task']} [{r['instruction']}]: {r['a']}/{r['n']} vs {r['b']}/{r['n']}; {r['a_only']} seeds only "
+                  f"A solves, {r['b_only']} only B; McNemar p = {r['mcnemar_p']:.3g}")  # fmt: skip
+        return 0
     doc = run(args)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -62,3 +64,17 @@ def test_merged_dataset_holds_both_tasks_with_their_instructions_at_one_width(lo
     assert (
         mt.record_merged(tmp_path, "reach_push", episodes=1, demo_seed=0) == root
     )  # reused, not re-recorded
+
+
+def test_compare_pairs_two_runs_arm_by_arm_and_refuses_unpaired_runs(load_bench):
+    mt = load_bench("tok_vla_multitask")
+    row = {"task": "FetchPush-v4", "env_flags": ["env=fetch"], "instruction": "own"}
+    a = {"eval_seeds": [1000, 1009], "rows": [{**row, "outcomes": [1] * 8 + [0, 0]}]}
+    b = {"eval_seeds": [1000, 1009], "rows": [{**row, "outcomes": [0] * 8 + [1, 1]}]}
+    (r,) = mt.compare_runs(a, b)
+    assert (r["a"], r["b"], r["a_only"], r["b_only"]) == (8, 2, 8, 2)
+    assert r["mcnemar_p"] == pytest.approx(
+        2 * sum(math.comb(10, k) for k in range(3)) / 2**10
+    )  # exact binomial
+    with pytest.raises(ValueError, match="evaluation seeds"):
+        mt.compare_runs(a, {**b, "eval_seeds": [2000, 2009]})
