@@ -105,6 +105,12 @@ def _check_camera_push(m: re.Match) -> None:
     assert steps == max(x["steps"] for x in doc["rows"])  # "after": the run's last checkpoint
 
 
+def _check_camera_push_rh(m: re.Match) -> None:
+    k, n, steps = map(int, m.groups())
+    r = _row(_learning("learning_fetchpush_cameras_rh.json"), "rh_diffusion", steps)
+    assert (r["successes"], r["trials"]) == (k, n), r
+
+
 def _check_camera_rh(m: re.Match) -> None:
     k, n = map(int, m.groups())
     r = _row(_learning("learning_fetchreach_cameras.json"), "rh_diffusion", 5000)
@@ -220,6 +226,7 @@ CLAIMS: dict[str, tuple[str, object]] = {
         r"from FetchPush pixels \(200 demos\) it reaches (\d+)/(\d+) after (\d+) steps",
         _check_camera_push,
     ),
+    "camera push rh_diffusion": (r"and rh_diffusion (\d+)/(\d+) after (\d+), while", _check_camera_push_rh),
     "camera rh_diffusion": (r"rh_diffusion lags on Reach \((\d+)/(\d+)\)", _check_camera_rh),
     "tok_vla multi-task": (
         r"scores (\d+)/(\d+) and (\d+)/(\d+) with their own instructions, (\d+)/(\d+) and (\d+)/(\d+) with the swapped one "
