@@ -107,7 +107,7 @@ def _check_camera_push(m: re.Match) -> None:
 
 def _check_camera_push_rh(m: re.Match) -> None:
     k, n, steps = map(int, m.groups())
-    r = _row(_learning("learning_fetchpush_cameras_rh.json"), "rh_diffusion", steps)
+    r = _row(_learning("cameras_fetchpush_rh_diffusion.json"), "rh_diffusion", steps)
     assert (r["successes"], r["trials"]) == (k, n), r
 
 
