@@ -20,8 +20,11 @@ Training CPU-s: user + sys of the ``lerobot train`` process (start-up included).
 
 Usage (about 12 CPU-minutes of training at 8000 steps, 1 thread, plus ~1 CPU-minute per 100-episode arm)::
 
-    python bench/tok_vla_multitask.py --work DIR --steps 8000 --json bench/tok_vla_multitask.json
-    python bench/tok_vla_multitask.py --suite strict --work DIR2 --steps 8000 --json bench/tok_vla_multitask_strict.json
+    python bench/tok_vla_multitask.py --work DIR --steps 8000 --json bench/tok_vla_multitask_quantile.json
+    python bench/tok_vla_multitask.py --suite strict --work DIR2 --steps 8000 --json bench/tok_vla_multitask_strict_quantile.json
+    # the multi-task recipe, uniform bins (bench/tok_vla_multitask.json and ..._strict.json; run when uniform was the
+    # default, so their policy_flags are empty):
+    python bench/tok_vla_multitask.py --work DIR3 --steps 8000 --policy-flag policy.action_tokenizer=uniform
     python bench/tok_vla_multitask.py --work DIR --episodes 2 --steps 20 --eval-episodes 2   # plumbing only
     python bench/tok_vla_multitask.py --compare RUN_A.json RUN_B.json   # two runs' arms, paired by seed
 
