@@ -68,7 +68,12 @@ def _train(ds, policy, pre, steps: int, lr: float) -> list[float]:
     [
         ({"decoding": "autoregressive"}, 3e-3, 90, 0.8),
         ({}, 3e-3, 90, 0.93),
-        ({"lora_rank": 8, "label_sigma": 0.0, "l1_weight": 0.0, "action_tokenizer": "uniform"}, 1e-2, 30, 0.92),
+        (
+            {"lora_rank": 8, "label_sigma": 0.0, "l1_weight": 0.0, "action_tokenizer": "uniform"},
+            1e-2,
+            30,
+            0.92,
+        ),
     ],
     ids=["autoregressive", "parallel", "lora"],
 )
