@@ -208,8 +208,7 @@ def compare_runs(a: dict, b: dict) -> list[dict]:
     out = []
     for ra, rb in zip(a["rows"], b["rows"], strict=True):
         x, y = ra["outcomes"], rb["outcomes"]  # (N,) 0/1 per evaluation seed, in seed order
-        pairs = list(zip(x, y, strict=True))
-        counts = PairedCounts(*(sum(1 for p in pairs if p == k) for k in ((1, 1), (1, 0), (0, 1), (0, 0))))
+        counts = PairedCounts.from_outcomes(x, y)
         out.append({"task": ra["task"], "instruction": ra["instruction"], "a": sum(x), "b": sum(y), "n": len(x),
                     "a_only": counts.a_only, "b_only": counts.b_only,
                     "mcnemar_p": mcnemar_exact(counts).pvalue})  # fmt: skip
