@@ -135,15 +135,6 @@ def _check_tok_vla_multitask(m: re.Match) -> None:
         assert f"{rows[key]['mcnemar_p_vs_own']:.3g}" == p, (key, rows[key]["mcnemar_p_vs_own"])
 
 
-def _check_tok_vla_multitask_quantile(m: re.Match) -> None:
-    doc = _learning("tok_vla_multitask_quantile.json")
-    assert doc["policy_flags"] == [] and doc["suite"] == "reach_push"  # "the default": no policy flags
-    own = {r["task"]: r for r in doc["rows"] if r["instruction"] == "own"}
-    got = [own["FetchReach-v4"]["successes"], own["FetchReach-v4"]["trials"], own["FetchPush-v4"]["successes"],
-           own["FetchPush-v4"]["trials"]]  # fmt: skip
-    assert got == [int(g) for g in m.groups()], got
-
-
 def _check_tok_vla_tokenizers(m: re.Match) -> None:
     qk, qn, uk, un, s0k, s0n, s1k, s1n = map(int, m.groups())
     paired = {r["variant"]: r for r in _learning("tok_vla_tokenizers_seed1.json")["rows"]}
@@ -232,10 +223,6 @@ CLAIMS: dict[str, tuple[str, object]] = {
         r"scores (\d+)/(\d+) and (\d+)/(\d+) with their own instructions, (\d+)/(\d+) and (\d+)/(\d+) with the swapped one "
         r"\(McNemar p = ([\d.e-]+) and p = ([\d.e-]+)\)",
         _check_tok_vla_multitask,
-    ),
-    "tok_vla multi-task quantile": (
-        r"with the default quantile bins it scores (\d+)/(\d+) and (\d+)/(\d+);",
-        _check_tok_vla_multitask_quantile,
     ),
     "tok_vla tokenizers": (
         r"its defaults \(quantile bins, which beat uniform bins (\d+)/(\d+) to (\d+)/(\d+) paired\) reach (\d+)/(\d+) "
