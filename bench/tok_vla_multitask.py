@@ -13,7 +13,13 @@ config's field); training and evaluation name the same value. ``strict``: both i
 ``env.objective=reach`` ("move the gripper to the red target", success: the gripper at the goal) against the push
 ("push the block to the red target", success: the block at the goal); the demos of both start from the same
 states, so the instruction is the only cue. Either way the per-task datasets are merged by LeRobot's own
-``aggregate_datasets``. Seeds come from training seed
+``aggregate_datasets``. ``metaworld5``: Meta-World's five benchmark tasks (``BENCHMARK_TASKS``: drawer-open,
+dial-turn, coffee-push, push, stick-push) from state through ``env=embodied_metaworld`` (LeRobot's MetaworldEnv,
+Meta-World's scripted experts, the 39-dim observation); ``mt10``: Meta-World's MT10 set (``MT10_TASKS``). Every
+Meta-World task has the same features, so no padding; each episode's ``task`` is LeRobot's instruction for its task
+(``metaworld_config.json``, e.g. "Push the puck to a goal"). With more than two tasks each env gets one swapped arm,
+the next task's instruction in suite order (the last takes the first's), not every other task's. Seeds come from
+training seed
 ``--seed``'s block of ``lerobot_embodied.seeds``: demos from its ``demos`` range (the same reset seeds for both
 tasks, different envs), evaluation from its ``comparison`` range (seed 0: 1000..; the same seeds for every arm).
 Training CPU-s: user + sys of the ``lerobot train`` process (start-up included).
@@ -26,6 +32,7 @@ Usage (about 12 CPU-minutes of training at 8000 steps, 1 thread, plus ~1 CPU-min
     # default, so their policy_flags are empty):
     python bench/tok_vla_multitask.py --work DIR3 --steps 8000 --policy-flag policy.action_tokenizer=uniform
     python bench/tok_vla_multitask.py --work DIR --episodes 2 --steps 20 --eval-episodes 2   # plumbing only
+    python bench/tok_vla_multitask.py --suite metaworld5 --work DIR4 --episodes 50 --steps 8000 --eval-episodes 50
     python bench/tok_vla_multitask.py --compare RUN_A.json RUN_B.json   # two runs' arms, paired by seed
 
 ``--compare`` trains nothing: for two runs of the same suite and seeds (e.g. two tokenizers), each arm's successes
@@ -44,6 +51,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import learning  # bench/learning.py: train / evaluate / floor / Wilson helpers (the bench folder is on sys.path)
+from lerobot_env_embodied.metaworld import BENCHMARK_TASKS as METAWORLD_TASKS
+from lerobot_env_embodied.metaworld import MT10_TASKS
 
 #: The shared environment_state width of ``reach_push`` (the widest task's, FetchPush-v4's 15).
 ENV_STATE_DIM = 15
@@ -57,6 +66,8 @@ SUITES: dict[str, dict[str, list[str]]] = {
         "FetchPush-v4:reach": ["env=fetch", "env.task=FetchPush-v4", "env.objective=reach"],
         "FetchPush-v4": ["env=fetch", "env.task=FetchPush-v4"],
     },
+    "metaworld5": {t: ["env=embodied_metaworld", f"env.task={t}"] for t in METAWORLD_TASKS},
+    "mt10": {t: ["env=embodied_metaworld", f"env.task={t}"] for t in MT10_TASKS},
 }
 TASKS = tuple(SUITES["reach_push"])
 REPO_ID = "local/tok_vla_multitask"
@@ -74,22 +85,27 @@ def slug_of(task: str) -> str:
 def instruction_of(task: str, suite: str = "reach_push") -> str:
     """The env's own instruction for ``task`` (its ``task_description``: what its demos carry as ``task``)."""
     from lerobot_env_embodied.fetch import FETCH_TASK_DESCRIPTIONS
+    from lerobot_env_embodied.metaworld import task_description
 
     flags = env_flags(task, suite)
     name = next(f.split("=", 1)[1] for f in flags if f.startswith("env.task="))
+    if "env=embodied_metaworld" in flags:
+        return task_description(name)
     reach = "env.objective=reach" in flags
     return FETCH_TASK_DESCRIPTIONS["FetchReach-v4" if reach else name]
 
 
 def arms(suite: str = "reach_push") -> list[tuple[str, str, str | None]]:
-    """Every (task, instruction, ``policy.instruction`` override) arm: own first (no override), then swapped."""
+    """Every (task, instruction, ``policy.instruction`` override) arm: own first (no override), then swapped.
+
+    The swapped arm gives each env the next task's instruction in suite order (the last env the first's): with two
+    tasks, the other task's.
+    """
     tasks = list(SUITES[suite])
     out = []
-    for task in tasks:
-        out.append((task, "own", None))
-        out += [
-            (task, f"swapped ({other})", instruction_of(other, suite)) for other in tasks if other != task
-        ]
+    for i, task in enumerate(tasks):
+        other = tasks[(i + 1) % len(tasks)]
+        out += [(task, "own", None), (task, f"swapped ({other})", instruction_of(other, suite))]
     return out
 
 
@@ -223,7 +239,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument(
         "--compare", nargs=2, type=Path, metavar=("A_JSON", "B_JSON"), help="compare two runs' --json"
     )
-    ap.add_argument("--suite", default="reach_push", choices=list(SUITES), help="which two tasks (see above)")
+    ap.add_argument("--suite", default="reach_push", choices=list(SUITES), help="which tasks (see above)")
     ap.add_argument("--episodes", type=int, default=100, help="demos per task")
     ap.add_argument("--steps", type=int, default=8000)
     ap.add_argument("--eval-episodes", type=int, default=100, help="paired evaluation seeds per arm")

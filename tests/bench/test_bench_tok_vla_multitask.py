@@ -25,6 +25,23 @@ def test_arms_pair_each_env_with_its_own_and_the_other_instruction(load_bench):
     ]
 
 
+def test_metaworld_suites_give_each_env_its_instruction_and_the_next_tasks(load_bench):
+    from lerobot_env_embodied.metaworld import BENCHMARK_TASKS, MT10_TASKS, task_description
+
+    mt = load_bench("tok_vla_multitask")
+    arms = mt.arms("metaworld5")
+    assert len(arms) == 2 * len(BENCHMARK_TASKS) and arms[:2] == [
+        ("drawer-open-v3", "own", None),
+        ("drawer-open-v3", "swapped (dial-turn-v3)", task_description("dial-turn-v3")),
+    ]
+    assert arms[-1] == ("stick-push-v3", "swapped (drawer-open-v3)", task_description("drawer-open-v3"))
+    assert mt.instruction_of("push-v3", "metaworld5") == "Push the puck to a goal"
+    assert mt.env_flags("push-v3", "metaworld5") == ["env=embodied_metaworld", "env.task=push-v3"]
+    assert [t for t, label, _ in mt.arms("mt10") if label == "own"] == list(MT10_TASKS)
+    prompts = {t: p for t, label, p in mt.arms("mt10") if label != "own"}
+    assert all(p != mt.instruction_of(t, "mt10") for t, p in prompts.items())  # every swap is another task's
+
+
 def test_seeds_come_from_the_training_seeds_block_and_bad_options_are_refused(load_bench, capsys):
     mt = load_bench("tok_vla_multitask")
     demos, evals = mt.seed_ranges(1, 100, 100).values()
@@ -78,3 +95,19 @@ def test_compare_pairs_two_runs_arm_by_arm_and_refuses_unpaired_runs(load_bench)
     )  # exact binomial
     with pytest.raises(ValueError, match="evaluation seeds"):
         mt.compare_runs(a, {**b, "eval_seeds": [2000, 2009]})
+
+
+def test_metaworld_tasks_merge_into_one_dataset_with_their_instructions(load_bench, tmp_path, monkeypatch):
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from lerobot_env_embodied.metaworld import task_description
+
+    mt = load_bench("tok_vla_multitask")
+    monkeypatch.setitem(
+        mt.SUITES, "mw_two", {t: mt.SUITES["metaworld5"][t] for t in ("drawer-open-v3", "push-v3")}
+    )
+    ds = LeRobotDataset(mt.REPO_ID, root=mt.record_merged(tmp_path, "mw_two", episodes=1, demo_seed=0))
+    assert ds.meta.total_episodes == 2
+    assert set(ds.meta.tasks.index) == {task_description("drawer-open-v3"), task_description("push-v3")}
+    assert ds.meta.features["observation.environment_state"]["shape"] in ([39], (39,))
+    assert ds[0]["task"] == task_description("drawer-open-v3")
+    assert ds[len(ds) - 1]["task"] == task_description("push-v3")

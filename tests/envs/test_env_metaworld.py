@@ -41,6 +41,14 @@ def test_config_registry_features_and_errors():
         le.EmbodiedMetaworldEnv(episode_length=600)
 
 
+def test_mt10_tasks_are_metaworlds_own_set_and_lerobot_knows_each():
+    from metaworld.env_dict import MT10_V3
+
+    assert tuple(MT10_V3) == mw.MT10_TASKS
+    assert set(mw.MT10_TASKS) <= set(mw.metaworld_tasks())
+    assert all(mw.task_description(t) for t in (*mw.MT10_TASKS, *mw.BENCHMARK_TASKS))
+
+
 def test_env_is_lerobots_and_observation_is_the_raw_39():
     """The env subclasses LeRobot's MetaworldEnv; environment_state is exactly the raw env's 39-dim observation."""
     _, env = _make(task="push-v3")

@@ -60,6 +60,20 @@ BENCHMARK_TASKS: tuple[str, ...] = (
     "stick-push-v3",
 )
 
+#: Meta-World's MT10 multi-task set (``metaworld.env_dict.MT10_V3``, in its order; a test checks the two agree).
+MT10_TASKS: tuple[str, ...] = (
+    "reach-v3",
+    "push-v3",
+    "pick-place-v3",
+    "door-open-v3",
+    "drawer-open-v3",
+    "drawer-close-v3",
+    "button-press-topdown-v3",
+    "peg-insert-side-v3",
+    "window-open-v3",
+    "window-close-v3",
+)
+
 
 def _frame_names(prefix: str) -> list[str]:
     names = ["hand_x", "hand_y", "hand_z", "gripper_open"]
