@@ -365,7 +365,8 @@ def _section(args, dagger, bc, dagger_s, bc_s, total_s, png, cmd, load, when) ->
         + ".",
         f"- Plot: `{png}` (not committed). " + target_verdict(dagger, bc),
         "- imitation's DAgger cannot be installed beside lerobot 0.6.1; `studies/dagger_imitation.py` runs it in its "
-        'own venv on the same tasks and expert: see "vs imitation\'s DAgger" below.',
+        "own venv on the same tasks and expert: its rows are in docs/notes/bench-findings.md "
+        '("vs imitation\'s DAgger").',
         "",
     ]
     return "\n".join(lines)
