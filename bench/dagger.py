@@ -2,6 +2,7 @@
 
     python bench/dagger.py [--task FetchPush-v4] [--rounds 2] [--demo-episodes 10] [--episodes-per-round 10]
         [--steps 200] [--eval-episodes 20] [--out DIR] [--write-results]
+    python bench/dagger.py --task stick-push-v3 ...   # Meta-World from state, Meta-World's scripted expert
 
 DAgger: ``lerobot_embodied.dagger.loop.run_dagger`` (round 0 = ``demo_episodes`` expert demos + BC, then ``rounds``
 mixture rounds of ``episodes_per_round``, each retrained from scratch on the whole aggregate (``--warm-start``:
@@ -66,15 +67,29 @@ def _learner(args):
     )
 
 
+def _env(args):
+    """The bench's env config: a Fetch task (``FetchPush-v4``) or a Meta-World one (``push-v3``, from state,
+    through LeRobot's MetaworldEnv with Meta-World's scripted expert as the oracle)."""
+    from lerobot_env_embodied import EmbodiedMetaworldEnv, FetchEnv
+    from lerobot_env_embodied.metaworld import metaworld_tasks
+
+    if args.task.removeprefix("metaworld-") in metaworld_tasks():
+        if args.expert != "scripted":
+            raise SystemExit(
+                f"--expert {args.expert}: Meta-World tasks have one expert, pass --expert scripted."
+            )
+        return EmbodiedMetaworldEnv(task=args.task)
+    return FetchEnv(task=args.task, expert=args.expert)
+
+
 def _config(args, out: Path, *, rounds: int = 0, demo_episodes: int | None = None, steps: int | None = None):
     """The DaggerRunConfig of one run of this bench (``rounds=0``: BC on ``demo_episodes`` demonstrations)."""
-    from lerobot_env_embodied import FetchEnv
     from lerobot_policy_dagger import DaggerConfig
 
     from lerobot_embodied.dagger.config import DaggerRunConfig
 
     return DaggerRunConfig(
-        env=FetchEnv(task=args.task, expert=args.expert),
+        env=_env(args),
         policy=DaggerConfig(learner=_learner(args), device="cpu"),
         rounds=rounds,
         demo_episodes=demo_episodes,
@@ -132,7 +147,11 @@ def parser(description: str | None = None) -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         description=description or __doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--task", default="FetchPush-v4")
+    ap.add_argument(
+        "--task",
+        default="FetchPush-v4",
+        help="a Fetch task (FetchPush-v4) or a Meta-World one (push-v3, from state)",
+    )
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--demo-episodes", type=int, default=10)
     ap.add_argument("--episodes-per-round", type=int, default=10)

@@ -3,6 +3,8 @@
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 _spec = importlib.util.spec_from_file_location(
     "bench_dagger", Path(__file__).resolve().parents[2] / "bench" / "dagger.py"
 )
@@ -52,3 +54,16 @@ def test_overlapping_or_oversized_seed_ranges_are_refused_before_anything_runs(t
     with pytest.raises(SystemExit, match="multi-seed study"):
         bench.main(["--seeds", "0", "1", "--out", str(out)])
     assert not out.exists()
+
+
+def test_task_picks_fetch_or_metaworld_env_with_its_expert(tmp_path):
+    from lerobot_env_embodied import EmbodiedMetaworldEnv, FetchEnv
+
+    args = bench.parser(bench.__doc__).parse_args(["--task", "stick-push-v3", "--learner", "mlp"])
+    cfg = bench._config(args, tmp_path / "run", rounds=1, demo_episodes=2, steps=10)
+    assert isinstance(cfg.env, EmbodiedMetaworldEnv) and cfg.env.task == "stick-push-v3"
+    assert cfg.env.obs_type == "state" and (cfg.rounds, cfg.demo_episodes) == (1, 2)
+    fetch = bench._env(bench.parser(bench.__doc__).parse_args(["--expert", "recovering"]))
+    assert isinstance(fetch, FetchEnv) and (fetch.task, fetch.expert) == ("FetchPush-v4", "recovering")
+    with pytest.raises(SystemExit, match=r"--expert recovering: Meta-World.*--expert scripted"):
+        bench._env(bench.parser(bench.__doc__).parse_args(["--task", "push-v3", "--expert", "recovering"]))
