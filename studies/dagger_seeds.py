@@ -35,7 +35,12 @@ def _bench_dagger():
 
 
 _bench = _bench_dagger()
-_config, _run, _command, _learner_desc = _bench._config, _bench._run, _bench._command, _bench._learner_desc
+_config, _run, _learner_desc = _bench._config, _bench._run, _bench._learner_desc
+
+
+def _command(argv) -> str:
+    """The command line of this study's run (``bench/dagger.py`` refuses several ``--seeds``)."""
+    return "python studies/dagger_seeds.py " + " ".join(sys.argv[1:] if argv is None else argv)
 
 
 def _write_results(section: str, block: str) -> None:

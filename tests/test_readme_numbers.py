@@ -183,15 +183,46 @@ def _check_demo(m: re.Match) -> None:
     assert f"BC on {demos} demos" in flat and f"(floor {solved}/{n})" in flat
 
 
+def _study_rows(learner: str) -> list[list[str]]:
+    """The tested rows (a p value) of a 5-seed DAgger study block: [condition, budget, ..., p, p Holm, TOST]."""
+    block = _block(f"dagger/FetchPush-v4/{learner}/5-seeds")
+    rows = [
+        [c.strip() for c in line.strip("|").split("|")]
+        for line in block.splitlines()
+        if line.startswith("| ")
+    ]
+    return [r for r in rows if r[0] in ("nominal", "perturbed") and r[-3] != "-"]
+
+
+def _rounds_to(value: str, claimed: str) -> bool:
+    """``value`` (the block's) rounds to ``claimed`` (the README's, fewer digits allowed)."""
+    digits = len(claimed.split(".")[1]) if "." in claimed else 0
+    return abs(float(value) - float(claimed)) <= 0.5 * 10**-digits + 1e-12
+
+
+def _study_row(learner: str, condition: str, labels: str) -> list[str]:
+    return next(r for r in _study_rows(learner) if r[0] == condition and r[1].endswith(f"({labels})"))
+
+
 def _check_dagger_study(m: re.Match) -> None:
+    """The mlp sentence: its budget is the study's smallest raw p, BC ahead, and both p values are the row's."""
     labels, raw, holm = m.groups()
-    block = _block("dagger/FetchPush-v4/mlp/5-seeds")
-    row = next(
-        line for line in block.splitlines() if line.startswith("| perturbed | ") and f"({labels}) |" in line
-    )
-    cells = [c.strip() for c in row.strip("|").split("|")]
-    assert round(float(cells[-3]), 3) == pytest.approx(float(raw)), row  # p (paired t over seeds)
-    assert round(float(cells[-2]), 2) == pytest.approx(float(holm)), row  # p Holm over the study's family
+    rows = _study_rows("mlp")
+    smallest = min(rows, key=lambda r: float(r[-3]))
+    assert smallest[1].endswith(f"({labels})"), smallest
+    assert smallest[4].startswith("-"), smallest  # DAgger - BC < 0: BC ahead
+    assert _rounds_to(smallest[-3], raw), smallest  # paired t over seeds
+    assert _rounds_to(smallest[-2], holm), smallest  # Holm over the family
+    assert all(float(r[-2]) >= 0.05 for r in rows), "a budget now resolves after Holm: the README says none"
+
+
+def _check_dagger_study_rh(m: re.Match) -> None:
+    """The rh_diffusion sentence: at that budget BC is ahead in both conditions with those Holm p values (< 0.05)."""
+    labels, nominal, perturbed = m.groups()
+    for condition, holm in (("nominal", nominal), ("perturbed", perturbed)):
+        row = _study_row("rh_diffusion", condition, labels)
+        assert row[4].startswith("-") and float(row[-2]) < 0.05, row
+        assert _rounds_to(row[-2], holm), row
 
 
 CLAIMS: dict[str, tuple[str, object]] = {
@@ -238,7 +269,14 @@ CLAIMS: dict[str, tuple[str, object]] = {
         r"seeds \((\d+) start solved\), DAgger (\d+)/(\d+) \([^)]*\), the pushed BC reloaded by id (\d+)/(\d+)\.",
         _check_demo,
     ),
-    "dagger study": (r"\((\d+) labels: p = ([\d.]+), Holm ([\d.]+)\)", _check_dagger_study),
+    "dagger study": (
+        r"\(smallest: (\d+) labels, BC ahead, p = ([\d.]+), Holm ([\d.]+)\)",
+        _check_dagger_study,
+    ),
+    "dagger study rh_diffusion": (
+        r"with `rh_diffusion` BC is ahead at (\d+) labels, nominal and perturbed \(Holm ([\d.]+) and ([\d.]+)\)",
+        _check_dagger_study_rh,
+    ),
 }
 
 

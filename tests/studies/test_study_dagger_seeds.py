@@ -105,10 +105,11 @@ def test_episodes_to_reach_needs_the_mean_and_the_band():
     assert bench.episodes_to_reach(pts[:2]) is None
 
 
-def test_the_committed_five_seed_run_renders_with_t_bands_holm_and_its_seed_caveat(tmp_path, capsys):
+def test_the_shared_seed_five_seed_run_renders_with_t_bands_holm_and_its_seed_caveat(tmp_path, capsys):
+    """The 2026-12-20 run (before lerobot_embodied.seeds; kept as ..._shared_seeds.json) says it is not replicates."""
     import shutil
 
-    src = Path(__file__).resolve().parents[2] / "studies" / "dagger_seeds_fetchpush_mlp.json"
+    src = Path(__file__).resolve().parents[2] / "studies" / "dagger_seeds_fetchpush_mlp_shared_seeds.json"
     shutil.copy(src, tmp_path / "summary.json")
     assert bench.main(["--from-summary", str(tmp_path / "summary.json")]) == 0
     text = capsys.readouterr().out
@@ -122,6 +123,26 @@ def test_the_committed_five_seed_run_renders_with_t_bands_holm_and_its_seed_cave
         and "Differences significant after Holm (family-wise 0.05): none" in text
     )
     assert (tmp_path / "dagger_vs_bc_seeds_mlp.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_committed_rerun_is_five_independent_replicates_with_their_own_floors(tmp_path, capsys):
+    """The rerun (2026-12-22): every training seed its own seed block, its floor printed, the README's figures."""
+    import json
+    import shutil
+
+    src = Path(__file__).resolve().parents[2] / "studies" / "dagger_seeds_fetchpush_mlp.json"
+    summary = json.loads(src.read_text())
+    evals = {r["seed"]: r["eval_seeds"][0] for r in summary["rows"]}
+    assert evals == {
+        s: 10_000_000 * s + 1_000_000 for s in range(5)
+    }  # lerobot_embodied.seeds' evaluation range
+    shutil.copy(src, tmp_path / "summary.json")
+    assert bench.main(["--from-summary", str(tmp_path / "summary.json")]) == 0
+    text = capsys.readouterr().out
+    assert "so the seeds are independent replicates" in text and "NOT independent" not in text
+    assert "nominal s0 4/50, s1 4/50, s2 2/50, s3 5/50, s4 2/50" in text  # each seed's own do-nothing floor
+    assert "| nominal | 36 (1800) | 0.49 [0.36, 0.62] | 0.84 [0.72, 0.96] | -0.35 [-0.53, -0.16] |" in text
+    assert "| 0.00658 | 0.0658 | no |" in text and "significant after Holm (family-wise 0.05): none" in text
 
 
 def test_a_partial_run_says_which_seeds_finished(tmp_path, capsys):
