@@ -1,6 +1,8 @@
 """imitation's DAgger (HumanCompatibleAI/imitation, PyPI ``imitation``) on the suite's Fetch tasks and scripted expert.
 
     python studies/dagger_imitation.py [--tasks FetchReach FetchPush] [--venv /tmp/imit-venv] [--out DIR]
+    python studies/dagger_imitation.py --tasks FetchPush --beside-ours studies/dagger_seeds_fetchpush_mlp.json \
+        studies/dagger_imitation_seeds_fetchpush.json   # the two 5-seed studies side by side (no run)
 
 imitation 1.0.1 pins gymnasium 0.29 and stable-baselines3 2.2, which cannot be installed beside lerobot 0.6.1, so this
 script builds its own virtual environment (``--venv``, from ``studies/imitation-requirements.txt``, through ``uv``;
@@ -460,7 +462,18 @@ def main() -> None:
     ap.add_argument("--bc", action="store_true", help="with --seeds: also BC (--beta-decay 1) for every seed")
     ap.add_argument("--jobs", type=int, default=2, help="with --seeds: runs at a time (one process each)")
     ap.add_argument("--inner", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument(
+        "--beside-ours",
+        nargs=2,
+        metavar=("OURS_JSON", "SEEDS_SUMMARY_JSON"),
+        help="print no run: our studies/dagger_seeds.py summary beside a --seeds run's seeds_summary.json (the "
+        "first --tasks entry), mean [t 95%%] per label budget",
+    )
     args = ap.parse_args()
+    if args.beside_ours:
+        ours, imitation = (json.loads(Path(x).read_text()) for x in args.beside_ours)
+        print(beside_ours_markdown(imitation[args.tasks[0]], ours))
+        return
     if args.inner:
         inner(args)
         return
@@ -579,6 +592,45 @@ def seeds_markdown(task: str, summary: dict) -> str:
 
     for labels in sorted(by_labels):
         lines.append(f"| {labels} | " + " | ".join(cell(by_labels[labels].get(a)) for a in arms) + " |")
+    return "\n".join(lines)
+
+
+def ours_curves(ours: dict) -> dict[str, list[dict]]:
+    """Our 5-seed DAgger study (``studies/dagger_seeds.py``'s summary) as :func:`summarize_seeds` points (nominal):
+    ``{arm: [{"labels", "mean", "low", "high", "per_seed"}]}``, a 95% t interval over the training seeds."""
+    import numpy as np
+    from lerobot_embodied_eval.replicates import t_interval
+
+    rates: dict[str, dict[int, dict[int, float]]] = {}
+    for r in ours["rows"]:
+        rates.setdefault(r["arm"], {}).setdefault(r["labels"], {})[r["seed"]] = float(np.mean(r["successes"]))
+    out: dict[str, list[dict]] = {}
+    for arm, by_labels in rates.items():
+        out[arm] = []
+        for labels in sorted(by_labels):
+            per_seed = [by_labels[labels][s] for s in sorted(by_labels[labels])]
+            band = t_interval(per_seed) if len(per_seed) >= 2 else None
+            out[arm].append({"labels": labels, "mean": float(np.mean(per_seed)), "per_seed": per_seed,
+                             "low": max(0.0, band.low) if band else None,
+                             "high": min(1.0, band.high) if band else None})  # fmt: skip
+    return out
+
+
+def beside_ours_markdown(imitation: dict, ours: dict) -> str:
+    """imitation's 5-seed summary (``seeds_summary.json``'s task entry) beside ours, per label budget: mean [t 95%]."""
+    mine = ours_curves(ours)
+    cols = [("ours: DAgger", mine.get("dagger", [])), ("imitation: DAgger", imitation.get("dagger", [])),
+            ("ours: BC", mine.get("bc", [])), ("imitation: BC", imitation.get("bc", []))]  # fmt: skip
+    labels = sorted({p["labels"] for _, pts in cols for p in pts if p["labels"] <= 1800})
+
+    def cell(pts, n):
+        p = next((q for q in pts if q["labels"] == n), None)
+        if p is None:
+            return "-"
+        return f"{p['mean']:.2f}" + (f" [{p['low']:.2f}, {p['high']:.2f}]" if p["low"] is not None else "")
+
+    lines = ["| expert labels | " + " | ".join(name for name, _ in cols) + " |", "|---|" + "---|" * len(cols)]
+    lines += [f"| {n} | " + " | ".join(cell(pts, n) for _, pts in cols) + " |" for n in labels]
     return "\n".join(lines)
 
 

@@ -96,3 +96,26 @@ def test_seed_runs_override_seed_out_and_beta(load_bench, tmp_path):
     _, _, out, extra = runs[3]
     assert out == tmp_path / "bc_seed3"
     assert extra == ["--seed", "3", "--out", str(tmp_path / "bc_seed3"), "--beta-decay", "1"]
+
+
+def test_beside_ours_puts_both_studies_per_label_budget_with_t_bands(load_bench):
+    from lerobot_embodied_eval.replicates import t_interval
+
+    bench = load_bench("dagger_imitation")
+
+    def row(arm, seed, labels, k):
+        return {"arm": arm, "seed": seed, "labels": labels, "successes": [True] * k + [False] * (10 - k)}
+
+    ours = {"rows": [row("dagger", 0, 200, 2), row("dagger", 1, 200, 4), row("dagger", 0, 400, 5),
+                     row("dagger", 1, 400, 7), row("bc", 0, 400, 6), row("bc", 1, 400, 8),
+                     row("bc", 0, 5000, 9), row("bc", 1, 5000, 9)]}  # fmt: skip
+    imitation = {"dagger": [{"labels": 200, "mean": 0.5, "low": 0.4, "high": 0.6}], "bc": []}
+    curves = bench.ours_curves(ours)
+    assert [p["labels"] for p in curves["dagger"]] == [200, 400] and curves["bc"][0]["per_seed"] == [0.6, 0.8]
+    band = t_interval([0.2, 0.4])
+    assert curves["dagger"][0]["low"] == pytest.approx(max(0.0, band.low))
+    table = bench.beside_ours_markdown(imitation, ours).splitlines()
+    assert table[0] == "| expert labels | ours: DAgger | imitation: DAgger | ours: BC | imitation: BC |"
+    assert table[2].startswith("| 200 | 0.30 [") and table[2].endswith("| 0.50 [0.40, 0.60] | - | - |")
+    assert table[3].startswith("| 400 | 0.60 [") and "| 0.70 [" in table[3]
+    assert len(table) == 4  # budgets above 1800 labels (BC's plateau runs) are left out
