@@ -596,24 +596,14 @@ def seeds_markdown(task: str, summary: dict) -> str:
 
 
 def ours_curves(ours: dict) -> dict[str, list[dict]]:
-    """Our 5-seed DAgger study (``studies/dagger_seeds.py``'s summary) as :func:`summarize_seeds` points (nominal):
-    ``{arm: [{"labels", "mean", "low", "high", "per_seed"}]}``, a 95% t interval over the training seeds."""
-    import numpy as np
-    from lerobot_embodied_eval.replicates import t_interval
+    """Our 5-seed DAgger study's nominal curves (``studies/dagger_seeds.py``'s own ``seed_curves`` on its summary):
+    ``{arm: [{"labels", "mean", "low", "high", "per_seed", ...}]}``, a 95% t interval over the training seeds."""
+    import importlib.util
 
-    rates: dict[str, dict[int, dict[int, float]]] = {}
-    for r in ours["rows"]:
-        rates.setdefault(r["arm"], {}).setdefault(r["labels"], {})[r["seed"]] = float(np.mean(r["successes"]))
-    out: dict[str, list[dict]] = {}
-    for arm, by_labels in rates.items():
-        out[arm] = []
-        for labels in sorted(by_labels):
-            per_seed = [by_labels[labels][s] for s in sorted(by_labels[labels])]
-            band = t_interval(per_seed) if len(per_seed) >= 2 else None
-            out[arm].append({"labels": labels, "mean": float(np.mean(per_seed)), "per_seed": per_seed,
-                             "low": max(0.0, band.low) if band else None,
-                             "high": min(1.0, band.high) if band else None})  # fmt: skip
-    return out
+    spec = importlib.util.spec_from_file_location("dagger_seeds", Path(__file__).with_name("dagger_seeds.py"))
+    study = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(study)
+    return {arm: by_condition["plain"] for arm, by_condition in study.seed_curves(ours["rows"]).items()}
 
 
 def beside_ours_markdown(imitation: dict, ours: dict) -> str:

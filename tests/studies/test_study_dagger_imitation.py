@@ -104,7 +104,9 @@ def test_beside_ours_puts_both_studies_per_label_budget_with_t_bands(load_bench)
     bench = load_bench("dagger_imitation")
 
     def row(arm, seed, labels, k):
-        return {"arm": arm, "seed": seed, "labels": labels, "successes": [True] * k + [False] * (10 - k)}
+        outcomes = [True] * k + [False] * (10 - k)
+        return {"arm": arm, "seed": seed, "labels": labels, "episodes": labels // 50, "successes": outcomes,
+                "perturbed": outcomes, "floor": 0, "perturbed_floor": 0}  # fmt: skip
 
     ours = {"rows": [row("dagger", 0, 200, 2), row("dagger", 1, 200, 4), row("dagger", 0, 400, 5),
                      row("dagger", 1, 400, 7), row("bc", 0, 400, 6), row("bc", 1, 400, 8),
